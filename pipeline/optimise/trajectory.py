@@ -35,6 +35,12 @@ class RobotTrajectory:
         iterations: solver iterations.
         history: per-iteration arrays ("cost", "constraint_violation", "step_length", "qp_iterations",
             "time_s") — may be empty for methods without iterations.
+        checks: figures recomputed by ``pipeline.optimise.verify`` independently of the solver:
+            "eom_residual_max" [N·m or N], "eom_residual_rms", "periodicity_error" (max abs over the
+            state, after the impact map), "stance_foot_drift_m", "swing_clearance_min_m",
+            "min_normal_force_n", "max_friction_ratio", "max_abs_torque_nm",
+            "switch_time_error_s" (max |robot − human| switch instant), "joint_limit_violation_rad",
+            "min_impact_normal_impulse_ns", "tracking_rms_rad" (θ1, θ2 vs human, list of 2).
     """
 
     robot: str
@@ -62,6 +68,7 @@ class RobotTrajectory:
     converged: bool
     iterations: int
     history: dict
+    checks: dict
 
 
 @dataclass(frozen=True)

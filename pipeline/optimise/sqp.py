@@ -1,0 +1,150 @@
+"""Sequential quadratic programming with ProxSuite QPs and an ℓ1 merit line search.
+
+Each iteration linearises the nonlinear equalities at the current point (exact Jacobians from the
+transcription) and solves, with ``pipeline.optimise.qp``,
+
+    minimise ½ Δᵀ (H + ρ I) Δ + (H x + g)ᵀ Δ
+    subject to  A Δ = b − A x,   Jc Δ = −c(x),   l − C x ≤ C Δ ≤ u − C x,
+
+then backtracks on φ(x) = f(x) + ν (‖c(x)‖₁ + ‖A x − b‖₁) with ν above the largest equality
+multiplier. The Hessian is the cost's (Gauss–Newton for a quadratic cost): no second derivatives
+of the dynamics. Convergence: max constraint violation ≤ ``constraint_tolerance`` and the step's
+largest scaled entry ≤ ``step_tolerance``. A QP that is not solved stops the solve with a
+``SqpFailure`` naming the iteration, the QP status and the most violated constraints.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from pipeline.errors import StageFailure
+from pipeline.optimise.nlp import NonlinearProgram
+from pipeline.optimise.qp import QpFailure, QpProblem, QpSettings, solve_qp
+
+
+@dataclass(frozen=True)
+class SqpSettings:
+    """SQP settings.
+
+    Attributes:
+        max_iterations: iteration cap.
+        constraint_tolerance: max |violation| at convergence (units of each constraint: N, N·m, rad…).
+        step_tolerance: max |Δ_i| / scale_i at convergence.
+        proximal: ρ, a small proximal weight making each QP strictly convex.
+        min_step: smallest line-search step before giving up the merit decrease (the step is
+            then taken anyway and the iteration recorded as "non-monotone").
+        qp: ProxQP settings.
+    """
+
+    max_iterations: int = 30
+    constraint_tolerance: float = 1e-8
+    step_tolerance: float = 1e-4
+    proximal: float = 1e-9
+    min_step: float = 1e-3
+    qp: QpSettings = field(default_factory=QpSettings)
+
+
+@dataclass(frozen=True)
+class SqpIteration:
+    """What one iteration did (passed to the callback and kept in the history)."""
+
+    iteration: int
+    cost: float
+    constraint_violation: float
+    step_length: float
+    step_norm: float
+    qp_iterations: int
+    qp_primal_residual: float
+    qp_dual_residual: float
+    time_s: float
+
+
+@dataclass(frozen=True)
+class SqpResult:
+    """x (n,), whether it converged, the iterations and the per-iteration history (arrays)."""
+
+    x: np.ndarray
+    converged: bool
+    iterations: int
+    history: dict
+    equality_duals: np.ndarray
+    message: str
+
+
+class SqpFailure(StageFailure):
+    """The SQP could not continue (a QP failed, or the iterate is not finite)."""
+
+
+def _history(rows: list[SqpIteration]) -> dict:
+    keys = SqpIteration.__dataclass_fields__.keys()
+    return {k: np.array([getattr(r, k) for r in rows], dtype=float) for k in keys}
+
+
+def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
+              callback: Callable[[SqpIteration], None] | None = None) -> SqpResult:
+    """Solve ``nlp`` from ``nlp.x0``. Raises ``SqpFailure`` when a QP fails."""
+    x = np.array(nlp.x0, dtype=float)
+    n = nlp.n
+    H = (nlp.H + settings.proximal * sp.identity(n, format="csc")).tocsc()
+    nu = 1.0
+    rows: list[SqpIteration] = []
+    t0 = time.perf_counter()
+    # iteration 0: the initial point
+    c, jc = nlp.constraints(x)
+    first = SqpIteration(0, nlp.cost(x), nlp.max_violation(x), 0.0, 0.0, 0, 0.0, 0.0, 0.0)
+    rows.append(first)
+    if callback:
+        callback(first)
+    warm = None
+    y_all = np.zeros(nlp.A.shape[0] + c.shape[0])
+    converged, message = False, "iteration limit reached"
+    for it in range(1, settings.max_iterations + 1):
+        A = sp.vstack([nlp.A, jc], format="csc")
+        b = np.concatenate([nlp.b - nlp.A @ x, -c])
+        cx = nlp.C @ x
+        problem = QpProblem(H=H, g=nlp.H @ x + nlp.g, A=A, b=b, C=nlp.C, l=nlp.l - cx, u=nlp.u - cx)
+        try:
+            sol = solve_qp(problem, settings.qp, warm)
+        except QpFailure as err:
+            raise SqpFailure(
+                f"SQP iteration {it}: {err}",
+                {**err.details, "iteration": it, "constraint_violation": nlp.max_violation(x),
+                 "worst_constraints": nlp.worst_constraints(x)}) from err
+        step = sol.x
+        y_all = sol.y
+        nu = max(nu, 1.1 * float(np.max(np.abs(sol.y))) if sol.y.size else nu)
+
+        def merit(z: np.ndarray) -> float:
+            cz, _ = nlp.constraints(z)
+            return nlp.cost(z) + nu * (np.sum(np.abs(cz)) + np.sum(np.abs(nlp.A @ z - nlp.b)))
+
+        # directional derivative of the merit along the step (cost slope minus the ℓ1 decrease)
+        phi0 = merit(x)
+        slope = float((nlp.H @ x + nlp.g) @ step) - nu * (np.sum(np.abs(c)) + np.sum(np.abs(nlp.A @ x - nlp.b)))
+        alpha = 1.0
+        while True:
+            trial = x + alpha * step
+            if merit(trial) <= phi0 + 1e-4 * alpha * min(slope, 0.0) or alpha <= settings.min_step:
+                break
+            alpha *= 0.5
+        x = trial
+        if not np.all(np.isfinite(x)):
+            raise SqpFailure(f"SQP iteration {it}: iterate is not finite", {"iteration": it})
+        c, jc = nlp.constraints(x)
+        viol = nlp.max_violation(x)
+        step_norm = float(np.max(np.abs(alpha * step) / nlp.variable_scale))
+        row = SqpIteration(it, nlp.cost(x), viol, alpha, step_norm, sol.iterations,
+                           sol.primal_residual, sol.dual_residual, time.perf_counter() - t0)
+        rows.append(row)
+        if callback:
+            callback(row)
+        warm = (np.zeros_like(step), sol.y, sol.z)
+        if viol <= settings.constraint_tolerance and step_norm <= settings.step_tolerance:
+            converged, message = True, f"converged in {it} iterations"
+            break
+    return SqpResult(x=x, converged=converged, iterations=len(rows) - 1, history=_history(rows),
+                     equality_duals=y_all, message=message)

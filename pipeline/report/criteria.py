@@ -1,0 +1,278 @@
+"""Validation criteria as data: each figure of merit, its threshold, and whether it met it.
+
+A criterion is a value compared with a threshold:
+
+- ``"<="``: passes when ``value <= threshold``;
+- ``">="``: passes when ``value >= threshold`` (a yes/no criterion has a bool value and the
+  threshold ``True``: it passes only when the value is ``True``);
+- ``"in"``: passes when ``threshold[0] <= value <= threshold[1]`` (closed interval).
+
+A value that is missing or NaN fails, whatever the comparison: nothing passes silently.
+
+Groups (``Criterion.group``):
+
+- ``"optimised motion"`` (gating): the optimised trajectory's independently recomputed
+  ``checks`` (``pipeline.optimise.verify``) against the report's tolerances;
+- ``"pybullet"`` (gating): the optimised controller's closed loop in PyBullet;
+- ``"baseline"`` (informational, ``gating=False``): the same figures for the unoptimised human
+  data (the motion taken as recorded, thesis fig. 5.5's "unoptimised data") and its controller,
+  so the report shows the difference the optimisation makes;
+- ``"pinocchio hybrid closed loop"`` (informational): the field's check on the Pinocchio hybrid
+  model (``FieldOutput.hybrid_check``).
+
+Only gating criteria decide whether the run passes (``all_gating_passed``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from pipeline.field.attractor import FieldOutput
+from pipeline.mocap.motion import HumanMotion
+from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
+from pipeline.sim.rollout import Rollout, SimulationOutput
+
+COMPARISONS = ("<=", ">=", "in")
+
+GROUP_MOTION = "optimised motion"
+GROUP_PYBULLET = "pybullet"
+GROUP_BASELINE = "baseline"
+GROUP_HYBRID = "pinocchio hybrid closed loop"
+GROUPS = (GROUP_MOTION, GROUP_PYBULLET, GROUP_BASELINE, GROUP_HYBRID)
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """One validation criterion and its outcome.
+
+    Attributes:
+        id: stable dotted name, e.g. ``"motion.eom_residual_max"``, ``"baseline.pybullet.reference_cycles"``.
+        description: one sentence saying what is measured.
+        value: the measured figure (float, int, or bool for yes/no criteria); NaN when unavailable.
+        threshold: a number, ``True`` for yes/no criteria, or ``(low, high)`` for ``"in"``.
+        comparison: ``"<="``, ``">="`` or ``"in"``.
+        unit: unit of value and threshold (``"N·m"``, ``"m"``, ``"cycles"``, ``""``…).
+        passed: whether the value met the threshold (always False for a NaN value).
+        group: one of ``GROUPS``.
+        gating: whether this criterion decides the run's pass/fail; informational ones do not.
+    """
+
+    id: str
+    description: str
+    value: Any
+    threshold: Any
+    comparison: str
+    unit: str
+    passed: bool
+    group: str
+    gating: bool = True
+
+
+def is_missing(value: Any) -> bool:
+    """True for None, NaN, or anything that is not a finite-or-infinite number or a bool."""
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    try:
+        return math.isnan(float(value))
+    except (TypeError, ValueError):
+        return True
+
+
+def compare(value: Any, threshold: Any, comparison: str) -> bool:
+    """Whether ``value`` meets ``threshold`` under ``comparison``; a missing/NaN value never does."""
+    if comparison not in COMPARISONS:
+        raise ValueError(f"unknown comparison {comparison!r}; valid choices: {', '.join(COMPARISONS)}")
+    if is_missing(value):
+        return False
+    if isinstance(threshold, (bool, np.bool_)):
+        if comparison != ">=":
+            raise ValueError("a yes/no criterion uses comparison '>=' with threshold True")
+        return bool(value) >= bool(threshold)
+    if comparison == "in":
+        low, high = threshold
+        if is_missing(low) or is_missing(high):
+            return False
+        return float(low) <= float(value) <= float(high)
+    if is_missing(threshold):
+        return False
+    if comparison == "<=":
+        return float(value) <= float(threshold)
+    return float(value) >= float(threshold)
+
+
+def criterion(id: str, description: str, value: Any, threshold: Any, comparison: str, unit: str,
+              group: str, gating: bool = True) -> Criterion:
+    """Build a ``Criterion``, computing ``passed`` (NaN/missing → failed)."""
+    if isinstance(value, (np.bool_,)):
+        value = bool(value)
+    elif isinstance(value, (np.integer,)):
+        value = int(value)
+    elif isinstance(value, (np.floating,)):
+        value = float(value)
+    elif value is None:
+        value = float("nan")
+    if isinstance(threshold, (list, np.ndarray)):
+        threshold = tuple(float(t) for t in threshold)
+    return Criterion(id=id, description=description, value=value, threshold=threshold,
+                     comparison=comparison, unit=unit, passed=compare(value, threshold, comparison),
+                     group=group, gating=gating)
+
+
+def _check(trajectory: RobotTrajectory, key: str) -> float:
+    """A scalar entry of ``trajectory.checks``; NaN when absent or not a number."""
+    value = trajectory.checks.get(key) if isinstance(trajectory.checks, dict) else None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def reference_rollout(rollouts: Sequence[Rollout]) -> Rollout | None:
+    """The run labelled ``"reference"``, else the first one, else None."""
+    for r in rollouts:
+        if r.label == "reference":
+            return r
+    return rollouts[0] if rollouts else None
+
+
+def perturbed_rollouts(rollouts: Sequence[Rollout]) -> list[Rollout]:
+    """Every run that is not the reference start."""
+    ref = reference_rollout(rollouts)
+    return [r for r in rollouts if r is not ref]
+
+
+def motion_criteria(params: Any, trajectory: RobotTrajectory, human: HumanMotion | None,
+                    group: str, prefix: str, gating: bool) -> list[Criterion]:
+    """The optimised-motion criteria for one trajectory (the optimised one, or the baseline)."""
+    f_min = float(trajectory.min_normal_force_n)
+    mu = float(trajectory.friction_mu)
+    limit = float(params.torque_limit_nm) + float(params.torque_slack_nm)
+    what = "the unoptimised human data" if not gating else "the optimised motion"
+    out = [
+        criterion(f"{prefix}eom_residual_max",
+                  f"max |M a + h − Sᵀτ − Jᵀλ| over the knots of {what}, recomputed independently",
+                  _check(trajectory, "eom_residual_max"), float(params.eom_residual_max), "<=", "N·m",
+                  group, gating),
+        criterion(f"{prefix}min_normal_force_bound",
+                  "the floor normal force bound f_min the motion was built for is not negative",
+                  f_min, 0.0, ">=", "N", group, gating),
+        criterion(f"{prefix}min_normal_force",
+                  f"min stance-foot floor normal force of {what} ≥ f_min",
+                  _check(trajectory, "min_normal_force_n"), f_min, ">=", "N", group, gating),
+        criterion(f"{prefix}max_abs_torque",
+                  f"max |τ| of the head motor ≤ torque limit {params.torque_limit_nm:g} N·m "
+                  f"(+{params.torque_slack_nm:g} slack)",
+                  _check(trajectory, "max_abs_torque_nm"), limit, "<=", "N·m", group, gating),
+        criterion(f"{prefix}max_friction_ratio",
+                  "max |F_t| / F_n at the stance foot ≤ friction coefficient μ",
+                  _check(trajectory, "max_friction_ratio"), mu, "<=", "", group, gating),
+        criterion(f"{prefix}switch_time_error",
+                  "max |robot − human| stance switch instant",
+                  _check(trajectory, "switch_time_error_s"), float(params.switch_time_tolerance_s),
+                  "<=", "s", group, gating),
+        criterion(f"{prefix}periodicity_error",
+                  "max |x(T⁺) − x(0)| over the state after the impact map",
+                  _check(trajectory, "periodicity_error"), float(params.periodicity_tolerance), "<=",
+                  "", group, gating),
+        criterion(f"{prefix}stance_foot_drift",
+                  "max displacement of the stance-foot pivot during its phase",
+                  _check(trajectory, "stance_foot_drift_m"), float(params.stance_drift_tolerance_m),
+                  "<=", "m", group, gating),
+        criterion(f"{prefix}swing_clearance_min",
+                  "min height of the swing foot above the floor during a phase",
+                  _check(trajectory, "swing_clearance_min_m"), float(params.swing_clearance_min_m),
+                  ">=", "m", group, gating),
+        criterion(f"{prefix}joint_limit_violation",
+                  "max joint-limit violation",
+                  _check(trajectory, "joint_limit_violation_rad"),
+                  float(params.joint_limit_tolerance_rad), "<=", "rad", group, gating),
+    ]
+    if human is not None:
+        out.append(criterion(
+            f"{prefix}period_matches_human",
+            "|robot cycle period − human cycle period| (the period is fixed to the human's)",
+            abs(float(trajectory.period_s) - float(human.period_s)),
+            float(params.switch_time_tolerance_s), "<=", "s", group, gating))
+    if gating:
+        out.append(criterion(f"{prefix}converged", f"the optimiser ({trajectory.method}) reached its tolerances",
+                             bool(trajectory.converged), True, ">=", "", group, gating))
+    return out
+
+
+def closed_loop_criteria(params: Any, rollouts: Sequence[Rollout], reference_period_s: float,
+                         group: str, prefix: str, gating: bool, engine: str) -> list[Criterion]:
+    """Closed-loop criteria for the runs of one controller in one simulator."""
+    ref = reference_rollout(rollouts)
+    nan = float("nan")
+    n_min = int(params.min_cycles)
+    perturbed = perturbed_rollouts(rollouts)
+    survivors = sum(1 for r in perturbed if r.cycles >= n_min)
+    tol = float(params.period_tolerance_fraction)
+    period_band = (reference_period_s * (1.0 - tol), reference_period_s * (1.0 + tol))
+    return [
+        criterion(f"{prefix}reference_cycles",
+                  f"complete cycles before the end or a fall from the reference start ({engine})",
+                  ref.cycles if ref is not None else nan, n_min, ">=", "cycles", group, gating),
+        criterion(f"{prefix}perturbed_survivors",
+                  f"perturbed starts that completed ≥ {n_min} cycles "
+                  f"({len(perturbed)} run{'' if len(perturbed) == 1 else 's'}, {engine})",
+                  survivors if perturbed else nan, int(params.min_perturbed_survivors), ">=",
+                  "runs", group, gating),
+        criterion(f"{prefix}orbit_rms_fraction",
+                  "steady-state RMS distance to the reference orbit / amplitude, reference start",
+                  ref.orbit_rms_fraction if ref is not None else nan,
+                  float(params.orbit_rms_max_fraction), "<=", "", group, gating),
+        criterion(f"{prefix}step_period",
+                  f"steady cycle period within ±{100 * tol:g} % of the human's "
+                  f"{reference_period_s:.4g} s, reference start",
+                  ref.period_s if ref is not None else nan, period_band, "in", "s", group, gating),
+    ]
+
+
+def hybrid_criteria(params: Any, rollouts: Iterable[Rollout], reference_period_s: float) -> list[Criterion]:
+    """Informational criteria for each run of the Pinocchio hybrid closed-loop check."""
+    out = []
+    n_min = int(params.min_cycles)
+    tol = float(params.period_tolerance_fraction)
+    band = (reference_period_s * (1.0 - tol), reference_period_s * (1.0 + tol))
+    for r in rollouts:
+        stem = f"hybrid.{r.controller}.{r.label}."
+        who = f"{r.controller} controller, {r.label} start, Pinocchio hybrid model"
+        out += [
+            criterion(stem + "cycles", f"complete cycles before the end or a fall ({who})",
+                      r.cycles, n_min, ">=", "cycles", GROUP_HYBRID, False),
+            criterion(stem + "orbit_rms_fraction", f"steady RMS distance to the orbit / amplitude ({who})",
+                      r.orbit_rms_fraction, float(params.orbit_rms_max_fraction), "<=", "",
+                      GROUP_HYBRID, False),
+            criterion(stem + "step_period", f"steady cycle period within ±{100 * tol:g} % of the human's ({who})",
+                      r.period_s, band, "in", "s", GROUP_HYBRID, False),
+        ]
+    return out
+
+
+def evaluate(params: Any, human: HumanMotion | None, optimise_output: OptimiseOutput,
+             field_output: FieldOutput | None, simulation_output: SimulationOutput) -> list[Criterion]:
+    """Every criterion of the run, in report order (motion, pybullet, baseline, hybrid).
+
+    ``params`` is a ``stages.report.ReportParams`` (any object with its threshold attributes).
+    """
+    period = float(simulation_output.reference_period_s)
+    out = motion_criteria(params, optimise_output.optimised, human, GROUP_MOTION, "motion.", True)
+    out += closed_loop_criteria(params, simulation_output.optimised, period, GROUP_PYBULLET,
+                                "pybullet.", True, "PyBullet, optimised controller")
+    out += motion_criteria(params, optimise_output.baseline, human, GROUP_BASELINE,
+                           "baseline.motion.", False)
+    out += closed_loop_criteria(params, simulation_output.baseline, period, GROUP_BASELINE,
+                                "baseline.pybullet.", False, "PyBullet, unoptimised-data controller")
+    if field_output is not None:
+        out += hybrid_criteria(params, field_output.hybrid_check, period)
+    return out
+
+
+def all_gating_passed(criteria: Iterable[Criterion]) -> bool:
+    """True when every gating criterion passed (and there is at least one)."""
+    gating = [c for c in criteria if c.gating]
+    return bool(gating) and all(c.passed for c in gating)

@@ -1,0 +1,282 @@
+"""Machine-readable validation results: ``validation.json`` and ``validation.xml`` (JUnit).
+
+``validation.json`` — one object:
+
+    {
+      "experiment": str,             # the experiment's name
+      "created": str,                # ISO 8601 UTC time the file was written, e.g. "2025-01-31T12:00:00Z"
+      "passed": bool,                # true iff every criterion with "gating": true passed
+                                     #   (and there is at least one gating criterion)
+      "criteria": [                  # every criterion, in report order
+        {
+          "id": str,                 # stable dotted name, e.g. "motion.eom_residual_max",
+                                     #   "pybullet.reference_cycles", "baseline.motion.max_abs_torque",
+                                     #   "hybrid.<controller>.<label>.cycles"
+          "group": str,              # "optimised motion" | "pybullet" | "baseline"
+                                     #   | "pinocchio hybrid closed loop"
+          "description": str,        # what is measured, one sentence
+          "value": number | bool | null,      # the measured figure; null when missing, NaN or ±inf
+          "threshold": number | true | [low, high],
+          "comparison": "<=" | ">=" | "in",   # value <= threshold | value >= threshold
+                                              #   | low <= value <= high; a bool value uses ">=" true
+          "unit": str,               # "N·m", "N", "s", "m", "rad", "cycles", "runs", "" (dimensionless)
+          "passed": bool,            # false whenever value is null
+          "gating": bool             # false for the informational groups "baseline" and
+                                     #   "pinocchio hybrid closed loop"
+        }
+      ],
+      "figures": {                   # key numbers of the run (null where unavailable)
+        "robot": str, "method": str, # RobotTrajectory.robot / .method of the optimised motion
+        "source": str | null,        # the human clip
+        "human_period_s": number | null,
+        "reference_period_s": number | null,      # SimulationOutput.reference_period_s
+        "knots": int,                # knots of the optimised trajectory
+        "optimiser": {"iterations": int, "converged": bool, "wall_time_s": number | null,
+                      "final_cost": number | null, "final_constraint_violation": number | null},
+        "optimised": {...motion figures...},      # see below
+        "baseline":  {...motion figures...},      # same keys, for the unoptimised human data
+        "svd": {"rank": int, "energy_threshold": number, "singular_values": [number, ...]} | null,
+        "field": {"optimised": {...field figures...}, "baseline": {...field figures...}} | null,
+        "pybullet": {"optimised": {<label>: {...run figures...}}, "baseline": {<label>: {...}}},
+        "hybrid": {"<controller>/<label>": {...run figures...}},
+        "criteria": {"gating": int, "gating_passed": int,
+                     "informational": int, "informational_passed": int}
+      }
+    }
+
+    motion figures: {"eom_residual_max", "eom_residual_rms", "max_abs_torque_nm",
+                     "min_normal_force_n", "max_friction_ratio", "periodicity_error",
+                     "switch_time_error_s", "tracking_rms_rad": [θ1, θ2] | null}
+    field figures:  {"degree": int, "fit_rms_nm": number, "n_pairs": int}
+    run figures:    {"cycles": int, "fell": bool, "fall_time_s": number | null,
+                     "fall_reason": str, "period_s": number | null,
+                     "orbit_rms_fraction": number | null, "duration_s": number | null}
+
+``wall_time_s`` is the last entry of ``history["time_s"]`` when that series is non-decreasing
+(cumulative time), else its sum (per-iteration times).
+
+``validation.xml`` — JUnit XML: a ``<testsuites name=experiment tests failures>`` root, one
+``<testsuite name=group tests failures errors="0" skipped="0">`` per group (with a property
+``gating`` = "true"/"false"), one ``<testcase classname="<experiment>.<group>" name=id>`` per
+criterion holding a ``<system-out>`` line "description: value unit comparison threshold". A
+criterion that failed has a ``<failure message=... type="gating"|"informational">`` child;
+informational failures are reported too (the baseline is expected to fail) but ``type`` tells
+them apart.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from pipeline.field.attractor import FieldOutput
+from pipeline.mocap.motion import HumanMotion
+from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
+from pipeline.reduce.basis import MotionBasis
+from pipeline.report.criteria import Criterion, all_gating_passed
+from pipeline.sim.rollout import Rollout, SimulationOutput
+
+
+def json_value(value: Any) -> Any:
+    """A JSON-safe copy: numpy scalars/arrays → Python, NaN/±inf → None, tuples → lists."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(float(value)) else None
+    if isinstance(value, np.ndarray):
+        return [json_value(v) for v in value.tolist()]
+    if isinstance(value, (list, tuple)):
+        return [json_value(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): json_value(v) for k, v in value.items()}
+    if value is None or isinstance(value, str):
+        return value
+    return str(value)
+
+
+def wall_time_s(history: dict) -> float:
+    """Optimiser wall time from ``history["time_s"]``: last value if cumulative, else the sum; NaN if absent."""
+    t = np.asarray(history.get("time_s", []) if isinstance(history, dict) else [], dtype=float).reshape(-1)
+    if t.size == 0:
+        return float("nan")
+    return float(t[-1]) if np.all(np.diff(t) >= 0) else float(np.sum(t))
+
+
+def _last(history: dict, key: str) -> float:
+    v = np.asarray(history.get(key, []) if isinstance(history, dict) else [], dtype=float).reshape(-1)
+    return float(v[-1]) if v.size else float("nan")
+
+
+def _motion_figures(tr: RobotTrajectory) -> dict:
+    c = tr.checks if isinstance(tr.checks, dict) else {}
+    keys = ("eom_residual_max", "eom_residual_rms", "max_abs_torque_nm", "min_normal_force_n",
+            "max_friction_ratio", "periodicity_error", "switch_time_error_s")
+    out = {k: c.get(k, float("nan")) for k in keys}
+    out["tracking_rms_rad"] = c.get("tracking_rms_rad")
+    return out
+
+
+def run_figures(r: Rollout) -> dict:
+    """The figures of one closed-loop run (see the module docstring)."""
+    return {"cycles": int(r.cycles), "fell": bool(r.fell), "fall_time_s": r.fall_time_s,
+            "fall_reason": r.fall_reason, "period_s": r.period_s,
+            "orbit_rms_fraction": r.orbit_rms_fraction,
+            "duration_s": float(r.t_s[-1] - r.t_s[0]) if len(r.t_s) else float("nan")}
+
+
+def key_figures(human: HumanMotion | None, basis: MotionBasis | None, optimise_output: OptimiseOutput,
+                field_output: FieldOutput | None, simulation_output: SimulationOutput | None,
+                criteria: Sequence[Criterion]) -> dict:
+    """The ``"figures"`` object of ``validation.json`` (JSON-safe)."""
+    opt, base = optimise_output.optimised, optimise_output.baseline
+    figures: dict[str, Any] = {
+        "robot": opt.robot, "method": opt.method,
+        "source": human.source if human is not None else None,
+        "human_period_s": human.period_s if human is not None else None,
+        "reference_period_s": simulation_output.reference_period_s if simulation_output else None,
+        "knots": int(len(opt.t_s)),
+        "optimiser": {"iterations": int(opt.iterations), "converged": bool(opt.converged),
+                      "wall_time_s": wall_time_s(opt.history),
+                      "final_cost": _last(opt.history, "cost"),
+                      "final_constraint_violation": _last(opt.history, "constraint_violation")},
+        "optimised": _motion_figures(opt),
+        "baseline": _motion_figures(base),
+        "svd": None if basis is None else {"rank": int(basis.rank),
+                                            "energy_threshold": basis.energy_threshold,
+                                            "singular_values": basis.singular_values},
+        "field": None if field_output is None else {
+            name: {"degree": int(f.degree), "fit_rms_nm": f.fit_rms_nm, "n_pairs": int(f.n_pairs)}
+            for name, f in (("optimised", field_output.optimised), ("baseline", field_output.baseline))},
+        "pybullet": {"optimised": {}, "baseline": {}},
+        "hybrid": {},
+    }
+    if simulation_output is not None:
+        figures["pybullet"] = {
+            "optimised": {r.label: run_figures(r) for r in simulation_output.optimised},
+            "baseline": {r.label: run_figures(r) for r in simulation_output.baseline}}
+    if field_output is not None:
+        figures["hybrid"] = {f"{r.controller}/{r.label}": run_figures(r) for r in field_output.hybrid_check}
+    gating = [c for c in criteria if c.gating]
+    info = [c for c in criteria if not c.gating]
+    figures["criteria"] = {"gating": len(gating), "gating_passed": sum(c.passed for c in gating),
+                           "informational": len(info), "informational_passed": sum(c.passed for c in info)}
+    return json_value(figures)
+
+
+def criterion_record(c: Criterion) -> dict:
+    """One entry of ``"criteria"`` in ``validation.json``."""
+    return json_value({"id": c.id, "group": c.group, "description": c.description, "value": c.value,
+                       "threshold": c.threshold, "comparison": c.comparison, "unit": c.unit,
+                       "passed": bool(c.passed), "gating": bool(c.gating)})
+
+
+def validation_document(experiment: str, criteria: Sequence[Criterion], figures: dict,
+                        created: str | None = None) -> dict:
+    """The ``validation.json`` object (see the module docstring)."""
+    if created is None:
+        created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return {"experiment": experiment, "created": created, "passed": all_gating_passed(criteria),
+            "criteria": [criterion_record(c) for c in criteria], "figures": json_value(figures)}
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_validation_json(path: Path, experiment: str, criteria: Sequence[Criterion], figures: dict,
+                          created: str | None = None) -> Path:
+    """Write ``validation.json``; strict JSON (no NaN). Returns the path."""
+    doc = validation_document(experiment, criteria, figures, created)
+    atomic_write(Path(path), (json.dumps(doc, indent=2, ensure_ascii=False, allow_nan=False) + "\n").encode())
+    return Path(path)
+
+
+def format_number(value: Any, unit: str = "") -> str:
+    """Human-readable value with its unit: 1.2e-09 N·m, 31 cycles, yes/no, NaN."""
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if value is None:
+        return "NaN"
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(format_number(v) for v in value) + "]" + (f" {unit}" if unit else "")
+    if isinstance(value, (int, np.integer)):
+        text = str(int(value))
+    else:
+        v = float(value)
+        if math.isnan(v):
+            text = "NaN"
+        elif math.isinf(v):
+            text = "inf" if v > 0 else "−inf"
+        elif v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
+            text = f"{v:.3g}"
+        else:
+            text = f"{v:.4g}"
+    return f"{text} {unit}".rstrip() if unit else text
+
+
+def format_threshold(c: Criterion) -> str:
+    """"≤ 1e-06 N·m", "≥ 30 cycles", "in [0.57, 0.63] s", "yes"."""
+    if isinstance(c.threshold, (bool, np.bool_)):
+        return "yes"
+    if c.comparison == "in":
+        return f"in {format_number(tuple(c.threshold), c.unit)}"
+    sign = {"<=": "≤", ">=": "≥"}[c.comparison]
+    return f"{sign} {format_number(c.threshold, c.unit)}"
+
+
+def failure_message(c: Criterion) -> str:
+    """Why a criterion failed, in one line."""
+    if isinstance(c.value, float) and math.isnan(c.value):
+        return f"{c.id}: value is NaN/missing (required {format_threshold(c)})"
+    return f"{c.id}: {format_number(c.value, c.unit)}, required {format_threshold(c)}"
+
+
+def junit_tree(experiment: str, criteria: Sequence[Criterion]) -> ET.ElementTree:
+    """The JUnit XML tree (see the module docstring)."""
+    groups: dict[str, list[Criterion]] = {}
+    for c in criteria:
+        groups.setdefault(c.group, []).append(c)
+    root = ET.Element("testsuites", name=experiment, tests=str(len(criteria)),
+                      failures=str(sum(not c.passed for c in criteria)), errors="0")
+    for group, members in groups.items():
+        suite = ET.SubElement(root, "testsuite", name=group, tests=str(len(members)),
+                              failures=str(sum(not c.passed for c in members)), errors="0", skipped="0")
+        props = ET.SubElement(suite, "properties")
+        ET.SubElement(props, "property", name="gating",
+                      value="true" if all(c.gating for c in members) else "false")
+        for c in members:
+            case = ET.SubElement(suite, "testcase", classname=f"{experiment}.{group}", name=c.id, time="0")
+            if not c.passed:
+                fail = ET.SubElement(case, "failure", message=failure_message(c),
+                                     type="gating" if c.gating else "informational")
+                fail.text = c.description
+            out = ET.SubElement(case, "system-out")
+            out.text = f"{c.description}: {format_number(c.value, c.unit)} {format_threshold(c)}"
+    ET.indent(root)
+    return ET.ElementTree(root)
+
+
+def write_validation_xml(path: Path, experiment: str, criteria: Sequence[Criterion]) -> Path:
+    """Write ``validation.xml`` (JUnit). Returns the path."""
+    tree = junit_tree(experiment, criteria)
+    data = ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True) + b"\n"
+    atomic_write(Path(path), data)
+    return Path(path)

@@ -1,0 +1,362 @@
+"""The engine recomputes exactly what is stale, says why, and never trusts a damaged cache.
+
+A toy pipeline of four tiny numpy stages (import → optimise → clip → report) counts its calls.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rich.console import Console
+
+from pipeline.engine import hashing, runner
+from pipeline.engine.stage import FileManifest, Stage
+from pipeline.engine.store import ArtefactStore
+from pipeline.errors import StageFailure, UnknownNameError
+from pipeline.experiment import Experiment
+
+CALLS: Counter = Counter()
+
+
+@dataclass(frozen=True)
+class Series:
+    x: np.ndarray
+    label: str
+
+
+@dataclass(frozen=True)
+class ImportParams:
+    n: int = 8
+    size: int = 1  # the artefact is n·size float64s
+
+
+@dataclass(frozen=True)
+class SolverParams:
+    max_iterations: int = 30  # changes the work done, not the result
+    tol: float = 1e-6
+
+
+@dataclass(frozen=True)
+class OptimiseParams:
+    solver: SolverParams = field(default_factory=SolverParams)
+    gain: float = 2.0
+    fail: str = ""  # "" | "stage-failure" | "bug"
+
+
+@dataclass(frozen=True)
+class ClipParams:
+    limit: float = 100.0
+
+
+@dataclass(frozen=True)
+class ReportParams:
+    title: str = "toy"
+
+
+def run_import(params, inputs, ctx):
+    CALLS["import"] += 1
+    return Series(np.arange(params.n * params.size, dtype=np.float64), "import")
+
+
+def run_optimise(params, inputs, ctx):
+    CALLS["optimise"] += 1
+    x = inputs["import"].x
+    with ctx.progress("iterating", params.solver.max_iterations) as bar:
+        for i in range(params.solver.max_iterations):
+            bar.advance(violation=1.0 / (i + 1))
+            if params.fail == "stage-failure" and i == 3:
+                raise StageFailure("did not converge", {"iteration": i, "violation": 0.25,
+                                                        "status": "max step reached"})
+    if params.fail == "bug":
+        return 1 / 0
+    ctx.log(f"converged in {params.solver.max_iterations} iterations")
+    return Series(x * params.gain, "optimise")
+
+
+def run_clip(params, inputs, ctx):
+    CALLS["clip"] += 1
+    return Series(np.minimum(inputs["optimise"].x, params.limit), "clip")
+
+
+def run_report(params, inputs, ctx):
+    CALLS["report"] += 1
+    text = f"{params.title}: max {inputs['clip'].x.max():.1f}\n".encode()
+    (ctx.report_dir / "summary.txt").write_bytes(text)
+    return FileManifest({"summary.txt": hashlib.sha256(text).hexdigest()})
+
+
+TOY = (
+    Stage("import", 1, ImportParams, (), Series, run_import),
+    Stage("optimise", 1, OptimiseParams, ("import",), Series, run_optimise),
+    Stage("clip", 1, ClipParams, ("optimise",), Series, run_clip),
+    Stage("report", 1, ReportParams, ("clip",), FileManifest, run_report, sink=True),
+)
+
+
+def experiment(name: str = "toy", **params) -> Experiment:
+    """The toy experiment; ``params`` maps a stage name to its params instance."""
+    return Experiment(name=name, description="toy", path=Path(f"{name}.toml"), params=dict(params))
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("PIPELINE_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PIPELINE_REPORTS_DIR", str(tmp_path / "reports"))
+    CALLS.clear()
+    return ArtefactStore()
+
+
+def go(exp: Experiment, stages=TOY, **kwargs):
+    """Run with fresh call counts; returns (counts, console text, result)."""
+    CALLS.clear()
+    out = io.StringIO()
+    result = runner.run(exp, stages=stages, console=Console(file=out, width=200), **kwargs)
+    return {s.name: CALLS[s.name] for s in stages}, out.getvalue(), result
+
+
+def reasons(exp: Experiment, stages=TOY) -> dict:
+    return {s.stage: s.reasons for s in runner.status(exp, stages)}
+
+
+ALL = {"import": 1, "optimise": 1, "clip": 1, "report": 1}
+NONE = {"import": 0, "optimise": 0, "clip": 0, "report": 0}
+
+
+def test_rerun_with_nothing_changed_recomputes_nothing(cache):
+    counts, text, _ = go(experiment())
+    assert counts == ALL
+    assert "▶ import    running: never run" in text
+    counts, text, result = go(experiment())
+    assert counts == NONE
+    assert "✓ optimise  cached (key " in text
+    assert text.rstrip().endswith("nothing to recompute: all 4 stages cached")
+    assert result.recomputed == ()
+    assert np.array_equal(result.output("clip").x, np.arange(8) * 2.0)
+
+
+def test_a_param_change_reruns_that_stage_and_downstream_only(cache):
+    go(experiment())
+    counts, text, _ = go(experiment(optimise=OptimiseParams(gain=3.0)))
+    assert counts == {"import": 0, "optimise": 1, "clip": 1, "report": 1}
+    assert "running: params changed (gain 2.0→3.0)" in text
+    assert "running: input optimise changed" in text
+
+
+def test_a_rerun_with_identical_output_keeps_downstream_cached(cache):
+    go(experiment())
+    exp = experiment(optimise=OptimiseParams(solver=SolverParams(max_iterations=40)))
+    counts, text, _ = go(exp)
+    assert counts == {"import": 0, "optimise": 1, "clip": 0, "report": 0}
+    assert "running: params changed (solver.max_iterations 30→40)" in text
+
+
+def test_status_names_the_changed_key_and_marks_downstream_pending(cache):
+    assert reasons(experiment()) == {"import": ("never run",), "optimise": ("never run", "input import stale"),
+                                     "clip": ("never run", "input optimise stale"),
+                                     "report": ("never run", "input clip stale")}
+    go(experiment())
+    assert reasons(experiment()) == {"import": (), "optimise": (), "clip": (), "report": ()}
+    exp = experiment(optimise=OptimiseParams(solver=SolverParams(max_iterations=40, tol=1e-7)))
+    st = {s.stage: s for s in runner.status(exp, TOY)}
+    assert st["import"].fresh and not st["optimise"].fresh
+    assert st["optimise"].reasons == ("params changed (solver.max_iterations 30→40, solver.tol 1e-06→1e-07)",)
+    assert st["clip"].reasons == ("input optimise stale",) and st["clip"].cache_key is None
+
+
+def test_changing_a_stage_version_invalidates_it(cache):
+    go(experiment())
+    bumped = TOY[:2] + (dataclasses.replace(TOY[2], version=2),) + TOY[3:]
+    assert reasons(experiment(), bumped)["clip"] == ("stage version changed (1→2)",)
+    counts, _, _ = go(experiment(), bumped)
+    assert counts == {"import": 0, "optimise": 0, "clip": 1, "report": 0}  # same output: report cached
+
+
+def test_changed_package_versions_invalidate_every_stage(cache, monkeypatch):
+    go(experiment())
+    versions = {**hashing.package_versions(), "numpy": "9.9.9"}
+    monkeypatch.setattr(hashing, "package_versions", lambda: dict(versions))
+    expected = f'package versions changed (numpy "{np.__version__}"→"9.9.9")'
+    assert reasons(experiment())["import"] == (expected,)
+    counts, _, _ = go(experiment())
+    assert counts == ALL
+
+
+def test_a_corrupted_artefact_is_detected_reported_and_recomputed(cache):
+    _, _, first = go(experiment(**{"import": ImportParams(n=1000)}))
+    artefact = first.artefacts["optimise"]
+    path = cache.object_path(artefact)
+    data = bytearray(path.read_bytes())
+    at = data.find((np.arange(1000) * 2.0).tobytes()) + 4000
+    data[at] ^= 0x01  # one bit in the middle of the array
+    path.write_bytes(bytes(data))
+
+    exp = experiment(**{"import": ImportParams(n=1000)})
+    assert reasons(exp)["optimise"] == ("artefact corrupt",)
+    counts, text, result = go(exp)
+    assert f"artefact {artefact[:12]} for stage optimise is corrupt: dropped, recomputing" in text
+    assert counts == {"import": 0, "optimise": 1, "clip": 0, "report": 0}
+    assert result.artefacts["optimise"] == artefact  # recomputed to the same content
+    cache.verify(artefact)
+    assert go(exp)[0] == NONE
+
+
+def test_a_missing_artefact_is_recomputed(cache):
+    _, _, first = go(experiment())
+    cache.object_path(first.artefacts["import"]).unlink()
+    assert reasons(experiment())["import"] == ("artefact missing",)
+    assert go(experiment())[0] == {"import": 1, "optimise": 0, "clip": 0, "report": 0}
+
+
+KILLED_WRITER = """
+import sys, time
+from pipeline.engine import codec, runner
+import test_engine_cache as toy
+
+def slow_write(encoded, f):
+    real_write(encoded, f)  # the whole artefact lands in the temp file ...
+    f.flush()
+    print("MID-WRITE", flush=True)
+    time.sleep(60)          # ... and the process dies before it is renamed
+
+real_write, codec.write = codec.write, slow_write
+runner.run(toy.experiment(**{"import": toy.ImportParams(n=1000, size=1000)}), stages=toy.TOY)
+"""
+
+
+def test_a_process_killed_mid_write_leaves_nothing_the_store_would_read(cache, tmp_path):
+    here = Path(__file__).resolve().parent
+    path = [str(here), str(here.parent), os.environ.get("PYTHONPATH", "")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in path if p)}
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_WRITER], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        for line in proc.stdout:
+            if line.strip() == "MID-WRITE":
+                break
+        else:
+            pytest.fail(f"writer ended early: {proc.stderr.read()}")
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+    assert proc.returncode == -signal.SIGKILL
+
+    temps = cache.temp_files()
+    assert len(temps) == 1 and temps[0].stat().st_size > 8_000_000  # the 8 MB artefact, unrenamed
+    assert list(cache.objects.glob("*.npz")) == [] and cache.entries() == []
+
+    exp = experiment(**{"import": ImportParams(n=1000, size=1000)})
+    assert reasons(exp)["import"] == ("never run",)
+    counts, _, _ = go(exp)
+    assert counts == ALL
+    report = cache.clean()
+    assert (report.temp_files, report.objects, report.index_entries) == (1, 0, 0)
+    assert cache.temp_files() == [] and len(cache.entries()) == 4
+
+
+def test_a_stage_failure_caches_nothing_and_leaves_upstream_cached(cache, tmp_path):
+    bad = experiment(optimise=OptimiseParams(fail="stage-failure"))
+    with pytest.raises(StageFailure, match="did not converge"):
+        go(bad)
+    assert dict(CALLS) == {"import": 1, "optimise": 1}
+    assert [e.stage for e in cache.entries()] == ["import"]
+    failure = json.loads((tmp_path / "reports" / "toy" / "failure.json").read_text())
+    assert failure["stage"] == "optimise" and failure["message"] == "did not converge"
+    assert failure["details"] == {"iteration": 3, "violation": 0.25, "status": "max step reached"}
+    assert reasons(experiment())["optimise"] == ("never run",)
+
+    counts, text, _ = go(experiment())
+    assert counts == {"import": 0, "optimise": 1, "clip": 1, "report": 1}
+    assert not (tmp_path / "reports" / "toy" / "failure.json").exists()
+
+
+def test_a_bug_in_a_stage_is_a_stage_failure_with_where_it_was_raised(cache, tmp_path):
+    out = io.StringIO()
+    with pytest.raises(StageFailure, match="ZeroDivisionError: division by zero") as info:
+        runner.run(experiment(optimise=OptimiseParams(fail="bug")), stages=TOY,
+                   console=Console(file=out, width=200))
+    assert info.value.details["exception"] == "ZeroDivisionError"
+    assert info.value.details["raised at"].startswith("test_engine_cache.py:")
+    assert "failure details" in out.getvalue() and "raised at" in out.getvalue()
+    assert "Traceback" in (tmp_path / "reports" / "toy" / "run.log").read_text()
+    assert [e.stage for e in cache.entries()] == ["import"]
+
+
+def test_until_stops_and_force_reruns_only_that_stage_when_its_output_is_unchanged(cache):
+    counts, text, _ = go(experiment(), until="optimise")
+    assert counts == {"import": 1, "optimise": 1, "clip": 0, "report": 0}
+    go(experiment())
+    counts, text, _ = go(experiment(), force=("optimise",))
+    assert counts == {"import": 0, "optimise": 1, "clip": 0, "report": 0}
+    assert "▶ optimise  running: forced" in text
+
+
+def test_unknown_stage_names_list_the_valid_ones(cache):
+    with pytest.raises(UnknownNameError) as info:
+        go(experiment(), force=("optimize",))
+    assert str(info.value) == "unknown stage 'optimize'; valid choices: clip, import, optimise, report"
+
+
+def test_report_files_are_rechecked(cache, tmp_path):
+    go(experiment())
+    summary = tmp_path / "reports" / "toy" / "summary.txt"
+    summary.write_text("edited by hand\n")
+    assert reasons(experiment())["report"] == ("report file summary.txt modified",)
+    summary.unlink()
+    assert reasons(experiment())["report"] == ("report file summary.txt missing",)
+    assert go(experiment())[0] == {"import": 0, "optimise": 0, "clip": 0, "report": 1}
+    assert summary.read_text() == "toy: max 14.0\n"
+
+
+def test_the_context_logs_to_the_run_log(cache, tmp_path):
+    go(experiment())
+    log = (tmp_path / "reports" / "toy" / "run.log").read_text()
+    assert "[optimise] converged in 30 iterations" in log
+    assert "▶ optimise  running: never run" in log
+
+
+def test_clean_removes_unreferenced_objects_and_all_wipes(cache):
+    go(experiment())
+    orphan = cache.put(Series(np.ones(3), "orphan"))
+    assert cache.has_object(orphan)
+    report = cache.clean()
+    assert (report.temp_files, report.objects, report.index_entries) == (0, 1, 0)
+    assert not cache.has_object(orphan) and len(cache.entries()) == 4
+    report = cache.clean(everything=True)
+    assert report.objects == 4 and not cache.root.exists()
+    assert go(experiment())[0] == ALL
+
+
+def test_cli_exit_codes_and_messages(cache, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from pipeline import cli, experiment as experiment_module
+
+    (tmp_path / "exps").mkdir()
+    (tmp_path / "exps" / "toy.toml").write_text('description = "a toy"\n[optimise]\nfail = "stage-failure"\n')
+    monkeypatch.setattr(experiment_module, "experiments_dir", lambda: tmp_path / "exps")
+    monkeypatch.setattr(runner, "registry", lambda: TOY)
+    cli_runner = CliRunner()
+
+    r = cli_runner.invoke(cli.app, ["run", "nope"])
+    assert r.exit_code == 2 and "unknown experiment 'nope'; valid choices: toy" in r.output
+    assert "Traceback" not in r.output
+    r = cli_runner.invoke(cli.app, ["run", "toy"])
+    assert r.exit_code == 1 and "did not converge" in r.output
+    r = cli_runner.invoke(cli.app, ["status", "toy"])
+    assert r.exit_code == 0 and "fresh" in r.output and "never run" in r.output
+    r = cli_runner.invoke(cli.app, ["list"])
+    assert r.exit_code == 0 and "a toy" in r.output and "report (sink)" in r.output
+    r = cli_runner.invoke(cli.app, ["clean", "--all"])
+    assert r.exit_code == 0 and "removed 0 temp files, 1 artefacts" in r.output
