@@ -64,7 +64,7 @@ def _box_inertia(mass: float, a: float, b: float) -> float:
 
 
 def tapdance_robot(name: str, leg_mass: float, head_mass: float, l1: float, l2: float, l3: float,
-                   foot_spacing: float = 0.02) -> TapDanceBody:
+                   foot_spacing: float = 0.03) -> TapDanceBody:
     """A tap-dance robot with the thesis' masses and lengths and our documented choices.
 
     Choices not given by the thesis: the leg is a frame of width ``foot_spacing + 0.03`` m and
