@@ -18,8 +18,8 @@ Constraints (hard, none as penalties):
 
 The stance foot itself is fixed by construction: q is a function of θ with that foot pinned.
 
-Cost: (1/K) Σ_k [w1 ((θ1 − θ1ʰ)/A1)² + w2 ((θ2 − θ2ʰ)/A2)² + wτ (τ/τ_max)²] with A the human's
-amplitudes (so weights are dimensionless).
+Cost: (1/K) Σ_k [w1 ((θ1 − θ1ʰ)/A1)² + w2 ((θ2 − θ2ʰ)/A2)² + wτ (τ/τ_max)²
++ wṫ ((τ_{k+1} − τ_k)/τ_max)²] with A the human's amplitudes (so weights are dimensionless).
 """
 from __future__ import annotations
 
@@ -44,11 +44,14 @@ INF = 1e20
 
 @dataclass(frozen=True)
 class OrbitWeights:
-    """Dimensionless cost weights: θ1 tracking, θ2 tracking, effort."""
+    """Dimensionless cost weights: θ1 tracking, θ2 tracking, effort (τ/τ_max)², and torque rate
+    ((τ_{k+1} − τ_k)/τ_max)² between neighbouring knots of a phase (smooth inputs make the
+    attractor field easier to fit)."""
 
     theta1: float = 1.0
     theta2: float = 0.05
-    effort: float = 1e-3
+    effort: float = 0.1
+    torque_rate: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,17 @@ def build_orbit_problem(robot: RobotModel, grid: HybridGrid, human_theta: np.nda
             g[idx(k, j)] = -2.0 * w / (a * a) / K * human_theta[k, j]
         h[idx(k, TAU)] = 2.0 * weights.effort / limits.torque_limit_nm ** 2 / K
     H = sp.diags(h, format="csc")
+    if weights.torque_rate > 0.0:
+        rr, rc, rv = [], [], []
+        row = 0
+        for p in range(len(grid.sides)):
+            for k in range(int(grid.start[p]), int(grid.end[p])):
+                rr += [row, row]
+                rc += [idx(k + 1, TAU), idx(k, TAU)]
+                rv += [1.0, -1.0]
+                row += 1
+        D = sp.csc_matrix((rv, (rr, rc)), shape=(row, n))
+        H = (H + (2.0 * weights.torque_rate / limits.torque_limit_nm ** 2 / K) * (D.T @ D)).tocsc()
 
     # linear equalities
     er, ec, ev, b, eq_labels = [], [], [], [], []

@@ -38,11 +38,16 @@ class QpProblem:
 
 @dataclass(frozen=True)
 class QpSettings:
-    """ProxQP tolerances: eps_abs (absolute primal/dual residual), eps_rel, max_iter."""
+    """ProxQP tolerances: eps_abs (absolute primal/dual residual and duality gap), eps_rel, max_iter.
+
+    The duality gap is checked too: without it ProxQP may stop with an inequality's multiplier
+    non-zero while the constraint is still 1e-6 away from active (seen on a two-variable box QP).
+    """
 
     eps_abs: float = 1e-10
     eps_rel: float = 0.0
     max_iter: int = 10_000
+    check_duality_gap: bool = True
 
 
 @dataclass(frozen=True)
@@ -72,7 +77,11 @@ def residuals(problem: QpProblem, x: np.ndarray, y: np.ndarray, z: np.ndarray) -
     eq = problem.A @ x - problem.b if problem.A.shape[0] else np.zeros(0)
     cx = problem.C @ x if problem.C.shape[0] else np.zeros(0)
     ineq = np.maximum(cx - problem.u, problem.l - cx) if cx.size else np.zeros(0)
-    primal = max([0.0] + [float(np.max(np.abs(eq)))] * bool(eq.size) + [float(np.max(ineq))] * bool(ineq.size))
+    primal = 0.0
+    if eq.size:
+        primal = max(primal, float(np.max(np.abs(eq))))
+    if ineq.size:
+        primal = max(primal, float(np.max(ineq)))
     dual_vec = problem.H @ x + problem.g
     if problem.A.shape[0]:
         dual_vec = dual_vec + problem.A.T @ y
@@ -89,6 +98,9 @@ def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
     qp.settings.eps_abs = settings.eps_abs
     qp.settings.eps_rel = settings.eps_rel
     qp.settings.max_iter = settings.max_iter
+    qp.settings.check_duality_gap = settings.check_duality_gap
+    qp.settings.eps_duality_gap_abs = settings.eps_abs
+    qp.settings.eps_duality_gap_rel = 0.0
     qp.settings.verbose = False
     if warm_start is not None:
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START

@@ -136,7 +136,9 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             raise SqpFailure(f"SQP iteration {it}: iterate is not finite", {"iteration": it})
         c, jc = nlp.constraints(x)
         viol = nlp.max_violation(x)
-        step_norm = float(np.max(np.abs(alpha * step) / nlp.variable_scale))
+        # convergence is judged on the full QP step, not the line-search-shortened one: a short
+        # step after a failed merit decrease must not pass for a small one
+        step_norm = float(np.max(np.abs(step) / nlp.variable_scale))
         row = SqpIteration(it, nlp.cost(x), viol, alpha, step_norm, sol.iterations,
                            sol.primal_residual, sol.dual_residual, time.perf_counter() - t0)
         rows.append(row)

@@ -1,0 +1,118 @@
+"""Stage ``optimise``: the human cycle → a hybrid periodic orbit the robot can perform (SQP)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from pipeline.engine.stage import Stage, StageContext
+from pipeline.errors import ParamError, UnknownNameError
+from pipeline.mocap.motion import HumanMotion
+from pipeline.optimise import orbit
+from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
+from pipeline.optimise.qp import QpSettings
+from pipeline.optimise.sqp import SqpSettings
+from pipeline.optimise.trajectory import OptimiseOutput
+from pipeline.reduce.basis import MotionBasis
+from pipeline.robots.model import load_robot
+from pipeline.robots.registry import robot_names
+
+METHODS = ("sqp",)
+
+
+@dataclass(frozen=True)
+class OptimiseParams:
+    """Parameters of the conversion.
+
+    Attributes:
+        robot: target robot (a file stem in ``assets/robots``).
+        method: conversion method; "sqp" (the thesis' gradient methods are added as they land).
+        samples_per_cycle: knots' intervals per cycle; 0 uses the import's N.
+        min_normal_force_n: f_min [N], the stance foot's smallest allowed normal force.
+        friction_mu: floor friction coefficient μ the tangential force must respect.
+        torque_limit_nm: |τ| bound [N·m]; 0 takes the robot's (the thesis' 1.5 N·m).
+        weight_theta1, weight_theta2: tracking weights (dimensionless, per squared amplitude).
+        weight_effort: effort weight on (τ/τ_max)². Default 0.1: lower values make the reduced
+            Hessian ill-conditioned and the SQP slow (measured at N = 200: 0.1 → 7 iterations, 0.01 → 23).
+        use_reduced_coordinates: keep the angles in the ``reduce`` stage's subspace (needs
+            ``[reduce] variables = "angles"``).
+        max_iterations, constraint_tolerance, step_tolerance: SQP settings (see ``SqpSettings``).
+        qp_eps_abs: ProxQP absolute tolerance.
+    """
+
+    robot: str = "tapdance_small"
+    method: str = "sqp"
+    samples_per_cycle: int = 0
+    min_normal_force_n: float = 1.0
+    friction_mu: float = 0.8
+    torque_limit_nm: float = 0.0
+    weight_theta1: float = 1.0
+    weight_theta2: float = 0.05
+    weight_effort: float = 0.1
+    use_reduced_coordinates: bool = False
+    max_iterations: int = 30
+    constraint_tolerance: float = 1e-8
+    step_tolerance: float = 1e-4
+    qp_eps_abs: float = 1e-10
+
+    def __post_init__(self) -> None:
+        if self.robot not in robot_names():
+            raise UnknownNameError("robot", self.robot, robot_names())
+        if self.method not in METHODS:
+            raise UnknownNameError("optimise method", self.method, METHODS)
+        checks = [
+            ("samples_per_cycle", self.samples_per_cycle == 0 or self.samples_per_cycle >= 10, "0 or ≥ 10"),
+            ("min_normal_force_n", self.min_normal_force_n >= 0.0, "≥ 0 N"),
+            ("friction_mu", self.friction_mu > 0.0, "> 0"),
+            ("torque_limit_nm", self.torque_limit_nm >= 0.0, "≥ 0 (0: the robot's)"),
+            ("weight_theta1", self.weight_theta1 > 0.0, "> 0"),
+            ("weight_theta2", self.weight_theta2 >= 0.0, "≥ 0"),
+            ("weight_effort", self.weight_effort > 0.0, "> 0"),
+            ("max_iterations", self.max_iterations >= 1, "≥ 1"),
+            ("constraint_tolerance", 0.0 < self.constraint_tolerance < 1.0, "in (0, 1)"),
+            ("step_tolerance", self.step_tolerance > 0.0, "> 0"),
+            ("qp_eps_abs", 0.0 < self.qp_eps_abs < 1e-3, "in (0, 1e-3)"),
+        ]
+        for key, ok, rule in checks:
+            if not ok:
+                raise ParamError(f"[optimise] {key} = {getattr(self, key)!r}: must be {rule}")
+
+
+def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
+    human: HumanMotion = inputs["import"]
+    basis: MotionBasis = inputs["reduce"]
+    robot = load_robot(params.robot)
+    limits = OrbitLimits(torque_limit_nm=params.torque_limit_nm or robot.torque_limit_nm,
+                         min_normal_force_n=params.min_normal_force_n,
+                         friction_mu=params.friction_mu, head_limits_rad=robot.head_limits_rad)
+    weights = OrbitWeights(theta1=params.weight_theta1, theta2=params.weight_theta2,
+                           effort=params.weight_effort)
+    subspace = None
+    if params.use_reduced_coordinates:
+        if basis.variables != ("theta1", "theta2"):
+            raise ParamError("[optimise] use_reduced_coordinates needs [reduce] variables = \"angles\"")
+        subspace = (basis.basis, basis.mean)
+    problem = orbit.build(robot, human, limits, weights, samples=params.samples_per_cycle or None,
+                          subspace=subspace)
+    baseline = orbit.human_baseline(problem)
+    settings = SqpSettings(max_iterations=params.max_iterations,
+                           constraint_tolerance=params.constraint_tolerance,
+                           step_tolerance=params.step_tolerance, qp=QpSettings(eps_abs=params.qp_eps_abs))
+    with ctx.progress(f"SQP {robot.name}, {problem.grid.knots} knots", total=params.max_iterations) as bar:
+        def progress(it):
+            if it.iteration > 0:
+                bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4f}")
+        result = orbit.solve_orbit(problem, settings, progress)
+    c = result.checks
+    ctx.log(f"optimise: {'converged' if result.converged else 'NOT converged'} in {result.iterations} "
+            f"iterations ({result.history['time_s'][-1]:.2f} s), EoM residual {c['eom_residual_max']:.1e}, "
+            f"periodicity {c['periodicity_error']:.1e}, |τ| ≤ {c['max_abs_torque_nm']:.3f} N·m, "
+            f"min λn {c['min_normal_force_n']:.2f} N, friction ratio {c['max_friction_ratio']:.3f}, "
+            f"tracking RMS θ1 {np.degrees(c['tracking_rms_rad'][0]):.2f}°, θ2 {np.degrees(c['tracking_rms_rad'][1]):.2f}°; "
+            f"baseline EoM residual {baseline.checks['eom_residual_max']:.2f}")
+    return OptimiseOutput(optimised=result, baseline=baseline)
+
+
+STAGE = Stage(name="optimise", version=1, params=OptimiseParams, inputs=("import", "reduce"),
+              output=OptimiseOutput, run=run)

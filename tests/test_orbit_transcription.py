@@ -1,0 +1,174 @@
+"""The orbit transcription and its SQP solve on a small synthetic human cycle (N = 30).
+
+The human rocks sinusoidally, θ1 = 0.077 sin(2πt/T), θ2 = −0.09 sin(2πt/T), T = 1.27 s (about the
+±4.4° and 1.27 s cycle of the recorded clips), so its switches are at t = 0 (left → right, θ1 rises
+through 0) and T/2.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.mocap.motion import MARKERS, HumanMotion
+from pipeline.optimise import orbit
+from pipeline.optimise.orbit_transcription import NVAR, OrbitLimits, OrbitWeights
+from pipeline.optimise.sqp import SqpSettings
+from pipeline.robots.model import load_robot
+from pipeline.robots.tapdance_urdf import BODIES
+
+PERIOD = 1.27
+SAMPLES = 30
+AMPLITUDE = np.array([0.077, -0.09])
+OMEGA = 2 * np.pi / PERIOD
+
+
+def sinusoid(t, derivative=0):
+    """θ^(d)(t) of the synthetic human, (len(t), 2)."""
+    t = np.asarray(t, dtype=float)[:, None]
+    return AMPLITUDE * OMEGA ** derivative * np.sin(OMEGA * t + derivative * np.pi / 2)
+
+
+def human_markers(theta):
+    """Head top, belly and toes of the human two-link body for angles θ (F, 2), stance toe on the
+    floor at ±w/2; world (x, y, z) with y = 0 [m]."""
+    b = BODIES["human_2link"]
+    w2, leg, upper = b.foot_spacing_m / 2, b.leg_length_m, 2 * b.head_com_m + 0.2
+    out = np.zeros((theta.shape[0], len(MARKERS), 3))
+    for f, (t1, t2) in enumerate(theta):
+        side = 1.0 if t1 >= 0 else -1.0
+        c, s = np.cos(t1), np.sin(t1)
+        rot = lambda x, z: np.array([c * x + s * z, -s * x + c * z])
+        base = np.array([side * w2, 0.0]) - rot(side * w2, 0.0)   # leg frame origin, stance toe pinned
+        belly = base + rot(0.0, leg)
+        head = belly + upper * np.array([np.sin(t1 + t2), np.cos(t1 + t2)])
+        for m, p in zip(MARKERS, (head, belly, base + rot(w2, 0.0), base + rot(-w2, 0.0))):
+            out[f, MARKERS.index(m)] = (p[0], 0.0, p[1])
+    return out
+
+
+def synthetic_human() -> HumanMotion:
+    t = np.arange(SAMPLES) * PERIOD / SAMPLES
+    frames_t = np.linspace(0.0, PERIOD, 41)
+    frames_theta = sinusoid(frames_t)
+    markers = human_markers(frames_theta)
+    fourier_sin = np.zeros((2, 2))
+    fourier_sin[1] = AMPLITUDE
+    theta = sinusoid(t)
+    return HumanMotion(
+        source="synthetic/rocking.txt", period_s=PERIOD, t_s=t, theta_rad=theta,
+        theta_dot_rad_s=sinusoid(t, 1), theta_ddot_rad_s2=sinusoid(t, 2),
+        stance=np.where(theta[:, 0] >= 0, 1, -1).astype(np.int8),
+        switch_times_s=np.array([0.0, PERIOD / 2]), fourier_cos=np.zeros((2, 2)),
+        fourier_sin=fourier_sin, frame_t_s=frames_t, frame_theta_rad=frames_theta,
+        frame_markers_m=markers, frame_toe_height_m=markers[:, 2:4, 2].copy(), stance_agreement=1.0,
+        human_torque_nm=np.zeros(SAMPLES))
+
+
+@pytest.fixture(scope="module")
+def problem():
+    robot = load_robot("tapdance_small")
+    limits = OrbitLimits(torque_limit_nm=1.5, min_normal_force_n=1.0, friction_mu=0.8,
+                         head_limits_rad=robot.head_limits_rad)
+    return orbit.build(robot, synthetic_human(), limits, OrbitWeights())
+
+
+@pytest.fixture(scope="module")
+def solved(problem):
+    iterations = []
+    result = orbit.solve_orbit(problem, SqpSettings(), iterations.append)
+    return result, iterations
+
+
+def test_synthetic_human_fourier_series_reproduces_its_samples():
+    human = synthetic_human()
+    for d, field in enumerate((human.theta_rad, human.theta_dot_rad_s, human.theta_ddot_rad_s2)):
+        np.testing.assert_allclose(human.evaluate(human.t_s, d), field, atol=1e-13)
+    np.testing.assert_allclose(human.frame_toe_height_m.min(axis=1), 0.0, atol=1e-15)  # stance toe down
+
+
+def test_grid_puts_the_switches_at_the_human_instants_and_shares_intervals_equally(problem):
+    g = problem.grid
+    assert g.knots == SAMPLES + 2
+    np.testing.assert_array_equal(g.intervals, [15, 15])
+    np.testing.assert_allclose(g.dt, PERIOD / SAMPLES, rtol=1e-15)
+    np.testing.assert_allclose(g.switch_times_s, [0.0, PERIOD / 2], atol=1e-15)
+    np.testing.assert_array_equal(problem.human_theta[g.start, 0], 0.0)
+    np.testing.assert_array_equal(problem.human_theta[g.end, 0], 0.0)
+    np.testing.assert_allclose(problem.human_amplitude, np.abs(AMPLITUDE), rtol=2e-2)
+
+
+def test_constraint_jacobian_equals_central_differences_at_a_seeded_point(problem):
+    program, layout = orbit.nlp(problem)
+    rng = np.random.default_rng(7)
+    x = program.x0 + 0.05 * program.variable_scale * rng.standard_normal(program.n)
+    c, jac = program.constraints(x)
+    jac = jac.toarray()
+    assert jac.shape == (c.size, program.n) == (4 * layout.knots + 4, NVAR * layout.knots)
+    h = 1e-6 * program.variable_scale
+    numeric = np.empty_like(jac)
+    for j in range(program.n):
+        dx = np.zeros(program.n)
+        dx[j] = h[j]
+        numeric[:, j] = (program.constraints(x + dx)[0] - program.constraints(x - dx)[0]) / (2 * h[j])
+    err = np.abs(jac - numeric)
+    scale = np.maximum(1.0, np.abs(numeric))
+    assert float(np.max(err / scale)) <= 1e-5
+    # the declared sparsity pattern holds every nonzero derivative
+    assert float(np.max(np.abs(numeric[jac == 0.0]))) <= 1e-6
+
+
+def test_linear_constraints_integrate_constant_jerk_exactly(problem):
+    """θ̈ piecewise linear ⇒ θ cubic: a cubic sampled on the grid satisfies the integration rows."""
+    program, layout = orbit.nlp(problem)
+    g = problem.grid
+    y = np.zeros((g.knots, NVAR))
+    coeff = np.array([[0.01, -0.2, 0.5, 1.3], [-0.03, 0.1, -0.7, 0.4]])   # θ = a + b t + c t² + d t³
+    for p in range(2):
+        for k in range(int(g.start[p]), int(g.end[p]) + 1):
+            t = g.t_s[k]
+            for i in range(2):
+                a, b, c2, d = coeff[i]
+                y[k, i] = a + b * t + c2 * t * t + d * t ** 3
+                y[k, 2 + i] = b + 2 * c2 * t + 3 * d * t * t
+                y[k, 4 + i] = 2 * c2 + 6 * d * t
+    rows = [i for i, name in enumerate(program.eq_labels) if name.startswith("integrate")]
+    assert len(rows) == 4 * SAMPLES
+    residual = (program.A @ y.reshape(-1) - program.b)[rows]
+    assert float(np.max(np.abs(residual))) <= 1e-13
+
+
+def test_sqp_converges_in_a_few_iterations(solved):
+    result, iterations = solved
+    assert result.converged
+    assert result.iterations == len(iterations) - 1 == len(result.history["cost"]) - 1
+    assert 1 <= result.iterations <= SqpSettings().max_iterations
+    assert result.history["constraint_violation"][-1] <= SqpSettings().constraint_tolerance
+
+
+def test_solved_orbit_passes_the_independent_checks(problem, solved):
+    result, _ = solved
+    c = result.checks
+    assert c["eom_residual_max"] <= 1e-6
+    assert c["periodicity_error"] <= 1e-6
+    assert c["min_normal_force_n"] >= problem.limits.min_normal_force_n
+    assert c["max_abs_torque_nm"] <= problem.limits.torque_limit_nm
+    assert c["max_friction_ratio"] <= problem.limits.friction_mu
+    assert c["switch_time_error_s"] == 0.0
+    assert c["stance_foot_drift_m"] <= 1e-12
+    assert c["joint_limit_violation_rad"] == 0.0
+    assert c["min_impact_normal_impulse_ns"] > 0.0
+    # touchdown knots sit on the floor (θ1 = 0): the swing foot's height there is round-off
+    assert c["swing_clearance_min_m"] >= -1e-9
+    np.testing.assert_allclose(result.eom_residual, 0.0, atol=1e-6)
+
+
+def test_solved_orbit_tracks_the_human_rocking(solved):
+    result, _ = solved
+    rms = np.array(result.checks["tracking_rms_rad"])
+    assert rms[0] <= 0.2 * AMPLITUDE[0] and rms[1] <= np.abs(AMPLITUDE[1])
+
+
+def test_human_baseline_violates_the_equations_of_motion(problem):
+    base = orbit.human_baseline(problem)
+    assert base.checks["eom_residual_max"] > 1e-2
+    assert not base.converged and base.iterations == 0

@@ -1,0 +1,204 @@
+"""The ProxSuite QP wrapper and the generic SQP on small problems solved by hand."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from pipeline.errors import StageFailure
+from pipeline.optimise.nlp import NonlinearProgram
+from pipeline.optimise.qp import QpFailure, QpProblem, QpSettings, residuals, solve_qp
+from pipeline.optimise.sqp import SqpSettings, solve_sqp
+
+
+def csc(rows):
+    return sp.csc_matrix(np.atleast_2d(np.asarray(rows, dtype=float)))
+
+
+def projection_qp():
+    """min ½|x − c|², c = (3, 0.5, −2), s.t. x0 + x1 + x2 = 0.6 and −1 ≤ x ≤ 1.5.
+
+    KKT by hand (H x + g + Aᵀy + Cᵀz = 0, z > 0 at an upper bound, < 0 at a lower one): x_i =
+    clip(c_i − y); with x0 at 1.5, x2 at −1 and x1 free, 1.5 + (0.5 − y) − 1 = 0.6 gives y = 0.4,
+    x1 = 0.1; then z0 = c0 − y − 1.5 = 1.1 > 0, z2 = c2 − y + 1 = −1.4 < 0, z1 = 0.
+    """
+    c = np.array([3.0, 0.5, -2.0])
+    problem = QpProblem(H=sp.identity(3, format="csc"), g=-c, A=csc([[1, 1, 1]]), b=np.array([0.6]),
+                        C=sp.identity(3, format="csc"), l=-np.ones(3), u=1.5 * np.ones(3))
+    return problem, np.array([1.5, 0.1, -1.0]), np.array([0.4]), np.array([1.1, 0.0, -1.4])
+
+
+def test_solve_qp_finds_the_hand_computed_projection_with_its_multipliers():
+    problem, x_star, y_star, z_star = projection_qp()
+    sol = solve_qp(problem)
+    assert sol.status == "PROXQP_SOLVED"
+    np.testing.assert_allclose(sol.x, x_star, atol=1e-9)
+    np.testing.assert_allclose(sol.y, y_star, atol=1e-8)
+    np.testing.assert_allclose(sol.z, z_star, atol=1e-8)
+    # the residuals are recomputed from (x, y, z), and they agree with a computation here
+    primal, dual = residuals(problem, sol.x, sol.y, sol.z)
+    assert (sol.primal_residual, sol.dual_residual) == (primal, dual)
+    assert sol.primal_residual <= 1e-9 and sol.dual_residual <= 1e-9
+    here_primal = max(abs(float(sol.x.sum() - 0.6)), float(np.max(np.maximum(sol.x - 1.5, -1.0 - sol.x))))
+    here_dual = float(np.max(np.abs(sol.x - np.array([3.0, 0.5, -2.0]) + sol.y[0] + sol.z)))
+    assert here_primal <= 1e-9 and here_dual <= 1e-9
+    assert sol.iterations >= 1
+
+
+def test_solve_qp_residuals_are_measured_not_reported():
+    problem, x_star, y_star, z_star = projection_qp()
+    primal, dual = residuals(problem, x_star, y_star, z_star)
+    assert primal == pytest.approx(0.0, abs=1e-15) and dual == pytest.approx(0.0, abs=1e-15)
+    primal, dual = residuals(problem, x_star + np.array([0.0, 0.1, 0.0]), y_star, z_star)
+    assert primal == pytest.approx(0.1, abs=1e-15) and dual == pytest.approx(0.1, abs=1e-15)
+
+
+def test_solve_qp_accepts_a_qp_without_inequality_rows():
+    """min ½|x − (3, 0)|² s.t. x0 + x1 = 1: x = (3 − y, −y) with 3 − 2y = 1, so y = 1, x = (2, −1)."""
+    problem = QpProblem(H=sp.identity(2, format="csc"), g=np.array([-3.0, 0.0]), A=csc([[1, 1]]),
+                        b=np.array([1.0]), C=sp.csc_matrix((0, 2)), l=np.zeros(0), u=np.zeros(0))
+    sol = solve_qp(problem)
+    np.testing.assert_allclose(sol.x, [2.0, -1.0], atol=1e-9)
+    np.testing.assert_allclose(sol.y, [1.0], atol=1e-9)
+
+
+def test_solve_qp_accepts_a_qp_without_equality_rows():
+    """min ½|x − (3, 0)|² s.t. −1 ≤ x ≤ 1: x = (1, 0), z = (2, 0)."""
+    problem = QpProblem(H=sp.identity(2, format="csc"), g=np.array([-3.0, 0.0]), A=sp.csc_matrix((0, 2)),
+                        b=np.zeros(0), C=sp.identity(2, format="csc"), l=-np.ones(2), u=np.ones(2))
+    sol = solve_qp(problem)
+    np.testing.assert_allclose(sol.x, [1.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(sol.z, [2.0, 0.0], atol=1e-9)
+
+
+def test_solve_qp_warm_started_from_the_answer_returns_it():
+    problem, x_star, y_star, z_star = projection_qp()
+    sol = solve_qp(problem, warm_start=(x_star, y_star, z_star))
+    np.testing.assert_allclose(sol.x, x_star, atol=1e-9)
+
+
+def test_infeasible_qp_raises_qp_failure_carrying_the_problem_and_a_status():
+    # x0 = 2 contradicts 0 ≤ x0 ≤ 1
+    problem = QpProblem(H=sp.identity(2, format="csc"), g=np.zeros(2), A=csc([[1, 0]]), b=np.array([2.0]),
+                        C=sp.identity(2, format="csc"), l=np.zeros(2), u=np.ones(2))
+    with pytest.raises(QpFailure) as info:
+        solve_qp(problem, QpSettings(max_iter=2000))
+    err = info.value
+    assert isinstance(err, StageFailure)
+    assert err.problem is problem
+    assert err.solution.status == "PROXQP_PRIMAL_INFEASIBLE"
+    assert err.details["qp_status"] == err.solution.status
+    assert err.solution.status in str(err)
+    assert err.details["primal_residual"] > 0.1     # at least part of the contradiction remains
+
+
+def nlp(x0, H, g, constraints, n_nl, A=None, b=None, C=None, l=None, u=None):
+    n = len(x0)
+    A = A if A is not None else sp.csc_matrix((0, n))
+    C = C if C is not None else sp.csc_matrix((0, n))
+    return NonlinearProgram(
+        x0=np.asarray(x0, dtype=float), H=sp.csc_matrix(H), g=np.asarray(g, dtype=float),
+        A=A, b=np.zeros(0) if b is None else np.asarray(b, dtype=float),
+        eq_labels=tuple(f"lin{i}" for i in range(A.shape[0])), C=C,
+        l=np.zeros(0) if l is None else np.asarray(l, dtype=float),
+        u=np.zeros(0) if u is None else np.asarray(u, dtype=float),
+        ineq_labels=tuple(f"ineq{i}" for i in range(C.shape[0])), constraints=constraints,
+        nl_labels=tuple(f"nl{i}" for i in range(n_nl)), variable_scale=np.ones(n))
+
+
+# An inactive box −10 ≤ x ≤ 10: solve_qp cannot yet take a QP without inequality rows (see
+# test_solve_qp_accepts_a_qp_without_inequality_rows), so the parabola problems carry one.
+LOOSE_BOX = dict(C=sp.identity(2, format="csc"), l=-10 * np.ones(2), u=10 * np.ones(2))
+# QP tolerance well below the constraint tolerance: a QP solved only to 1e-10 can leave the
+# linearised constraint 1e-10 off while c(x) is already 1e-13, and the step then fails the line
+# search (see test_sqp_does_not_declare_convergence_after_a_failed_line_search).
+TIGHT = SqpSettings(max_iterations=200, constraint_tolerance=1e-10, step_tolerance=1e-8,
+                    qp=QpSettings(eps_abs=1e-12))
+
+
+def parabola_program():
+    """min ½|x|² s.t. x0² + x1 − 1 = 0 from x = (1, 1)."""
+    def constraints(x):
+        return np.array([x[0] ** 2 + x[1] - 1.0]), sp.csc_matrix(np.array([[2 * x[0], 1.0]]))
+
+    return nlp([1.0, 1.0], np.eye(2), np.zeros(2), constraints, 1, **LOOSE_BOX)
+
+
+def test_sqp_minimises_the_norm_on_a_parabola_to_the_hand_kkt_point():
+    """min ½|x|² s.t. x0² + x1 − 1 = 0. Stationarity x0 (1 + 2ν) = 0, x1 + ν = 0: besides (0, 1)
+    (cost ½) there is ν = −½, x = (1/√2, ½) with cost 3/8, the minimiser reached from x0 > 0."""
+    program = parabola_program()
+    result = solve_sqp(program, TIGHT)
+    assert result.converged, result.message
+    assert result.iterations >= 2
+    assert result.iterations == len(result.history["cost"]) - 1
+    np.testing.assert_array_equal(result.history["iteration"], np.arange(result.iterations + 1))
+    assert program.max_violation(result.x) <= 1e-8
+    np.testing.assert_allclose(result.x, [1 / np.sqrt(2), 0.5], atol=1e-7)
+    assert program.cost(result.x) == pytest.approx(3 / 8, abs=1e-12)
+    # the QP's equality multiplier at the last step is the KKT multiplier ν = −½
+    assert result.equality_duals[0] == pytest.approx(-0.5, abs=1e-6)
+
+
+def test_sqp_takes_full_steps_to_convergence_on_the_parabola():
+    result = solve_sqp(parabola_program(), TIGHT)
+    np.testing.assert_array_equal(result.history["step_length"][1:], 1.0)
+
+
+def test_sqp_does_not_declare_convergence_after_a_failed_line_search():
+    """With ProxQP at its default 1e-10 the last warm-started QP leaves its linearised constraint
+    7e-11 off, the step raises the merit and the line search ends at min_step; the convergence
+    test must judge the full QP step Δ (``step_norm``), not the shortened α·Δ."""
+    settings = SqpSettings(max_iterations=200, constraint_tolerance=1e-10, step_tolerance=1e-10)
+    result = solve_sqp(parabola_program(), settings)
+    h = result.history
+    assert not result.converged or h["step_norm"][-1] <= settings.step_tolerance
+
+
+def test_sqp_converges_with_the_default_settings_on_the_parabola():
+    program = parabola_program()
+    settings = SqpSettings(max_iterations=100)
+    result = solve_sqp(program, settings)
+    assert result.converged
+    assert program.max_violation(result.x) <= settings.constraint_tolerance
+    np.testing.assert_allclose(result.x, [1 / np.sqrt(2), 0.5], atol=1e-4)
+
+
+def test_sqp_finds_the_hand_kkt_point_with_an_active_inequality_and_a_linear_equality():
+    """min ½|x − (2, 0, 1)|² s.t. x0² − x1 = 0, x0 + x2 = 1, x0 ≤ 0.5.
+
+    Without the bound the minimiser on the parabola has 2x0³ + x0 − 2 = 0, x0 ≈ 0.835 (and the
+    equality just fixes x2), so the bound is active: x = (0.5, 0.25, 0.5). KKT
+    (∇f + ν ∇c + y ∇(x0 + x2) + z e0 = 0): x1: 0.25 − ν = 0 → ν = 0.25; x2: −0.5 + y = 0 → y = 0.5;
+    x0: −1.5 + 0.25 + 0.5 + z = 0 → z = 0.75 > 0 (upper bound active, strictly).
+    """
+    target = np.array([2.0, 0.0, 1.0])
+
+    def constraints(x):
+        return np.array([x[0] ** 2 - x[1]]), sp.csc_matrix(np.array([[2 * x[0], -1.0, 0.0]]))
+
+    program = nlp([0.0, 0.0, 0.0], np.eye(3), -target, constraints, 1,
+                  A=csc([[1, 0, 1]]), b=[1.0], C=csc([[1, 0, 0]]), l=[-1e20], u=[0.5])
+    calls = []
+    result = solve_sqp(program, TIGHT, callback=calls.append)
+    assert result.converged, result.message
+    assert len(calls) == result.iterations + 1 and calls[-1].iteration == result.iterations
+    assert program.max_violation(result.x) <= 1e-8
+    np.testing.assert_allclose(result.x, [0.5, 0.25, 0.5], atol=1e-7)
+    # multipliers: linear equality first, then the nonlinear one (the QP's stacking)
+    np.testing.assert_allclose(result.equality_duals, [0.5, 0.25], atol=1e-6)
+
+
+def test_sqp_reports_a_qp_failure_with_the_iteration_and_the_worst_constraints():
+    from pipeline.optimise.sqp import SqpFailure
+
+    def constraints(x):
+        return np.array([x[0] - 2.0]), sp.csc_matrix(np.array([[1.0, 0.0]]))
+
+    program = nlp([0.0, 0.0], np.eye(2), np.zeros(2), constraints, 1,
+                  C=sp.identity(2, format="csc"), l=np.zeros(2), u=np.ones(2))
+    with pytest.raises(SqpFailure) as info:
+        solve_sqp(program, SqpSettings(qp=QpSettings(max_iter=2000)))
+    assert info.value.details["iteration"] == 1
+    assert info.value.details["worst_constraints"][0][0] == "nl0"
+    assert info.value.details["constraint_violation"] == pytest.approx(2.0)
