@@ -35,6 +35,8 @@ class OptimiseParams:
         weight_theta1, weight_theta2: tracking weights (dimensionless, per squared amplitude).
         weight_effort: effort weight on (τ/τ_max)². Default 0.1: lower values make the reduced
             Hessian ill-conditioned and the SQP slow (measured at N = 200: 0.1 → 7 iterations, 0.01 → 23).
+        weight_torque_rate: weight on ((τ_{k+1} − τ_k)/τ_max)². Default 10: a smooth input is what the
+            polynomial field can reproduce (at 0 the optimal torque changes sign many times a cycle).
         use_reduced_coordinates: keep the angles in the ``reduce`` stage's subspace (needs
             ``[reduce] variables = "angles"``).
         max_iterations, constraint_tolerance, step_tolerance: SQP settings (see ``SqpSettings``).
@@ -50,6 +52,7 @@ class OptimiseParams:
     weight_theta1: float = 1.0
     weight_theta2: float = 0.05
     weight_effort: float = 0.1
+    weight_torque_rate: float = 10.0
     use_reduced_coordinates: bool = False
     max_iterations: int = 30
     constraint_tolerance: float = 1e-8
@@ -69,6 +72,7 @@ class OptimiseParams:
             ("weight_theta1", self.weight_theta1 > 0.0, "> 0"),
             ("weight_theta2", self.weight_theta2 >= 0.0, "≥ 0"),
             ("weight_effort", self.weight_effort > 0.0, "> 0"),
+            ("weight_torque_rate", self.weight_torque_rate >= 0.0, "≥ 0"),
             ("max_iterations", self.max_iterations >= 1, "≥ 1"),
             ("constraint_tolerance", 0.0 < self.constraint_tolerance < 1.0, "in (0, 1)"),
             ("step_tolerance", self.step_tolerance > 0.0, "> 0"),
@@ -87,7 +91,7 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
                          min_normal_force_n=params.min_normal_force_n,
                          friction_mu=params.friction_mu, head_limits_rad=robot.head_limits_rad)
     weights = OrbitWeights(theta1=params.weight_theta1, theta2=params.weight_theta2,
-                           effort=params.weight_effort)
+                           effort=params.weight_effort, torque_rate=params.weight_torque_rate)
     subspace = None
     if params.use_reduced_coordinates:
         if basis.variables != ("theta1", "theta2"):

@@ -64,16 +64,18 @@ def _box_inertia(mass: float, a: float, b: float) -> float:
 
 
 def tapdance_robot(name: str, leg_mass: float, head_mass: float, l1: float, l2: float, l3: float,
-                   foot_spacing: float = 0.03) -> TapDanceBody:
+                   foot_spacing: float = 0.05) -> TapDanceBody:
     """A tap-dance robot with the thesis' masses and lengths and our documented choices.
 
     Choices not given by the thesis: the leg is a frame of width ``foot_spacing + 0.03`` m and
     height l1 (inertia of a uniform box of that size about its CoM); the head is a 0.07 m cube-like
     mass (uniform box inertia); head joint damping 0.005 N·m·s/rad (a small geared hobby servo);
-    feet 0.03 m apart: gravity's restoring acceleration about the stance foot grows with the
-    spacing, and at 0.03 m the rocking at the human's ±4.4° and 1.27 s cycle needs little head
-    torque (measured: θ1 tracking RMS 0.010 rad with 0.03 m, 0.030 rad with 0.05 m, where the
-    body wants to rock faster than the human); the ±1.5 N·m torque limit is the thesis'.
+    feet 0.05 m apart, a compromise measured on the human walk: narrower feet track the human's
+    ±4.4° sway better (θ1 tracking RMS 0.010 rad at 0.03 m against 0.030 rad at 0.05 m, where
+    gravity about the stance foot makes the body rock faster than the human), but put the orbit's
+    peak tilt within 0.011 rad of tipping over the stance foot (atan((w/2)/CoM height) = 0.085 rad
+    at 0.03 m, 0.141 rad at 0.05 m), and the closed loop then falls over after a few cycles;
+    the ±1.5 N·m torque limit is the thesis'.
     """
     width = foot_spacing + 0.03
     return TapDanceBody(

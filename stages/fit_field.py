@@ -1,0 +1,106 @@
+"""Stage ``fit_field``: the trajectory-attractor field u = h(x) around the optimised cycle (thesis
+ch. 2), the same for the unoptimised human data, and both checked in closed loop on the Pinocchio
+hybrid model before PyBullet sees them."""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from pipeline.engine.stage import Stage, StageContext
+from pipeline.errors import ParamError
+from pipeline.field.attractor import FieldOutput
+from pipeline.field.build import FieldSettings
+from pipeline.field.selection import select_field
+from pipeline.optimise.trajectory import OptimiseOutput
+from pipeline.robots.model import load_robot
+
+
+@dataclass(frozen=True)
+class FitFieldParams:
+    """Field settings (see ``pipeline.field.build.FieldSettings`` for each) and the selection.
+
+    Defaults, and why (measured on tapdance-small, N = 200):
+        j = 60 steps (0.38 s, 30 % of a cycle): shorter horizons leave the rocking mode, an
+            inverted pendulum about the stance foot, unstable (cycle multiplier of the pull-back
+            law ≈ 100 at j = 20, 0.33 at j = 60); at j = 100 the gains grow past what a
+            polynomial fits and every candidate fell within 1 s.
+        degrees = (4, 5, 6), gradient_weights = (0.3, 1.0): the candidates tried on the hybrid
+            model (``pipeline.field.selection``); degree 3 cannot carry the phase-dependent gains.
+        m = 10 perturbed states × 20 pairs each per reference point: 40 000 pairs for 200 points.
+        spread = 0.1: the ±10 % perturbations the simulate stage then applies.
+        selection_cycles: cycles of each closed-loop trial on the hybrid model.
+    """
+
+    m: int = 10
+    j: int = 60
+    degrees: tuple = (4, 5, 6)
+    gradient_weights: tuple = (0.3, 1.0)
+    spread: float = 0.1
+    pairs_per_sequence: int = 20
+    input_ridge: float = 10.0
+    velocity_weight: float = 0.3
+    fit_ridge: float = 1e-9
+    seed: int = 0
+    substeps: int = 2
+    selection_cycles: int = 10
+    hybrid_substeps: int = 6
+
+    def __post_init__(self) -> None:
+        rules = [
+            ("m", self.m >= 1, "≥ 1"), ("j", self.j >= 1, "≥ 1"),
+            ("degrees", len(self.degrees) >= 1 and all(isinstance(d, int) and 1 <= d <= 8 for d in self.degrees),
+             "a non-empty list of integers in 1..8"),
+            ("gradient_weights", len(self.gradient_weights) >= 1 and all(w >= 0 for w in self.gradient_weights),
+             "a non-empty list of numbers ≥ 0"),
+            ("spread", 0.0 < self.spread <= 1.0, "in (0, 1]"),
+            ("pairs_per_sequence", 1 <= self.pairs_per_sequence, "≥ 1"),
+            ("input_ridge", self.input_ridge > 0.0, "> 0"),
+            ("velocity_weight", self.velocity_weight > 0.0, "> 0"),
+            ("fit_ridge", self.fit_ridge >= 0.0, "≥ 0"),
+            ("substeps", self.substeps >= 1, "≥ 1"),
+            ("selection_cycles", self.selection_cycles >= 1, "≥ 1"),
+            ("hybrid_substeps", self.hybrid_substeps >= 1, "≥ 1"),
+        ]
+        for key, ok, rule in rules:
+            if not ok:
+                raise ParamError(f"[fit_field] {key} = {getattr(self, key)!r}: must be {rule}")
+
+    def field_settings(self) -> FieldSettings:
+        names = {f.name for f in fields(FieldSettings)} - {"degree", "gradient_weight"}
+        return FieldSettings(degree=self.degrees[0], gradient_weight=self.gradient_weights[0],
+                             **{k: getattr(self, k) for k in names})
+
+
+def run(params: FitFieldParams, inputs: Mapping[str, Any], ctx: StageContext) -> FieldOutput:
+    out: OptimiseOutput = inputs["optimise"]
+    robot = load_robot(out.optimised.robot)
+    base = params.field_settings()
+    fitted, checks = {}, []
+    n_trials = len(params.degrees) * len(params.gradient_weights)
+    for name, traj in (("optimised", out.optimised), ("baseline", out.baseline)):
+        with ctx.progress(f"field ({name}): fit + hybrid trial per candidate", total=n_trials) as bar:
+            def on_trial(t, bar=bar, name=name):
+                s = t.summary()
+                bar.advance(1, degree=t.degree, fell=s["fell"])
+                ctx.log(f"fit_field {name}: degree {t.degree}, gradient weight {t.gradient_weight}: "
+                        f"{'fell at %.2f s' % s['survived_s'] if s['fell'] else 'no fall'}, "
+                        f"period {s['period_s']:.3f} s (reference {traj.period_s:.3f} s), orbit RMS "
+                        f"{s['orbit_rms_fraction']:.3f}, fit RMS {t.field.fit_rms_nm:.4f} N·m")
+            best, trials = select_field(robot, traj, base, tuple(params.degrees),
+                                        tuple(params.gradient_weights), params.selection_cycles,
+                                        params.hybrid_substeps, name, on_trial)
+        settings = dict(best.field.settings)
+        settings["selection"] = [t.summary() for t in trials]
+        settings["selected"] = {"degree": best.degree, "gradient_weight": best.gradient_weight}
+        fitted[name] = replace(best.field, settings=settings)
+        checks.append(best.rollout)
+        ctx.log(f"fit_field {name}: selected degree {best.degree}, gradient weight "
+                f"{best.gradient_weight} ({best.field.n_pairs} pairs)")
+    return FieldOutput(optimised=fitted["optimised"], baseline=fitted["baseline"],
+                       hybrid_check=tuple(checks))
+
+
+STAGE = Stage(name="fit_field", version=1, params=FitFieldParams, inputs=("optimise",),
+              output=FieldOutput, run=run)
