@@ -234,8 +234,8 @@ def test_baseline_and_hybrid_criteria_are_informational_and_show_the_difference(
     assert base and hybrid and not any(x.gating for x in base + hybrid)
     assert not c["baseline.motion.eom_residual_max"].passed and c["baseline.motion.eom_residual_max"].value == 0.42
     assert not c["baseline.pybullet.reference_cycles"].passed and c["baseline.pybullet.reference_cycles"].value == 2
-    assert c["hybrid.optimised.reference.cycles"].passed
-    assert not c["hybrid.human-unoptimised.reference.cycles"].passed
+    assert c["hybrid.optimised.reference.no_fall"].passed
+    assert not c["hybrid.human-unoptimised.reference.no_fall"].passed
 
 
 def test_a_nan_value_fails_and_a_missing_check_fails():

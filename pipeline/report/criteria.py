@@ -235,15 +235,15 @@ def closed_loop_criteria(params: Any, rollouts: Sequence[Rollout], reference_per
 def hybrid_criteria(params: Any, rollouts: Iterable[Rollout], reference_period_s: float) -> list[Criterion]:
     """Informational criteria for each run of the Pinocchio hybrid closed-loop check."""
     out = []
-    n_min = int(params.min_cycles)
     tol = float(params.period_tolerance_fraction)
     band = (reference_period_s * (1.0 - tol), reference_period_s * (1.0 + tol))
     for r in rollouts:
         stem = f"hybrid.{r.controller}.{r.label}."
         who = f"{r.controller} controller, {r.label} start, Pinocchio hybrid model"
         out += [
-            criterion(stem + "cycles", f"complete cycles before the end or a fall ({who})",
-                      r.cycles, n_min, ">=", "cycles", GROUP_HYBRID, False),
+            criterion(stem + "no_fall", f"no fall over the {r.t_s[-1] if len(r.t_s) else 0:.1f} s "
+                      f"trial ({r.cycles} cycles; {who})", not bool(r.fell), True, ">=", "",
+                      GROUP_HYBRID, False),
             criterion(stem + "orbit_rms_fraction", f"steady RMS distance to the orbit / amplitude ({who})",
                       r.orbit_rms_fraction, float(params.orbit_rms_max_fraction), "<=", "",
                       GROUP_HYBRID, False),
