@@ -31,7 +31,7 @@ class SimulateParams:
     """Parameters of the ``[simulate]`` table.
 
     Attributes:
-        cycles: simulated duration in reference periods (32 → about 40 s for a 1.27 s cycle).
+        cycles: simulated duration in reference periods (34 → about 43 s for a 1.27 s cycle; the count needs ≥ 30 complete cycles).
         perturbations: perturbed starts per controller besides the reference start (0 … 16).
         perturbation_fraction: each coordinate's offset, as a fraction of its amplitude.
         seed: chooses the perturbations' sign patterns.
@@ -41,7 +41,7 @@ class SimulateParams:
         log_rate_hz: largest logging rate [Hz]; samples are every ⌈1 / (rate · step)⌉ physics steps.
     """
 
-    cycles: int = 32
+    cycles: int = 34
     perturbations: int = 5
     perturbation_fraction: float = 0.10
     seed: int = 0

@@ -23,6 +23,7 @@ import pybullet_data
 from pipeline.errors import UnknownNameError
 from pipeline.mocap.importer import MotionClip
 from pipeline.mocap.motion import MARKERS
+from pipeline.sim.native_output import native_stdout_silenced
 
 MARKER_LINKS: dict[str, dict[str, tuple[str, tuple[float, float, float]]]] = {
     "humanoid/humanoid.urdf": {
@@ -97,9 +98,10 @@ def frame_markers(clip: MotionClip) -> MarkerTrajectory:
     raw = np.empty((clip.n_frames, len(MARKERS), 3))  # file frame
     client = pybullet.connect(pybullet.DIRECT)
     try:
-        body = pybullet.loadURDF(str(Path(pybullet_data.getDataPath()) / clip.skeleton),
-                                 globalScaling=scale, useFixedBase=True,
-                                 flags=pybullet.URDF_MAINTAIN_LINK_ORDER, physicsClientId=client)
+        with native_stdout_silenced():
+            body = pybullet.loadURDF(str(Path(pybullet_data.getDataPath()) / clip.skeleton),
+                                     globalScaling=scale, useFixedBase=True,
+                                     flags=pybullet.URDF_MAINTAIN_LINK_ORDER, physicsClientId=client)
         joint_of, link_of = {}, {}
         for j in range(pybullet.getNumJoints(body, physicsClientId=client)):
             info = pybullet.getJointInfo(body, j, physicsClientId=client)

@@ -32,6 +32,7 @@ from pipeline.robots import stance
 from pipeline.robots.model import LEFT, RIGHT, load_robot
 from pipeline.robots.registry import urdf_path
 from pipeline.sim.metrics import cycles_and_period, orbit_rms_fraction, rising_crossings
+from pipeline.sim.native_output import native_stdout_silenced
 from pipeline.sim.rollout import Rollout
 
 ENGINE = "pybullet"
@@ -124,8 +125,9 @@ def _build_world(client: int, robot_name: str, settings: BulletSettings) -> tupl
                                 deterministicOverlappingPairs=1, physicsClientId=client)
     plane = p.loadURDF(str(pybullet_data.getDataPath() + "/plane.urdf"), physicsClientId=client)
     # Without URDF_USE_INERTIA_FROM_FILE PyBullet recomputes inertias from the collision boxes.
-    body = p.loadURDF(str(urdf_path(robot_name)), useFixedBase=True,
-                      flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+    with native_stdout_silenced():
+        body = p.loadURDF(str(urdf_path(robot_name)), useFixedBase=True,
+                          flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
     contact = dict(lateralFriction=settings.friction_mu, restitution=settings.restitution,
                    rollingFriction=0.0, spinningFriction=0.0, physicsClientId=client)
     p.changeDynamics(plane, -1, **contact)
