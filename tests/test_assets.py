@@ -1,0 +1,113 @@
+"""Claims about the robot files in assets/robots: they are the generator's output, both physics
+engines read the same masses and lengths from them, and the bodies carry the thesis' tables."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pybullet as p
+import pytest
+
+from pipeline.robots.registry import ASSETS_DIR, robot_names
+from pipeline.robots.tapdance_urdf import BODIES, TapDanceBody, urdf_text
+
+URDFS = sorted(ASSETS_DIR.glob("*.urdf"))
+
+# (leg mass kg, head mass kg, l1 m, l2 m, l3 m)
+THESIS_TABLES = {
+    "tapdance_small": (2.8, 0.5, 0.21, 0.15, 0.11),        # table 3.1 / 5.1, Small
+    "tapdance_large": (2.9, 0.5, 0.26, 0.19, 0.11),        # Large
+    "tapdance_large_heavy": (2.9, 0.7, 0.26, 0.19, 0.12),  # Large-heavy
+    "human_2link": (31.8, 41.8, 0.83, 0.50, 0.21),         # table 4.1
+}
+
+PYBULLET_JOINTS = ("slide_x", "slide_z", "tilt", "head_joint", "right_foot_fixed", "left_foot_fixed")
+PYBULLET_LINKS = ("base_x", "base_z", "leg", "head", "right_foot", "left_foot")
+
+
+def _params() -> list:
+    return [pytest.param(path, id=path.stem) for path in URDFS]
+
+
+@pytest.fixture(scope="module")
+def bullet():
+    client = p.connect(p.DIRECT)
+    yield client
+    p.disconnect(client)
+
+
+def test_every_shipped_urdf_belongs_to_a_body_and_every_body_has_one():
+    assert len(URDFS) == 4
+    assert sorted(path.stem for path in URDFS) == sorted(BODIES) == sorted(robot_names())
+
+
+@pytest.mark.parametrize("path", _params())
+def test_the_urdf_file_is_exactly_the_generators_output(path):
+    expected = urdf_text(BODIES[path.stem])
+    text = path.read_text(encoding="utf-8")
+    if text != expected:
+        diff = [f"line {i + 1}: file {a!r} != generated {b!r}"
+                for i, (a, b) in enumerate(zip(text.splitlines(), expected.splitlines())) if a != b]
+        pytest.fail(f"{path.name} is stale or hand-edited ({len(text.splitlines())} vs "
+                    f"{len(expected.splitlines())} lines); first differences: {diff[:3]}")
+
+
+@pytest.mark.parametrize("path", _params())
+def test_pinocchio_reads_a_four_dof_planar_body_with_the_bodys_mass_and_lengths(path):
+    b: TapDanceBody = BODIES[path.stem]
+    model = pin.buildModelFromUrdf(str(path))
+    assert (model.nq, model.nv) == (4, 4)
+    assert list(model.names) == ["universe", "slide_x", "slide_z", "tilt", "head_joint"]
+    assert pin.computeTotalMass(model) == pytest.approx(b.leg_mass_kg + b.head_mass_kg, abs=1e-9)
+    leg, head = model.inertias[3], model.inertias[4]
+    assert (leg.mass, head.mass) == pytest.approx((b.leg_mass_kg, b.head_mass_kg), abs=1e-9)
+    # the file stores 6 significant digits
+    assert leg.lever[2] == pytest.approx(b.leg_com_m, rel=1e-6)
+    assert head.lever[2] == pytest.approx(b.head_com_m, rel=1e-6)
+    assert model.jointPlacements[4].translation[2] == pytest.approx(b.leg_length_m, rel=1e-6)
+    assert leg.inertia[1, 1] == pytest.approx(b.leg_inertia_kgm2, rel=1e-5)
+    assert head.inertia[1, 1] == pytest.approx(b.head_inertia_kgm2, rel=1e-5)
+    feet = [model.frames[model.getFrameId(f"{side}_foot")].placement.translation[0] for side in ("right", "left")]
+    assert feet == pytest.approx([b.foot_spacing_m / 2, -b.foot_spacing_m / 2], abs=1e-9)
+    assert model.effortLimit[3] == pytest.approx(b.torque_limit_nm)
+    assert (model.lowerPositionLimit[3], model.upperPositionLimit[3]) == pytest.approx(
+        (-b.head_limit_rad, b.head_limit_rad))
+    assert model.damping[3] == pytest.approx(b.head_damping_nms)
+
+
+@pytest.mark.parametrize("path", _params())
+def test_pybullet_reads_six_joints_and_the_files_masses_and_inertias(path, bullet):
+    b: TapDanceBody = BODIES[path.stem]
+    body = p.loadURDF(str(path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                      physicsClientId=bullet)
+    try:
+        n = p.getNumJoints(body, physicsClientId=bullet)
+        assert n == 6
+        info = [p.getJointInfo(body, j, physicsClientId=bullet) for j in range(n)]
+        assert tuple(i[1].decode() for i in info) == PYBULLET_JOINTS
+        assert tuple(i[12].decode() for i in info) == PYBULLET_LINKS
+        masses = [p.getDynamicsInfo(body, j, physicsClientId=bullet)[0] for j in range(n)]
+        # massless base slides and feet (no default 1 kg), the leg and head from the file
+        assert masses == pytest.approx([0.0, 0.0, b.leg_mass_kg, b.head_mass_kg, 0.0, 0.0], abs=1e-9)
+        assert sum(masses) == pytest.approx(b.leg_mass_kg + b.head_mass_kg, abs=1e-9)
+        iyy = [p.getDynamicsInfo(body, j, physicsClientId=bullet)[2][1] for j in (2, 3)]
+        assert iyy == pytest.approx([b.leg_inertia_kgm2, b.head_inertia_kgm2], rel=1e-5)
+    finally:
+        p.removeBody(body, physicsClientId=bullet)
+
+
+@pytest.mark.parametrize("name", sorted(THESIS_TABLES))
+def test_the_bodies_carry_the_thesis_table_numbers(name):
+    b = BODIES[name]
+    assert (b.leg_mass_kg, b.head_mass_kg, b.leg_length_m, b.leg_com_m, b.head_com_m) == THESIS_TABLES[name]
+    assert b.name == name
+
+
+def test_the_tap_dance_robots_share_the_thesis_torque_limit_and_foot_spacing():
+    for name in ("tapdance_small", "tapdance_large", "tapdance_large_heavy"):
+        b = BODIES[name]
+        assert (b.torque_limit_nm, b.foot_spacing_m) == (1.5, 0.05)
+        assert b.leg_inertia_kgm2 == pytest.approx(b.leg_mass_kg * ((0.05 + 0.03) ** 2 + b.leg_length_m ** 2) / 12)
+        assert b.head_inertia_kgm2 == pytest.approx(b.head_mass_kg * 2 * 0.07 ** 2 / 12)
+    assert np.isclose(BODIES["human_2link"].foot_spacing_m, 0.20)
