@@ -166,7 +166,7 @@ def _build(cls: type, table: dict, path: Path, where: str, chain: list[Path]) ->
             kwargs[f.name] = _convert(table[f.name], hints[f.name], path, where, f.name, chain)
     try:
         return cls(**kwargs)
-    except (ParamError, ValueError, TypeError) as exc:
+    except (ParamError, UnknownNameError, ValueError, TypeError) as exc:
         raise ParamError(f"{_origin(path, chain)}: table [{where}]: {exc}") from None
 
 

@@ -31,6 +31,13 @@ class FitFieldParams:
         m = 10 perturbed states × 20 pairs each per reference point: 40 000 pairs for 200 points.
         spread = 0.1: the ±10 % perturbations the simulate stage then applies.
         selection_cycles: cycles of each closed-loop trial on the hybrid model.
+        selection_perturbed_starts, selection_seed: perturbed starts (±spread of the amplitude) of
+            each trial besides the reference start, and the seed of their sign patterns (not the
+            simulate stage's: PyBullet is then tried from starts the selection has not seen).
+            Default 0: on tapdance-small every candidate lost the same one of 2 perturbed starts on
+            the hybrid model (tilt past 0.35 rad at 0.49 s) while PyBullet kept all 5 of its own,
+            so the extra trials did not discriminate and their tie-break picked a field whose
+            PyBullet period was 7.7 % long (1.365 s) against 1.0 % for the reference-only choice.
     """
 
     m: int = 10
@@ -45,6 +52,8 @@ class FitFieldParams:
     seed: int = 0
     substeps: int = 2
     selection_cycles: int = 10
+    selection_perturbed_starts: int = 0
+    selection_seed: int = 1
     hybrid_substeps: int = 6
 
     def __post_init__(self) -> None:
@@ -61,6 +70,7 @@ class FitFieldParams:
             ("fit_ridge", self.fit_ridge >= 0.0, "≥ 0"),
             ("substeps", self.substeps >= 1, "≥ 1"),
             ("selection_cycles", self.selection_cycles >= 1, "≥ 1"),
+            ("selection_perturbed_starts", 0 <= self.selection_perturbed_starts <= 15, "in 0..15"),
             ("hybrid_substeps", self.hybrid_substeps >= 1, "≥ 1"),
         ]
         for key, ok, rule in rules:
@@ -85,22 +95,26 @@ def run(params: FitFieldParams, inputs: Mapping[str, Any], ctx: StageContext) ->
                 s = t.summary()
                 bar.advance(1, degree=t.degree, fell=s["fell"])
                 ctx.log(f"fit_field {name}: degree {t.degree}, gradient weight {t.gradient_weight}: "
-                        f"{'fell at %.2f s' % s['survived_s'] if s['fell'] else 'no fall'}, "
+                        f"{'fell at %.2f s' % s['survived_s'] if s['fell'] else 'no fall'} "
+                        f"({s['starts_fallen']} of {s['starts']} starts fell), "
                         f"period {s['period_s']:.3f} s (reference {traj.period_s:.3f} s), orbit RMS "
                         f"{s['orbit_rms_fraction']:.3f}, fit RMS {t.field.fit_rms_nm:.4f} N·m")
             best, trials = select_field(robot, traj, base, tuple(params.degrees),
                                         tuple(params.gradient_weights), params.selection_cycles,
-                                        params.hybrid_substeps, name, on_trial)
+                                        params.hybrid_substeps, name,
+                                        perturbed_starts=params.selection_perturbed_starts,
+                                        fraction=params.spread, seed=params.selection_seed,
+                                        on_trial=on_trial)
         settings = dict(best.field.settings)
         settings["selection"] = [t.summary() for t in trials]
         settings["selected"] = {"degree": best.degree, "gradient_weight": best.gradient_weight}
         fitted[name] = replace(best.field, settings=settings)
-        checks.append(best.rollout)
+        checks.extend(best.rollouts)
         ctx.log(f"fit_field {name}: selected degree {best.degree}, gradient weight "
                 f"{best.gradient_weight} ({best.field.n_pairs} pairs)")
     return FieldOutput(optimised=fitted["optimised"], baseline=fitted["baseline"],
                        hybrid_check=tuple(checks))
 
 
-STAGE = Stage(name="fit_field", version=1, params=FitFieldParams, inputs=("optimise",),
+STAGE = Stage(name="fit_field", version=3, params=FitFieldParams, inputs=("optimise",),
               output=FieldOutput, run=run)

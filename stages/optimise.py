@@ -1,7 +1,7 @@
 """Stage ``optimise``: the human cycle → a hybrid periodic orbit the robot can perform (SQP)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
@@ -9,16 +9,19 @@ import numpy as np
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError, UnknownNameError
 from pipeline.mocap.motion import HumanMotion
-from pipeline.optimise import orbit
+from pipeline.optimise import methods, orbit
 from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.qp import QpSettings
 from pipeline.optimise.sqp import SqpSettings
+from pipeline.optimise.thesis_ch4 import Ch4Params
+from pipeline.optimise.thesis_ch5 import Ch5Params
+from pipeline.optimise.thesis_ch6 import Ch6Params
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.reduce.basis import MotionBasis
 from pipeline.robots.model import load_robot
 from pipeline.robots.registry import robot_names
 
-METHODS = ("sqp",)
+METHODS = methods.names()
 
 
 @dataclass(frozen=True)
@@ -27,7 +30,9 @@ class OptimiseParams:
 
     Attributes:
         robot: target robot (a file stem in ``assets/robots``).
-        method: conversion method; "sqp" (the thesis' gradient methods are added as they land).
+        method: conversion method: "sqp" (ours), "thesis-ch4", "thesis-ch5" or "thesis-ch6"
+            (``pipeline.optimise.methods``); each thesis method reads its own sub-table
+            (``[optimise.thesis_ch5]`` …); the SQP settings below apply to "sqp" only.
         samples_per_cycle: knots' intervals per cycle; 0 uses the import's N.
         min_normal_force_n: f_min [N], the stance foot's smallest allowed normal force.
         friction_mu: floor friction coefficient μ the tangential force must respect.
@@ -58,6 +63,17 @@ class OptimiseParams:
     constraint_tolerance: float = 1e-8
     step_tolerance: float = 1e-4
     qp_eps_abs: float = 1e-10
+    thesis_ch4: Ch4Params = field(default_factory=Ch4Params)
+    thesis_ch5: Ch5Params = field(default_factory=Ch5Params)
+    thesis_ch6: Ch6Params = field(default_factory=Ch6Params)
+
+    def method_settings(self) -> Any:
+        """What ``methods.solve`` takes for this method."""
+        if self.method == "sqp":
+            return SqpSettings(max_iterations=self.max_iterations,
+                               constraint_tolerance=self.constraint_tolerance,
+                               step_tolerance=self.step_tolerance, qp=QpSettings(eps_abs=self.qp_eps_abs))
+        return getattr(self, self.method.replace("-", "_"))
 
     def __post_init__(self) -> None:
         if self.robot not in robot_names():
@@ -100,16 +116,15 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
     problem = orbit.build(robot, human, limits, weights, samples=params.samples_per_cycle or None,
                           subspace=subspace)
     baseline = orbit.human_baseline(problem)
-    settings = SqpSettings(max_iterations=params.max_iterations,
-                           constraint_tolerance=params.constraint_tolerance,
-                           step_tolerance=params.step_tolerance, qp=QpSettings(eps_abs=params.qp_eps_abs))
-    with ctx.progress(f"SQP {robot.name}, {problem.grid.knots} knots", total=params.max_iterations) as bar:
+    settings = params.method_settings()
+    total = getattr(settings, "max_iterations", None) or getattr(settings, "iterations", None)
+    with ctx.progress(f"{params.method} {robot.name}, {problem.grid.knots} knots", total=total) as bar:
         def progress(it):
             if it.iteration > 0:
                 bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4f}")
-        result = orbit.solve_orbit(problem, settings, progress)
+        result = methods.solve(params.method, problem, human, settings, progress)
     c = result.checks
-    ctx.log(f"optimise: {'converged' if result.converged else 'NOT converged'} in {result.iterations} "
+    ctx.log(f"optimise ({params.method}): {'converged' if result.converged else 'NOT converged'} in {result.iterations} "
             f"iterations ({result.history['time_s'][-1]:.2f} s), EoM residual {c['eom_residual_max']:.1e}, "
             f"periodicity {c['periodicity_error']:.1e}, |τ| ≤ {c['max_abs_torque_nm']:.3f} N·m, "
             f"min λn {c['min_normal_force_n']:.2f} N, friction ratio {c['max_friction_ratio']:.3f}, "
@@ -118,5 +133,5 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
     return OptimiseOutput(optimised=result, baseline=baseline)
 
 
-STAGE = Stage(name="optimise", version=1, params=OptimiseParams, inputs=("import", "reduce"),
+STAGE = Stage(name="optimise", version=2, params=OptimiseParams, inputs=("import", "reduce"),
               output=OptimiseOutput, run=run)

@@ -56,6 +56,7 @@ def _save(fig: plt.Figure, out_dir: Path, name: str, detail: str = "") -> list[t
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=DPI, format="png")
+        os.chmod(tmp, 0o644)  # mkstemp makes it owner-only; reports are for everyone to read
         os.replace(tmp, out_dir / name)
     finally:
         plt.close(fig)

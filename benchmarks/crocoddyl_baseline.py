@@ -1,0 +1,309 @@
+"""Benchmark (not a test): our SQP against Crocoddyl's box-FDDP on the same orbit problem.
+
+Builds the default conversion problem (tap-dance robot Small, the default experiment's weights, N
+samples per cycle), solves it with our SQP and with Crocoddyl (``pipeline.optimise.crocoddyl_problem``:
+same grid, contact phases, impacts and tracking weights; see that module for what Crocoddyl cannot
+pose), checks every solution with OUR code (``pipeline.optimise.verify.eom_residual`` and the impact
+map) and prints a Markdown table, also written to ``reports/benchmarks/crocoddyl.md``.
+
+How the equation-of-motion residual is measured: M a + h + D v − Sᵀτ − J_footᵀλ (RNEA and
+Pinocchio's frame Jacobian) at the knots, each method with its own transcription's acceleration —
+the SQP's θ̈ knot variables (its collocation enforces the dynamics at the knots), Crocoddyl's
+a_k = (v_{k+1} − v_k)/Δt (what its semi-implicit Euler step applies: the residual is zero exactly
+when its gaps are closed and its contact forces are consistent) and λ from its contact model's
+data. Crocoddyl has no dynamics at the two pre-impact knots (impulse nodes), so its residual is
+over the other N knots. Neither measures the integration error between knots.
+
+Crocoddyl 3.2.1 does not work inside this project's interpreter (pin 4.1.0; see
+``crocoddyl_problem``'s docstring): give a side interpreter with pin 4.0.0 + crocoddyl 3.2.1 with
+``--crocoddyl-python`` (or the CROCODDYL_PYTHON environment variable).
+
+    .venv/bin/python benchmarks/crocoddyl_baseline.py [--samples 200] [--repeat 3]
+        [--crocoddyl-python PATH] [--no-warm-start-diagnostic]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.optimise import crocoddyl_problem as cp
+from pipeline.optimise import orbit
+from pipeline.optimise.orbit_transcription import NVAR, TAU, TH, THD, THDD, LAM, OrbitLimits, OrbitWeights
+from pipeline.optimise.sqp import SqpSettings, solve_sqp
+from pipeline.optimise.verify import eom_residual, foot_positions
+from pipeline.robots import impact as impact_map
+from pipeline.robots import stance
+from pipeline.robots.model import load_robot
+from stages.import_motion import ImportParams, import_motion
+from stages.optimise import OptimiseParams
+
+REPO = Path(__file__).resolve().parents[1]
+OUT_DIR = REPO / "reports" / "benchmarks"
+TOL = 1e-6
+
+
+# --- the problem and the independent checks -------------------------------------------------
+
+def make_problem(samples: int, torque_rate: float | None = None, robot_name: str = "tapdance_small"):
+    """(problem, human, params, settings): the default experiment's conversion at N = ``samples``."""
+    human, _ = import_motion(ImportParams(samples_per_cycle=samples))
+    p = OptimiseParams(robot=robot_name)
+    robot = load_robot(robot_name)
+    limits = OrbitLimits(p.torque_limit_nm or robot.torque_limit_nm, p.min_normal_force_n,
+                         p.friction_mu, robot.head_limits_rad)
+    rate = p.weight_torque_rate if torque_rate is None else torque_rate
+    weights = OrbitWeights(p.weight_theta1, p.weight_theta2, p.weight_effort, rate)
+    problem = orbit.build(robot, human, limits, weights)
+    settings = SqpSettings(max_iterations=p.max_iterations, constraint_tolerance=p.constraint_tolerance,
+                           step_tolerance=p.step_tolerance)
+    return problem, human, p, settings
+
+
+def knot_metrics(problem, q, v, a, tau, force, theta, theta_dot, mask) -> dict:
+    """Our checks on a solution given at the K knots; ``mask`` selects the knots where the method
+    imposes dynamics (EoM residual, forces, torque, friction are evaluated there)."""
+    robot, g, lim = problem.robot, problem.grid, problem.limits
+    mask = np.asarray(mask, dtype=bool)
+    res = eom_residual(robot, g.phase[mask], q[mask], v[mask], a[mask], tau[mask], force[mask])
+    lam = force[mask]
+    data = robot.new_data()
+    period = 0.0
+    for p in range(len(g.sides)):
+        pre, post = int(g.end[p]), int(g.start[(p + 1) % len(g.sides)])
+        imp = impact_map.impact(robot, data, int(g.phase[pre]), theta[pre], theta_dot[pre])
+        period = max(period, float(np.max(np.abs(theta[post] - theta[pre]))),
+                     float(np.max(np.abs(theta_dot[post] - imp.theta_dot_plus))))
+    feet = foot_positions(robot, q)
+    drift = max(float(np.max(np.abs(feet[int(g.phase[k])][k] - np.array([robot.foot_local[int(g.phase[k])][0], 0.0]))))
+                for k in range(g.knots))
+    return {
+        "eom_max": float(np.max(np.abs(res))),
+        "eom_rms": float(np.sqrt(np.mean(res ** 2))),
+        "min_normal_n": float(np.min(lam[:, 1])),
+        "torque_violation_nm": float(max(0.0, np.max(np.abs(tau[mask])) - lim.torque_limit_nm)),
+        "friction_violation_n": float(max(0.0, np.max(np.abs(lam[:, 0]) - lim.friction_mu * lam[:, 1]))),
+        "periodicity": period,
+        "foot_drift_m": drift,
+        "tracking_rms_deg": np.degrees(np.sqrt(np.mean((theta - problem.human_theta) ** 2, axis=0))),
+        "max_abs_tau": float(np.max(np.abs(tau[mask]))),
+    }
+
+
+def sqp_knots(problem, x):
+    """(q, v, a, tau, force, theta, theta_dot) at the knots from the SQP's variables."""
+    y = np.asarray(x).reshape(problem.grid.knots, NVAR)
+    K = problem.grid.knots
+    q, v, a = (np.zeros((K, 4)) for _ in range(3))
+    for k in range(K):
+        q[k], v[k], a[k] = stance.pinned_state(problem.robot, int(problem.grid.phase[k]), y[k, TH],
+                                               y[k, THD], y[k, THDD])
+    return q, v, a, y[:, TAU].copy(), y[:, LAM].copy(), y[:, TH].copy(), y[:, THD].copy()
+
+
+def sqp_eom_max(problem, x) -> float:
+    q, v, a, tau, force, _, _ = sqp_knots(problem, x)
+    return float(np.max(np.abs(eom_residual(problem.robot, problem.grid.phase, q, v, a, tau, force))))
+
+
+# --- the methods ----------------------------------------------------------------------------
+
+def run_sqp(problem, settings, repeat: int, trace: bool = True) -> dict:
+    """Timed SQP solves (best of ``repeat``), then (``trace``) one traced solve for time-to-tolerance."""
+    t0 = time.perf_counter()
+    program, _ = orbit.nlp(problem)
+    setup = time.perf_counter() - t0
+    walls, result = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        result = solve_sqp(program, settings)
+        walls.append(time.perf_counter() - t0)
+    # traced: the SQP evaluates its constraints at the accepted iterate just before the callback
+    last = {"x": program.x0}
+
+    def constraints(z):
+        last["x"] = z
+        return program.constraints(z)
+
+    traced = dataclasses.replace(program, constraints=constraints)
+    t_first = {"t": None}
+    excluded = {"s": 0.0}
+
+    def callback(row):
+        entered = time.perf_counter()
+        if t_first["t"] is None and sqp_eom_max(problem, last["x"]) <= TOL and row.constraint_violation <= TOL:
+            t_first["t"] = row.time_s - excluded["s"]
+        excluded["s"] += time.perf_counter() - entered
+
+    if trace:
+        solve_sqp(traced, settings, callback)
+    q, v, a, tau, force, theta, theta_dot = sqp_knots(problem, result.x)
+    m = knot_metrics(problem, q, v, a, tau, force, theta, theta_dot, np.ones(problem.grid.knots, bool))
+    m.update(setup_s=setup, wall_s=min(walls), walls=walls, iterations=result.iterations,
+             converged=result.converged, t_tol=t_first["t"])
+    return m
+
+
+def crocoddyl_arrays(problem, settings, repeat, python, warm_start=None, trace=True):
+    arrays = cp.payload(problem, settings, repeat=repeat, warm_start=warm_start, trace=trace)
+    if python:
+        OUT_DIR.mkdir(parents=True, exist_ok=True)
+        return cp.run_in_interpreter(python, arrays, str(OUT_DIR), str(REPO))
+    return cp.run_payload(arrays)
+
+
+def crocoddyl_metrics(problem, out: dict) -> dict:
+    """Our checks on a ``run_payload`` result (this interpreter's Pinocchio, our code)."""
+    K = problem.grid.knots
+    mask = out["final_dynamic"].astype(bool)
+    q, v = out["final_q"], out["final_v"]
+    theta, theta_dot = q[:, 2:4].copy(), v[:, 2:4].copy()
+    m = knot_metrics(problem, q, v, out["final_a"], out["final_tau"], out["final_force"], theta,
+                     theta_dot, mask)
+    # the cycle closes on the fixed x0 (xs[0]); xs[K] is where the last impulse really lands
+    xK = out["final_x_final"]
+    m["terminal_gap"] = float(np.max(np.abs(xK - out["x0"])))
+    t_tol = None
+    for i in range(out["iter_q"].shape[0]):
+        res = eom_residual(problem.robot, problem.grid.phase[mask], out["iter_q"][i][mask],
+                           out["iter_v"][i][mask], out["iter_a"][i][mask], out["iter_tau"][i][mask],
+                           out["iter_force"][i][mask])
+        if np.max(np.abs(res)) <= TOL:
+            t_tol = float(out["traced_time_s"][i])
+            break
+    walls = out["walls"].tolist()
+    m.update(setup_s=float(out["setup_s"]), wall_s=min(walls), walls=walls,
+             iterations=int(out["iterations"]), converged=bool(out["converged"]), t_tol=t_tol,
+             versions=str(out["versions"]), K=K)
+    return m
+
+
+def thesis_methods(problem, human) -> tuple[list[tuple[str, dict]], list[str]]:
+    """Rows for every method of ``stages.optimise.METHODS`` except "sqp", run through
+    ``pipeline.optimise.methods.solve(method, problem, human, params)`` if that exists."""
+    from stages import optimise as stage
+
+    names = [m for m in getattr(stage, "METHODS", ()) if m != "sqp"]
+    rows, notes = [], []
+    if not names:
+        return rows, ["thesis methods: none registered in stages.optimise.METHODS yet"]
+    try:
+        methods = importlib.import_module("pipeline.optimise.methods")
+        solve = getattr(methods, "solve")
+    except (ImportError, AttributeError):
+        return rows, [f"thesis methods {', '.join(names)}: not available "
+                      f"(no pipeline.optimise.methods.solve)"]
+    for name in names:
+        try:
+            params = OptimiseParams(method=name)
+            t0 = time.perf_counter()
+            traj = solve(name, problem, human, params)
+            wall = time.perf_counter() - t0
+        except Exception as err:  # a method under construction: report, do not stop the benchmark
+            notes.append(f"{name}: failed ({type(err).__name__}: {err})")
+            continue
+        mask = np.ones(problem.grid.knots, bool)
+        m = knot_metrics(problem, traj.q, traj.v, traj.a, traj.tau_nm, traj.contact_force_n,
+                         traj.theta_rad, traj.theta_dot_rad_s, mask)
+        m.update(setup_s=float("nan"), wall_s=wall, walls=[wall], iterations=int(traj.iterations),
+                 converged=bool(traj.converged), t_tol=None)
+        rows.append((name, m))
+    return rows, notes
+
+
+# --- the table ------------------------------------------------------------------------------
+
+HEADER = ("| method | setup [s] | wall [s] | iterations | time/iter [ms] | EoM max | EoM RMS | "
+          "min λn [N] | torque viol. [N·m] | friction viol. [N] | periodicity | "
+          f"t(EoM ≤ {TOL:.0e}) [s] | tracking RMS θ1, θ2 [°] |")
+
+
+def row(name: str, m: dict) -> str:
+    per_it = 1e3 * m["wall_s"] / m["iterations"] if m["iterations"] else float("nan")
+    t_tol = "never" if m["t_tol"] is None else f"{m['t_tol']:.3f}"
+    tr = m["tracking_rms_deg"]
+    setup = "–" if not np.isfinite(m["setup_s"]) else f"{m['setup_s']:.2f}"
+    return (f"| {name} | {setup} | {m['wall_s']:.3f} | {m['iterations']}{'' if m['converged'] else ' (not conv.)'} "
+            f"| {per_it:.1f} | {m['eom_max']:.1e} | {m['eom_rms']:.1e} | {m['min_normal_n']:.2f} "
+            f"| {m['torque_violation_nm']:.1e} | {m['friction_violation_n']:.1e} | {m['periodicity']:.1e} "
+            f"| {t_tol} | {tr[0]:.2f}, {tr[1]:.2f} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--repeat", type=int, default=3, help="timed solves per method (best reported)")
+    ap.add_argument("--crocoddyl-python", default=os.environ.get("CROCODDYL_PYTHON", ""),
+                    help="interpreter with pin 4.0.0 + crocoddyl 3.2.1 (default: this one)")
+    ap.add_argument("--max-iterations", type=int, default=cp.CrocoddylSettings.max_iterations)
+    ap.add_argument("--no-warm-start-diagnostic", action="store_true",
+                    help="skip the extra Crocoddyl run started from the SQP's orbit")
+    args = ap.parse_args()
+
+    problem, human, _, settings = make_problem(args.samples)
+    problem0, _, _, _ = make_problem(args.samples, torque_rate=0.0)
+    print(f"problem: {problem.robot.name}, N = {args.samples}, K = {problem.grid.knots} knots, "
+          f"period {problem.grid.period_s:.3f} s, |τ| ≤ {problem.limits.torque_limit_nm} N·m")
+    rows, notes = [], []
+    sqp = run_sqp(problem, settings, args.repeat)
+    rows.append(("SQP (ours), default weights (torque-rate 10)", sqp))
+    sqp0 = run_sqp(problem0, settings, args.repeat)
+    rows.append(("SQP (ours), torque-rate 0 (Crocoddyl's cost)", sqp0))
+
+    csettings = cp.CrocoddylSettings(max_iterations=args.max_iterations)
+    try:
+        out = crocoddyl_arrays(problem0, csettings, args.repeat, args.crocoddyl_python)
+        croc = crocoddyl_metrics(problem0, out)
+        rows.append(("Crocoddyl BoxFDDP (human guess, x0 = human)", croc))
+        notes.append(f"Crocoddyl: {croc['versions']}; final state vs fixed x0 {croc['terminal_gap']:.2e}, "
+                     f"stance-foot drift {croc['foot_drift_m']:.1e} m, max |τ| {croc['max_abs_tau']:.3f} N·m")
+        if not args.no_warm_start_diagnostic:
+            # diagnostic, not a race: start Crocoddyl on the SQP's own orbit (x0 = its first knot)
+            program, _ = orbit.nlp(problem0)
+            res = solve_sqp(program, settings)
+            q, v, a, tau, force, theta, theta_dot = sqp_knots(problem0, res.x)
+            X = np.hstack([q, v])
+            xs = np.vstack([X, X[:1]])
+            warm = crocoddyl_arrays(problem0, csettings, 1, args.crocoddyl_python,
+                                    warm_start=(X[0], xs, np.nan_to_num(tau)))
+            wm = crocoddyl_metrics(problem0, warm)
+            rows.append(("Crocoddyl BoxFDDP, diagnostic: started ON the SQP orbit (x0 = its knot 0)", wm))
+            notes.append(f"diagnostic run: final state vs x0 {wm['terminal_gap']:.2e}, "
+                         f"stance-foot drift {wm['foot_drift_m']:.1e} m")
+    except cp.CrocoddylUnavailable as err:
+        notes.append(f"Crocoddyl: not available — {err}")
+
+    extra, extra_notes = thesis_methods(problem, human)
+    rows += extra
+
+    lines = [f"# SQP vs Crocoddyl on the orbit problem (N = {args.samples}, {problem.robot.name})", "",
+             HEADER, "|" + "|".join(["---"] * (HEADER.count("|") - 1)) + "|"]
+    lines += [row(n, m) for n, m in rows]
+    lines += ["", "Thesis methods (stages.optimise.METHODS except \"sqp\"):"] + \
+             [f"- {n}" for n in (extra_notes or [f"{len(extra)} row(s) above"])]
+    lines += ["", "Notes:"] + [f"- {n}" for n in notes] + [
+        "- wall = solver only, best of the timed solves; setup = building the problem; time/iter = wall / iterations.",
+        "- EoM residual [N or N·m] from pipeline.optimise.verify.eom_residual at the knots where the method "
+        "imposes dynamics (SQP: all K with its θ̈ variables; Crocoddyl: the N Euler knots with "
+        "a = (v_{k+1} − v_k)/Δt and λ from its contact data).",
+        f"- t(EoM ≤ {TOL:.0e}): solve time of the first iterate whose residual (and for the SQP also every "
+        "constraint) is within tolerance, the check's own time excluded.",
+        "- periodicity: max |θ⁺ − θ⁻|, |θ̇⁺ − Δ(θ⁻, θ̇⁻)| over both switches with our impact map; for Crocoddyl "
+        "the cycle-closing switch compares the pre-impact knot with the FIXED x0.",
+        "- Crocoddyl cannot pose: the torque-rate cost, a free initial state / periodic constraint (terminal "
+        "penalty instead), hard touchdown (penalty), λn ≥ f_min, friction, swing clearance, head range."]
+    text = "\n".join(lines) + "\n"
+    print()
+    print(text)
+    OUT_DIR.mkdir(parents=True, exist_ok=True)
+    (OUT_DIR / "crocoddyl.md").write_text(text, encoding="utf-8")
+    print(f"written: {(OUT_DIR / 'crocoddyl.md').relative_to(REPO)}")
+
+
+if __name__ == "__main__":
+    main()
