@@ -79,8 +79,7 @@ def impact(robot: RobotModel, data: pin.Data, old: int, theta, theta_dot_minus,
     dF1[2, 0] -= -(g_new @ lam)                                   # −∂(J_newᵀΛ)/∂φ, tilt row
     dF2 = np.zeros((2, 2))
     dF2[:, 0] = -g_new * v_plus[2]                                # ∂(J_new v⁺)/∂φ
-    dF2 = dF2 + np.zeros((2, 4)) @ p_old
-    # J_new depends on φ only; q(θ) enters J_new only through φ, already accounted for.
+    # J_new depends on q only through φ, already accounted for above.
     dF_dth = np.vstack([dF1, dF2])
     dF_dthd = np.vstack([-mass @ p_old, np.zeros((2, 2))])
     inv = np.linalg.inv(kkt)

@@ -5,7 +5,7 @@ The same model the orbit was optimised on, integrated by RK4 with the controller
 the stance foot; the crossing is located by bisection inside the step, the impact map applied,
 and integration resumes on the other foot. A run stops as fallen when the stance foot's normal
 force becomes negative (it would lift), when |θ1| exceeds ``tilt_limit_rad``, or when the head
-leaves its joint range.
+leaves its joint range. The pinned foot does not slip here: friction is PyBullet's to check.
 """
 from __future__ import annotations
 
@@ -61,8 +61,6 @@ def simulate_hybrid(robot: RobotModel, controller: Callable[[np.ndarray], float]
         if lam[1] < 0.0:
             fell, fall_t, reason = True, t, f"stance foot unloaded (normal force {lam[1]:.2f} N)"
             break
-        if abs(lam[0]) > 10.0 * abs(lam[1]) + 1e-9:
-            pass  # friction is not modelled in the pinned-foot model; PyBullet checks slip
         xn = flow.rk4_step(robot, data, side, x, u, settings.step_s).x
         if side * xn[0] < 0.0:
             # bisection for the guard θ1 = 0 inside the step
