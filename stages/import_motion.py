@@ -20,6 +20,7 @@ from pipeline.mocap.markers import frame_markers
 from pipeline.mocap.motion import HumanMotion
 from pipeline.mocap.two_link import stance_agreement, stance_from_theta, two_link_angles
 from pipeline.robots.human import human_waist_torque
+from pipeline.robots.registry import urdf_path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 """Clip paths in params are relative to the repository root."""
@@ -137,4 +138,11 @@ def run(params: ImportParams, inputs: Mapping[str, Any], ctx: StageContext) -> H
     return motion
 
 
-STAGE = Stage(name="import", version=1, params=ImportParams, inputs=(), output=HumanMotion, run=run)
+def data_files(params: ImportParams) -> dict:
+    """The motion file and the human model's URDF: editing either reruns the stage."""
+    path, _ = _clip_path(params, get_importer(params.format))
+    return {"motion": path, f"human model {params.human_robot}": urdf_path(params.human_robot)}
+
+
+STAGE = Stage(name="import", version=1, params=ImportParams, inputs=(), output=HumanMotion, run=run,
+              files=data_files)

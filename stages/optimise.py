@@ -19,7 +19,7 @@ from pipeline.optimise.thesis_ch6 import Ch6Params
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.reduce.basis import MotionBasis
 from pipeline.robots.model import load_robot
-from pipeline.robots.registry import robot_names
+from pipeline.robots.registry import robot_names, urdf_path
 
 METHODS = methods.names()
 
@@ -133,5 +133,10 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
     return OptimiseOutput(optimised=result, baseline=baseline)
 
 
+def data_files(params: OptimiseParams) -> dict:
+    """The robot's URDF: editing it reruns the stage."""
+    return {f"robot {params.robot}": urdf_path(params.robot)}
+
+
 STAGE = Stage(name="optimise", version=2, params=OptimiseParams, inputs=("import", "reduce"),
-              output=OptimiseOutput, run=run)
+              output=OptimiseOutput, run=run, files=data_files)

@@ -18,6 +18,7 @@ from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError
 from pipeline.field.attractor import AttractorField, FieldOutput
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
+from pipeline.robots.registry import robot_names, urdf_path
 from pipeline.sim.bullet import BulletSettings, simulate_pybullet
 from pipeline.sim.rollout import Rollout, SimulationOutput
 from pipeline.sim.starts import CORNERS, initial_states
@@ -118,5 +119,11 @@ def run(params: SimulateParams, inputs: Mapping[str, Any], ctx: StageContext) ->
                             reference_period_s=float(motions.optimised.period_s), settings=settings)
 
 
+def data_files(params: SimulateParams) -> dict:
+    """Every robot URDF (PyBullet reads collision shapes and limits the optimiser never sees; the
+    robot itself is named by the input, so all are declared)."""
+    return {f"robot {name}": urdf_path(name) for name in robot_names()}
+
+
 STAGE = Stage(name="simulate", version=1, params=SimulateParams, inputs=("optimise", "fit_field"),
-              output=SimulationOutput, run=run)
+              output=SimulationOutput, run=run, files=data_files)

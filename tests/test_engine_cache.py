@@ -360,3 +360,19 @@ def test_cli_exit_codes_and_messages(cache, tmp_path, monkeypatch):
     assert r.exit_code == 0 and "a toy" in r.output and "report (sink)" in r.output
     r = cli_runner.invoke(cli.app, ["clean", "--all"])
     assert r.exit_code == 0 and "removed 0 temp files, 1 artefacts" in r.output
+
+
+def test_editing_a_declared_data_file_reruns_that_stage_and_says_which_file(cache, tmp_path):
+    """A stage's data files (a URDF, a motion clip) are part of its key: an edit reruns it."""
+    data = tmp_path / "robot.urdf"
+    data.write_text("<robot name='a'/>")
+    stages = (Stage("import", 1, ImportParams, (), Series, run_import,
+                    files=lambda params: {"robot": data}),) + TOY[1:]
+    counts, _, _ = go(experiment(), stages)
+    assert counts == ALL
+    counts, _, _ = go(experiment(), stages)
+    assert counts == NONE
+    data.write_text("<robot name='b'/>")
+    assert reasons(experiment(), stages)["import"] == ("file robot changed",)
+    counts, text, _ = go(experiment(), stages)
+    assert counts["import"] == 1 and "running: file robot changed" in text

@@ -39,16 +39,16 @@
     <inertial>
       <origin xyz="0 0 0.19" rpy="0 0 0"/>
       <mass value="2.9"/>
-      <inertia ixx="0.0178833" ixy="0" ixz="0" iyy="0.0178833" iyz="0" izz="0.0178833"/>
+      <inertia ixx="0.0185177" ixy="0" ixz="0" iyy="0.0185177" iyz="0" izz="0.0185177"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0.1315" rpy="0 0 0"/>
-      <geometry><box size="0.08 0.03 0.255"/></geometry>
+      <geometry><box size="0.095 0.03 0.255"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
       <origin xyz="0 0 0.1325" rpy="0 0 0"/>
-      <geometry><box size="0.08 0.03 0.255"/></geometry>
+      <geometry><box size="0.095 0.03 0.255"/></geometry>
     </collision>
   </link>
   <joint name="head_joint" type="revolute">
@@ -93,7 +93,7 @@
   <joint name="right_foot_fixed" type="fixed">
     <parent link="leg"/>
     <child link="right_foot"/>
-    <origin xyz="0.025 0 0" rpy="0 0 0"/>
+    <origin xyz="0.0325 0 0" rpy="0 0 0"/>
   </joint>
   <link name="left_foot">
     <inertial>
@@ -113,6 +113,6 @@
   <joint name="left_foot_fixed" type="fixed">
     <parent link="leg"/>
     <child link="left_foot"/>
-    <origin xyz="-0.025 0 0" rpy="0 0 0"/>
+    <origin xyz="-0.0325 0 0" rpy="0 0 0"/>
   </joint>
 </robot>

@@ -206,14 +206,31 @@ def run(experiment: Experiment | str, until: str | None = None, force: Sequence[
 
 
 def cache_key(stage: Stage, params: Any, input_hashes: Mapping[str, str],
-              packages: Mapping[str, str], experiment: str | None = None) -> str:
-    """sha256 hex of the stage's name, version, params, input hashes, packages (and experiment for sinks)."""
+              packages: Mapping[str, str], experiment: str | None = None,
+              files: Mapping[str, str] | None = None) -> str:
+    """sha256 hex of the stage's name, version, params, input hashes, packages, the content hashes
+    of the data files it declares (and the experiment for sinks)."""
     doc = {"stage": stage.name, "version": stage.version,
            "params": hashing.canonical(params, f"{stage.name} params"),
            "inputs": {n: input_hashes[n] for n in stage.inputs}, "packages": dict(packages)}
+    if files:
+        doc["files"] = dict(files)
     if stage.sink:
         doc["experiment"] = experiment
     return hashing.fingerprint(doc)
+
+
+def file_hashes(stage: Stage, params: Any) -> dict[str, str]:
+    """{name: sha256 of the file's bytes} for the data files ``stage.files(params)`` declares."""
+    if stage.files is None:
+        return {}
+    out = {}
+    for name, path in sorted(stage.files(params).items()):
+        try:
+            out[name] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        except OSError as exc:
+            raise PipelineError(f"stage {stage.name}: cannot read its data file {name} ({path}): {exc}") from None
+    return out
 
 
 def stage_names(stages: Sequence[Stage] | None = None) -> tuple[str, ...]:
@@ -230,12 +247,13 @@ def _assess(stage: Stage, exp: Experiment, known: Mapping[str, str | None], stor
     last = store.read_last(exp.name, stage.name)
     pending = [n for n in stage.inputs if known.get(n) is None]
     inputs = {n: known[n] for n in stage.inputs if n not in pending}
+    files = file_hashes(stage, params)
     current = {"version": stage.version, "params": hashing.canonical(params, f"{stage.name} params"),
-               "inputs": inputs, "packages": packages}
+               "inputs": inputs, "packages": packages, "files": files}
     reasons = _diff_reasons(last, current, stage, pending)
     if pending:
         return StageStatus(stage.name, False, tuple(reasons + (["forced"] if forced else [])))
-    key = cache_key(stage, params, inputs, packages, exp.name)
+    key = cache_key(stage, params, inputs, packages, exp.name, files)
     entry = store.read_entry(key)
     artefact = None
     if entry is None:
@@ -278,6 +296,10 @@ def _diff_reasons(last: dict | None, current: dict, stage: Stage, pending: list[
             reasons.append(f"input {n} stale")
         elif last_inputs.get(n) != current["inputs"][n]:
             reasons.append(f"input {n} changed")
+    last_files = last.get("files") or {}
+    for n in sorted(set(last_files) | set(current["files"])):
+        if last_files.get(n) != current["files"].get(n):
+            reasons.append(f"file {n} changed")
     pkg = _dict_changes(last.get("packages"), current["packages"])
     if pkg:
         reasons.append(f"package versions changed ({_summarise(pkg)})")
@@ -383,6 +405,7 @@ def _record(stage: Stage, exp: Experiment, params: Any, known: Mapping[str, str]
     return {"stage": stage.name, "experiment": exp.name, "version": stage.version,
             "params": hashing.canonical(params, f"{stage.name} params"),
             "inputs": {n: known[n] for n in stage.inputs}, "packages": hashing.package_versions(),
+            "files": file_hashes(stage, params),
             "cache_key": key, "artefact": artefact, "time": utc_now()}
 
 

@@ -42,6 +42,9 @@ class Stage:
             valid result; the engine then caches nothing.
         sink: True for stages that write files into ``ctx.report_dir`` (the report). Their output
             must be a ``pipeline.engine.stage.FileManifest``; the engine rechecks those files.
+        files: ``files(params) -> {name: path}`` — data files the stage reads besides its inputs
+            (a robot's URDF, a motion clip); their content hashes are part of the cache key, so
+            editing one reruns the stage ("file <name> changed").
     """
 
     name: str
@@ -51,6 +54,7 @@ class Stage:
     output: type
     run: Callable[[Any, Mapping[str, Any], StageContext], Any]
     sink: bool = False
+    files: Callable[[Any], Mapping[str, Path]] | None = None
 
 
 @dataclass(frozen=True)

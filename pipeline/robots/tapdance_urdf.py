@@ -102,8 +102,9 @@ def human_two_link() -> TapDanceBody:
 BODIES: dict[str, TapDanceBody] = {
     # table 3.1 / 5.1
     "tapdance_small": tapdance_robot("tapdance_small", 2.8, 0.5, 0.21, 0.15, 0.11),
-    "tapdance_large": tapdance_robot("tapdance_large", 2.9, 0.5, 0.26, 0.19, 0.11),
-    "tapdance_large_heavy": tapdance_robot("tapdance_large_heavy", 2.9, 0.7, 0.26, 0.19, 0.12),
+    "tapdance_large": tapdance_robot("tapdance_large", 2.9, 0.5, 0.26, 0.19, 0.11, foot_spacing=0.065),
+    "tapdance_large_heavy": tapdance_robot("tapdance_large_heavy", 2.9, 0.7, 0.26, 0.19, 0.12,
+                                           foot_spacing=0.065),
     # table 4.1
     "human_2link": human_two_link(),
 }
