@@ -100,7 +100,9 @@ def human_two_link() -> TapDanceBody:
 
 
 BODIES: dict[str, TapDanceBody] = {
-    # table 3.1 / 5.1
+    # table 3.1 / 5.1. The Large bodies stand on feet 0.065 m apart: their centre of mass is
+    # higher (0.23 m against 0.18 m for Small), and on 0.05 m feet their orbit came within
+    # 0.01 rad of tipping and four of five perturbed PyBullet starts fell.
     "tapdance_small": tapdance_robot("tapdance_small", 2.8, 0.5, 0.21, 0.15, 0.11),
     "tapdance_large": tapdance_robot("tapdance_large", 2.9, 0.5, 0.26, 0.19, 0.11, foot_spacing=0.065),
     "tapdance_large_heavy": tapdance_robot("tapdance_large_heavy", 2.9, 0.7, 0.26, 0.19, 0.12,
