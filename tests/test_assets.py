@@ -104,10 +104,13 @@ def test_the_bodies_carry_the_thesis_table_numbers(name):
     assert b.name == name
 
 
-def test_the_tap_dance_robots_share_the_thesis_torque_limit_and_foot_spacing():
-    for name in ("tapdance_small", "tapdance_large", "tapdance_large_heavy"):
+FOOT_SPACING_M = {"tapdance_small": 0.05, "tapdance_large": 0.065, "tapdance_large_heavy": 0.065}
+
+
+def test_the_tap_dance_robots_share_the_thesis_torque_limit_and_carry_their_foot_spacing():
+    for name, spacing in FOOT_SPACING_M.items():
         b = BODIES[name]
-        assert (b.torque_limit_nm, b.foot_spacing_m) == (1.5, 0.05)
-        assert b.leg_inertia_kgm2 == pytest.approx(b.leg_mass_kg * ((0.05 + 0.03) ** 2 + b.leg_length_m ** 2) / 12)
+        assert (b.torque_limit_nm, b.foot_spacing_m) == (1.5, spacing)
+        assert b.leg_inertia_kgm2 == pytest.approx(b.leg_mass_kg * ((spacing + 0.03) ** 2 + b.leg_length_m ** 2) / 12)
         assert b.head_inertia_kgm2 == pytest.approx(b.head_mass_kg * 2 * 0.07 ** 2 / 12)
     assert np.isclose(BODIES["human_2link"].foot_spacing_m, 0.20)
