@@ -9,7 +9,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Mapping
@@ -18,6 +18,8 @@ from pipeline.engine.stage import FileManifest, Stage, StageContext
 from pipeline.errors import ParamError
 from pipeline.report.criteria import all_gating_passed, evaluate
 from pipeline.report.figures import all_figures
+from pipeline.robots.registry import body
+from pipeline.report.claims import single_robot_claims
 from pipeline.report.markdown import FIGURES_DIR, write_report
 from pipeline.report.recording import RobotGeometry, write_recording
 from pipeline.report.validation_files import key_figures, write_validation_json, write_validation_xml
@@ -45,9 +47,9 @@ class ReportParams:
         period_tolerance_fraction: allowed relative deviation of the simulated step period from
             the human's.
         max_rate_hz: max sample rate of the series in ``run.rrd`` [Hz].
-        robot_geometry: robot lengths used to draw the robot in ``run.rrd`` — for drawing only,
-            the dynamics come from the robot model (a table ``[report.robot_geometry]`` with
-            ``foot_spacing_m``, ``leg_length_m``, ``head_com_m`` is accepted).
+        claim_switch_tolerance_s: how close the robot's own θ1 zero crossings must come to the
+            human's switch instants for the thesis' fig. 5.1 claim to count as confirmed [s].
+    The robot is drawn in ``run.rrd`` with the lengths of the robot the motion was made for.
     """
 
     eom_residual_max: float = 1e-6
@@ -63,30 +65,15 @@ class ReportParams:
     orbit_rms_max_fraction: float = 0.15
     period_tolerance_fraction: float = 0.05
     max_rate_hz: float = 200.0
-    robot_geometry: RobotGeometry = field(default_factory=RobotGeometry)
+    claim_switch_tolerance_s: float = 1e-3
 
     def __post_init__(self) -> None:
         def bad(key: str, why: str) -> ParamError:
             return ParamError(f"[report] {key} = {getattr(self, key)!r}: {why}")
 
-        geometry = self.robot_geometry
-        if isinstance(geometry, Mapping):
-            valid = {f.name for f in fields(RobotGeometry)}
-            unknown = set(geometry) - valid
-            if unknown:
-                raise ParamError(f"[report.robot_geometry] unknown key(s) {', '.join(sorted(unknown))}; "
-                                 f"valid choices: {', '.join(sorted(valid))}")
-            object.__setattr__(self, "robot_geometry", RobotGeometry(**{k: float(v) for k, v in geometry.items()}))
-        elif not isinstance(geometry, RobotGeometry):
-            raise bad("robot_geometry", "must be a table of foot_spacing_m, leg_length_m, head_com_m")
-        for f in fields(RobotGeometry):
-            v = getattr(self.robot_geometry, f.name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ParamError(f"[report.robot_geometry] {f.name} = {v!r}: must be a positive length [m]")
-
         for key in ("eom_residual_max", "torque_limit_nm", "switch_time_tolerance_s",
                     "periodicity_tolerance", "stance_drift_tolerance_m", "orbit_rms_max_fraction",
-                    "period_tolerance_fraction", "max_rate_hz"):
+                    "period_tolerance_fraction", "max_rate_hz", "claim_switch_tolerance_s"):
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise bad(key, "must be a positive finite number")
@@ -109,16 +96,11 @@ class ReportParams:
             raise bad("min_cycles", "must be at least 1")
 
 
-def _geometry(params: ReportParams, inputs: Mapping[str, Any]) -> RobotGeometry:
-    """The drawing geometry: from an input carrying ``foot_spacing_m``, ``leg_length_m`` and
-    ``head_com_m`` (itself or its ``params``, under "robot" or "robot_geometry"), else the params'."""
-    names = [f.name for f in fields(RobotGeometry)]
-    for key in ("robot", "robot_geometry"):
-        source = inputs.get(key) if hasattr(inputs, "get") else None
-        for candidate in (source, getattr(source, "params", None)):
-            if candidate is not None and all(hasattr(candidate, n) for n in names):
-                return RobotGeometry(**{n: float(getattr(candidate, n)) for n in names})
-    return params.robot_geometry
+def _geometry(robot_name: str) -> RobotGeometry:
+    """The drawing geometry of the robot the motion was made for (its ``TapDanceBody``)."""
+    b = body(robot_name)
+    return RobotGeometry(foot_spacing_m=b.foot_spacing_m, leg_length_m=b.leg_length_m,
+                         head_com_m=b.head_com_m)
 
 
 def _sha256(path: Path) -> str:
@@ -164,11 +146,12 @@ def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> F
     write_validation_xml(out / "validation.xml", ctx.experiment, criteria)
 
     tmp_rrd = out / ".run.rrd.tmp"
-    write_recording(tmp_rrd, human, optimise_output, simulation_output, _geometry(params, inputs),
+    write_recording(tmp_rrd, human, optimise_output, simulation_output, _geometry(optimise_output.optimised.robot),
                     params.max_rate_hz)
     os.replace(tmp_rrd, out / "run.rrd")
 
-    write_report(out / "report.md", ctx.experiment, created, criteria, figure_list, figures)
+    claims = single_robot_claims(optimise_output.optimised, params.claim_switch_tolerance_s)
+    write_report(out / "report.md", ctx.experiment, created, criteria, figure_list, figures, claims)
 
     names = list(REPORT_FILES) + [f"{FIGURES_DIR}/{name}" for name, _ in figure_list]
     manifest = {name: _sha256(out / name) for name in names}

@@ -105,7 +105,7 @@ def trajectory(method: str, residual: float, torque_amp: float, checks: dict) ->
     history = ({"cost": 10.0 * 0.7 ** np.arange(iters), "constraint_violation": 1e-1 * 0.5 ** np.arange(iters),
                 "time_s": np.cumsum(np.full(iters, 0.05))} if iters else {})
     return RobotTrajectory(
-        robot="tapdance-small", method=method, period_s=PERIOD, t_s=t, phase=phase,
+        robot="tapdance_small", method=method, period_s=PERIOD, t_s=t, phase=phase,
         phase_start=np.array([0, per_phase]), phase_end=np.array([per_phase - 1, 2 * per_phase - 1]),
         switch_times_s=np.array([0.0, PERIOD / 2]), q=pinned_q(theta),
         v=np.column_stack([np.zeros((t.size, 2)), angles(t, 1)]),
@@ -263,9 +263,8 @@ def test_params_reject_bad_values():
         ReportParams(min_cycles=0)
     with pytest.raises(ParamError, match="eom_residual_max"):
         ReportParams(eom_residual_max=float("nan"))
-    with pytest.raises(ParamError, match="valid choices"):
-        ReportParams(robot_geometry={"foot_spacing": 0.06})
-    assert ReportParams(robot_geometry={"leg_length_m": 0.26}).robot_geometry == RobotGeometry(leg_length_m=0.26)
+    with pytest.raises(ParamError, match="claim_switch_tolerance_s"):
+        ReportParams(claim_switch_tolerance_s=0.0)
 
 
 def test_stage_declaration():
@@ -387,9 +386,21 @@ def test_recording_verifies_and_holds_the_documented_entity_paths(tmp_path):
     assert path.stat().st_size < 3_000_000
 
 
-def test_drawing_geometry_comes_from_an_input_when_one_carries_it():
-    from types import SimpleNamespace
+def test_the_robot_is_drawn_with_the_lengths_of_the_robot_the_motion_was_made_for():
     from stages.report import _geometry
-    body = SimpleNamespace(foot_spacing_m=0.08, leg_length_m=0.26, head_com_m=0.12, leg_com_m=0.19)
-    assert _geometry(ReportParams(), {"robot": SimpleNamespace(params=body)}) == RobotGeometry(0.08, 0.26, 0.12)
-    assert _geometry(ReportParams(), {}) == RobotGeometry(0.06, 0.21, 0.11)
+    assert _geometry("tapdance_small") == RobotGeometry(0.05, 0.21, 0.11)
+    assert _geometry("tapdance_large_heavy") == RobotGeometry(0.065, 0.26, 0.12)
+
+
+def test_claims_are_judged_from_the_trajectory_numbers():
+    from pipeline.report.claims import compare_small_and_large, motion_figures, single_robot_claims
+    small = trajectory("sqp", 3e-9, 1.5, dict(GOOD_CHECKS))
+    f = motion_figures(small)
+    assert f.peak_head_acceleration_rad_s2 == pytest.approx(np.max(np.abs(small.theta_ddot_rad_s2[:, 1])))
+    verdicts = {v.figure: v for v in single_robot_claims(small, 1e-3)}
+    assert verdicts["5.8"].confirmed == (f.peak_head_acceleration_rad_s2 > 80.0)
+    assert str(round(f.peak_head_acceleration_rad_s2, 1)) in verdicts["5.8"].measured
+    louder = replace(small, robot="tapdance_large_heavy",
+                     theta_ddot_rad_s2=small.theta_ddot_rad_s2 * np.array([1.0, 2.0]))
+    pair = {v.figure: v for v in compare_small_and_large(small, louder)}
+    assert not pair["5.8"].confirmed  # the "Large" here has twice Small's head acceleration

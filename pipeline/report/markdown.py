@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 from typing import Any, Sequence
 
+from pipeline.report.claims import ClaimVerdict
 from pipeline.report.criteria import Criterion, all_gating_passed
 from pipeline.report.figures import figures_for
 from pipeline.report.validation_files import atomic_write, format_number, format_threshold
@@ -168,8 +169,21 @@ def failed_section(criteria: Sequence[Criterion], figure_names: set[str]) -> lis
     return out
 
 
+def claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
+    """The thesis-claims table: claim, our figure, confirmed or not."""
+    if not verdicts:
+        return ["No thesis claim concerns this robot."]
+    lines = ["| thesis fig. | claim | our numbers | confirmed |", "|---|---|---|---|"]
+    for v in verdicts:
+        lines.append(f"| {v.figure} | {v.claim} | {v.measured} | {'yes' if v.confirmed else 'no'} |")
+    lines += ["", "Claims comparing Small with Large (heavy head), figs. 5.8–5.9, are judged across "
+                  "experiments by `benchmarks/thesis_claims.py`."]
+    return lines
+
+
 def render_report(experiment: str, created: str, criteria: Sequence[Criterion],
-                  figure_list: Sequence[tuple[str, str]], figures: dict) -> str:
+                  figure_list: Sequence[tuple[str, str]], figures: dict,
+                  claims: Sequence[ClaimVerdict] = ()) -> str:
     """The whole ``report.md`` text."""
     criteria = list(criteria)
     lines = [f"# Motion conversion report — {experiment}", "",
@@ -181,13 +195,16 @@ def render_report(experiment: str, created: str, criteria: Sequence[Criterion],
         lines += [f"![{caption}]({FIGURES_DIR}/{name})", "", f"*{caption}*", ""]
     lines += ["## Key numbers", ""] + key_numbers(figures)
     lines += ["", "## Baseline vs optimised", "", baseline_paragraph(criteria, figures)]
+    lines += ["", "## Thesis claims", ""] + claims_section(claims)
     lines += ["", "## What did not reach its number", ""]
     lines += failed_section(criteria, {n for n, _ in figure_list})
     return "\n".join(lines) + "\n"
 
 
 def write_report(path: Path, experiment: str, created: str, criteria: Sequence[Criterion],
-                 figure_list: Sequence[tuple[str, str]], figures: dict) -> Path:
+                 figure_list: Sequence[tuple[str, str]], figures: dict,
+                 claims: Sequence[ClaimVerdict] = ()) -> Path:
     """Write ``report.md``; returns the path."""
-    atomic_write(Path(path), render_report(experiment, created, criteria, figure_list, figures).encode())
+    atomic_write(Path(path), render_report(experiment, created, criteria, figure_list, figures,
+                                           claims).encode())
     return Path(path)

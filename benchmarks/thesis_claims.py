@@ -1,0 +1,77 @@
+"""The thesis' claims (figs. 5.1, 5.8, 5.9) across methods and robots, judged from our numbers.
+
+For each method (sqp, thesis-ch4, thesis-ch5, thesis-ch6) it runs, through the pipeline and its
+cache, the experiments `tapdance-small[-thesis-chN]` and `tapdance-large-heavy[-thesis-chN]`,
+measures each optimised motion (`pipeline.report.claims.motion_figures`) and judges the claims;
+with `--with-simulation` it runs them end to end and adds which motions hold in PyBullet.
+Writes `reports/benchmarks/claims.md` and prints it.
+
+    .venv/bin/python benchmarks/thesis_claims.py [--with-simulation]
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pipeline.engine.runner import reports_root, run
+from pipeline.report.claims import compare_small_and_large, motion_figures, single_robot_claims
+
+METHODS = ("sqp", "thesis-ch4", "thesis-ch5", "thesis-ch6")
+
+
+def experiment(robot: str, method: str) -> str:
+    return f"tapdance-{robot}" + ("" if method == "sqp" else f"-{method}")
+
+
+def pybullet_summary(result) -> str:
+    sim = result.output("simulate")
+    runs = sim.optimised
+    ref = runs[0]
+    survived = sum(1 for r in runs[1:] if not r.fell and r.cycles >= 30)
+    return (f"{ref.cycles} cycles from the reference start{' (fell)' if ref.fell else ''}, "
+            f"{survived}/{len(runs) - 1} perturbed starts ≥ 30 cycles, period {ref.period_s:.3f} s")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--with-simulation", action="store_true",
+                    help="run every experiment end to end (fit_field, simulate, report) too")
+    args = ap.parse_args()
+    until = None if args.with_simulation else "optimise"
+    lines = ["# Thesis claims against our numbers", "",
+             "Every verdict below is computed from the figures beside it "
+             "(`pipeline/report/claims.py`).", ""]
+    table = ["| method | robot | peak \\|θ̈2\\| rad/s² | time at 1.5 N·m per cycle s | max \\|τ\\| N·m | "
+             "switch offset ms | EoM residual | PyBullet |", "|---|---|---|---|---|---|---|---|"]
+    verdicts = []
+    for method in METHODS:
+        trajs = {}
+        for robot in ("small", "large-heavy"):
+            result = run(experiment(robot, method), until=until)
+            traj = result.output("optimise").optimised
+            trajs[robot] = traj
+            f = motion_figures(traj)
+            sim = pybullet_summary(result) if args.with_simulation else "not run"
+            table.append(f"| {method} | {traj.robot} | {f.peak_head_acceleration_rad_s2:.1f} | "
+                         f"{f.time_at_torque_limit_s:.3f} | {f.max_abs_torque_nm:.3f} | "
+                         f"{f.switch_offset_s * 1e3:.2f} | {traj.checks['eom_residual_max']:.2e} | {sim} |")
+            verdicts += [(method, traj.robot, v) for v in single_robot_claims(traj, 1e-3)]
+        verdicts += [(method, "Small vs Large-heavy", v)
+                     for v in compare_small_and_large(trajs["small"], trajs["large-heavy"])]
+    lines += table + ["", "| method | robots | thesis fig. | claim | our numbers | confirmed |",
+                      "|---|---|---|---|---|---|"]
+    for method, robots, v in verdicts:
+        lines.append(f"| {method} | {robots} | {v.figure} | {v.claim} | {v.measured} | "
+                     f"{'yes' if v.confirmed else 'no'} |")
+    confirmed = sum(v.confirmed for _, _, v in verdicts)
+    lines += ["", f"{confirmed} of {len(verdicts)} claim checks confirmed by our numbers."]
+    text = "\n".join(lines) + "\n"
+    out = reports_root() / "benchmarks" / "claims.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    print(text)
+    print(f"written to {out.relative_to(Path.cwd()) if out.is_relative_to(Path.cwd()) else out}")
+
+
+if __name__ == "__main__":
+    main()
