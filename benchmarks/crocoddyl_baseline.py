@@ -201,8 +201,10 @@ def thesis_methods(problem, human) -> tuple[list[tuple[str, dict]], list[str]]:
     for name in names:
         try:
             params = OptimiseParams(method=name)
+            # the method's own default settings (its sub-table of [optimise]), else the params
+            settings = params.method_settings() if hasattr(params, "method_settings") else params
             t0 = time.perf_counter()
-            traj = solve(name, problem, human, params)
+            traj = solve(name, problem, human, settings)
             wall = time.perf_counter() - t0
         except Exception as err:  # a method under construction: report, do not stop the benchmark
             notes.append(f"{name}: failed ({type(err).__name__}: {err})")
@@ -211,7 +213,7 @@ def thesis_methods(problem, human) -> tuple[list[tuple[str, dict]], list[str]]:
         m = knot_metrics(problem, traj.q, traj.v, traj.a, traj.tau_nm, traj.contact_force_n,
                          traj.theta_rad, traj.theta_dot_rad_s, mask)
         m.update(setup_s=float("nan"), wall_s=wall, walls=[wall], iterations=int(traj.iterations),
-                 converged=bool(traj.converged), t_tol=None)
+                 converged=bool(traj.converged), t_tol="n/a")
         rows.append((name, m))
     return rows, notes
 
@@ -225,7 +227,8 @@ HEADER = ("| method | setup [s] | wall [s] | iterations | time/iter [ms] | EoM m
 
 def row(name: str, m: dict) -> str:
     per_it = 1e3 * m["wall_s"] / m["iterations"] if m["iterations"] else float("nan")
-    t_tol = "never" if m["t_tol"] is None else f"{m['t_tol']:.3f}"
+    t_tol = ("never" if m["t_tol"] is None else m["t_tol"] if isinstance(m["t_tol"], str)
+             else f"{m['t_tol']:.3f}")
     tr = m["tracking_rms_deg"]
     setup = "–" if not np.isfinite(m["setup_s"]) else f"{m['setup_s']:.2f}"
     return (f"| {name} | {setup} | {m['wall_s']:.3f} | {m['iterations']}{'' if m['converged'] else ' (not conv.)'} "

@@ -13,7 +13,10 @@ Writes reports/benchmarks/scaling.md and scaling.png (log–log, Agg backend).
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
+import queue
+import time
 
 import matplotlib
 
@@ -25,6 +28,30 @@ from crocoddyl_baseline import OUT_DIR, REPO, crocoddyl_arrays, make_problem, ru
 from pipeline.optimise import crocoddyl_problem as cp  # noqa: E402
 
 TARGET = 1.2
+
+
+def _sqp_child(n, repeat, out):
+    problem, _, _, settings = make_problem(n)
+    m = run_sqp(problem, settings, repeat, trace=False)
+    out.put((m["wall_s"], m["iterations"], m["converged"]))
+
+
+def sqp_with_limit(n: int, repeat: int, limit_s: float):
+    """(wall, iterations, converged) of the SQP at N = n, or None when it did not finish within
+    ``limit_s`` (the solve runs in a child process that is then ended: a ProxSuite QP cannot be
+    interrupted from Python)."""
+    ctx = multiprocessing.get_context("fork")
+    out = ctx.Queue()
+    child = ctx.Process(target=_sqp_child, args=(n, repeat, out))
+    child.start()
+    try:
+        return out.get(timeout=limit_s)
+    except queue.Empty:
+        return None
+    finally:
+        if child.is_alive():
+            child.terminate()
+        child.join()
 
 
 def exponent(n, t) -> float:
@@ -42,16 +69,25 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--crocoddyl-python", default=os.environ.get("CROCODDYL_PYTHON", ""))
     ap.add_argument("--crocoddyl-iterations", type=int, default=cp.CrocoddylSettings.max_iterations)
+    ap.add_argument("--sqp-time-limit", type=float, default=600.0,
+                    help="seconds one N's SQP solves may take before that N is reported as unfinished")
     args = ap.parse_args()
 
     sqp, croc, notes = [], [], []
     croc_ok = True
     for n in args.samples:
-        problem, _, _, settings = make_problem(n)
-        m = run_sqp(problem, settings, args.repeat, trace=False)
-        sqp.append((n, m["wall_s"], m["iterations"], m["converged"]))
-        print(f"SQP        N = {n:4d}: {m['wall_s']:7.2f} s, {m['iterations']:3d} iterations, "
-              f"{1e3 * m['wall_s'] / m['iterations']:8.1f} ms/iteration, converged {m['converged']}", flush=True)
+        t0 = time.perf_counter()
+        got = sqp_with_limit(n, args.repeat, args.sqp_time_limit)
+        if got is None:
+            notes.append(f"SQP at N = {n}: not finished within {args.sqp_time_limit:.0f} s "
+                         f"(ended; left out of the fit)")
+            print(f"SQP        N = {n:4d}: not finished within {args.sqp_time_limit:.0f} s", flush=True)
+        else:
+            wall, its, conv = got
+            sqp.append((n, wall, its, conv))
+            print(f"SQP        N = {n:4d}: {wall:7.2f} s, {its:3d} iterations, "
+                  f"{1e3 * wall / its:8.1f} ms/iteration, converged {conv} "
+                  f"({time.perf_counter() - t0:.0f} s with setup)", flush=True)
         if not croc_ok:
             continue
         try:
