@@ -87,7 +87,7 @@ def main() -> None:
             sqp.append((n, wall, its, conv))
             print(f"SQP        N = {n:4d}: {wall:7.2f} s, {its:3d} iterations, "
                   f"{1e3 * wall / its:8.1f} ms/iteration, converged {conv} "
-                  f"({time.perf_counter() - t0:.0f} s with setup)", flush=True)
+                  f"({time.perf_counter() - t0:.1f} s incl. problem building)", flush=True)
         if not croc_ok:
             continue
         try:

@@ -1,7 +1,8 @@
 """The orbit problem posed for Crocoddyl (a baseline to benchmark the SQP against).
 
-Needs the optional ``bench`` extra (``pip install -e '.[bench]'``, Crocoddyl 3.2.1); Crocoddyl is
-imported lazily, so this module imports without it and ``require_crocoddyl`` says what is missing.
+Needs Crocoddyl 3.2.1 in an interpreter with pin 4.0.0 (its wheel is built against libpinocchio
+4.0.0; benchmarks/README.md says how to make that side interpreter). Crocoddyl is imported lazily,
+so this module imports without it and ``require_crocoddyl`` says what is missing.
 
 The same hybrid cycle as ``orbit_transcription`` on the same ``HybridGrid``, as a multiple-shooting
 optimal-control problem solved by box-FDDP:
@@ -58,7 +59,7 @@ from pipeline.robots import stance
 from pipeline.robots.model import RIGHT
 from pipeline.robots.inverse_dynamics import least_squares_inverse_dynamics
 
-INSTALL_HINT = "pip install -e '.[bench]'"
+INSTALL_HINT = "pip install 'pin==4.0.0' 'crocoddyl==3.2.1' 'numpy>=2,<3' (in a side interpreter)"
 
 
 class CrocoddylUnavailable(ImportError):
@@ -66,14 +67,14 @@ class CrocoddylUnavailable(ImportError):
 
 
 def require_crocoddyl():
-    """The ``crocoddyl`` module, or a ``CrocoddylUnavailable`` naming the extra that installs it."""
+    """The ``crocoddyl`` module, or a ``CrocoddylUnavailable`` saying how to install it."""
     try:
         import crocoddyl
     except ImportError as err:  # depends on the environment
         raise CrocoddylUnavailable(
-            f"the Crocoddyl baseline needs crocoddyl 3.2.1, which is not installed: run "
-            f"`{INSTALL_HINT}` from the repository root (see benchmarks/README.md: with pin 4.1.0 "
-            f"it must live in a side environment with pin 4.0.0)") from err
+            f"the Crocoddyl baseline needs crocoddyl 3.2.1, which is not installed: "
+            f"{INSTALL_HINT}, then pass its python as --crocoddyl-python or CROCODDYL_PYTHON "
+            f"(benchmarks/README.md)") from err
     return crocoddyl
 
 
