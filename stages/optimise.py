@@ -138,5 +138,5 @@ def data_files(params: OptimiseParams) -> dict:
     return {f"robot {params.robot}": urdf_path(params.robot)}
 
 
-STAGE = Stage(name="optimise", version=2, params=OptimiseParams, inputs=("import", "reduce"),
+STAGE = Stage(name="optimise", version=3, params=OptimiseParams, inputs=("import", "reduce"),
               output=OptimiseOutput, run=run, files=data_files)

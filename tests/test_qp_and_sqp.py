@@ -202,3 +202,9 @@ def test_sqp_reports_a_qp_failure_with_the_iteration_and_the_worst_constraints()
     assert info.value.details["iteration"] == 1
     assert info.value.details["worst_constraints"][0][0] == "nl0"
     assert info.value.details["constraint_violation"] == pytest.approx(2.0)
+
+
+def test_band_order_sorts_rows_by_first_column_and_keeps_empty_rows_last():
+    from pipeline.optimise.sqp import band_order
+    m = sp.csr_matrix(np.array([[0, 0, 1], [1, 0, 0], [0, 0, 0], [0, 1, 1], [1, 1, 0]]))
+    np.testing.assert_array_equal(band_order(m), [1, 4, 3, 0, 2])
