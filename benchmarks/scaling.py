@@ -145,7 +145,7 @@ def main() -> None:
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     OUT_DIR.mkdir(parents=True, exist_ok=True)
     fig.savefig(OUT_DIR / "scaling.png", dpi=130)
-    md += ["", f"![time against N](scaling.png)", "", "*" + "; ".join(caption) + "*"]
+    md += ["", "![time against N](scaling.png)", "", "*" + "; ".join(caption) + "*"]
     text = "\n".join(md) + "\n"
     (OUT_DIR / "scaling.md").write_text(text, encoding="utf-8")
     print()

@@ -6,7 +6,6 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any, Mapping
 
-import numpy as np
 
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError

@@ -2,7 +2,6 @@
 engines read the same masses and lengths from them, and the bodies carry the thesis' tables."""
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin

@@ -17,7 +17,6 @@ import dataclasses
 import hashlib
 import importlib
 import json
-import math
 import sys
 import typing
 import zipfile
@@ -26,6 +25,8 @@ from typing import IO, Any
 from urllib.parse import quote
 
 import numpy as np
+
+from pipeline.engine import hashing
 
 from pipeline.engine.hashing import c_contiguous, update_with_array
 
@@ -135,15 +136,9 @@ def _join(path: str, part: str) -> str:
 
 def _encode(value: Any, path: str, arrays: dict) -> Any:
     where = path or "the artefact"
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        x = float(value)
-        return x if math.isfinite(x) else {"__float__": repr(x)}
+    scalar = hashing.canonical_scalar(value)
+    if scalar is not hashing.NOT_SCALAR:
+        return scalar
     if isinstance(value, np.ndarray):
         if value.dtype.hasobject:
             raise TypeError(f"cannot encode {where}: array of dtype {value.dtype} holds Python objects")

@@ -55,8 +55,13 @@ def c_contiguous(array: np.ndarray) -> np.ndarray:
     return a if a.flags.c_contiguous else a.copy(order="C")
 
 
-def canonical(value: Any, where: str = "value") -> Any:
-    """The JSON-ready canonical form of ``value``; ``where`` names it in errors (``solver.tol``)."""
+NOT_SCALAR = object()
+"""Returned by ``canonical_scalar`` for anything that is not a scalar."""
+
+
+def canonical_scalar(value: Any) -> Any:
+    """The JSON form of None, bool, str, int or float (NumPy's included; a non-finite float as
+    ``{"__float__": "nan"}``), or ``NOT_SCALAR``. Shared by hashing and the artefact codec."""
     if value is None or isinstance(value, (bool, str)):
         return value
     if isinstance(value, np.bool_):
@@ -66,6 +71,14 @@ def canonical(value: Any, where: str = "value") -> Any:
     if isinstance(value, (float, np.floating)):
         x = float(value)
         return x if math.isfinite(x) else {"__float__": repr(x)}
+    return NOT_SCALAR
+
+
+def canonical(value: Any, where: str = "value") -> Any:
+    """The JSON-ready canonical form of ``value``; ``where`` names it in errors (``solver.tol``)."""
+    scalar = canonical_scalar(value)
+    if scalar is not NOT_SCALAR:
+        return scalar
     if isinstance(value, np.ndarray):
         try:
             digest = array_digest(value)

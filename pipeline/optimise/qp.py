@@ -7,7 +7,7 @@ returns residuals measured here from the returned x, y, z, never the solver's ow
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import proxsuite
