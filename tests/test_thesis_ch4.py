@@ -14,7 +14,7 @@ from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.state_map import state_map
 from pipeline.robots import stance
 from pipeline.robots.model import LEFT, RIGHT, load_robot
-from test_orbit_transcription import synthetic_human
+from synthetic_motion import synthetic_human
 
 
 @pytest.fixture(scope="module")

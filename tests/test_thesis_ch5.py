@@ -10,46 +10,13 @@ import numpy as np
 import pytest
 
 from pipeline.errors import ParamError
-from pipeline.mocap.motion import HumanMotion
-from pipeline.optimise import orbit
 from pipeline.optimise import thesis_ch5 as ch5
-from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.periodic_filters import (periodic_filters, periodic_interpolation,
                                                 pseudo_derivative_response,
                                                 zero_phase_derivative_gain,
                                                 zero_phase_second_derivative_gain)
-from pipeline.robots.model import load_robot
 
-PERIOD = 1.27
-SAMPLES = 30
-AMPLITUDE = np.array([0.077, -0.09])
-OMEGA = 2 * np.pi / PERIOD
-
-
-def synthetic_human(samples: int = SAMPLES) -> HumanMotion:
-    """The rocking human as a one-harmonic Fourier series (markers are not needed here)."""
-    t = np.arange(samples) * PERIOD / samples
-
-    def theta(d: int) -> np.ndarray:
-        return AMPLITUDE * OMEGA ** d * np.sin(OMEGA * t[:, None] + d * np.pi / 2)
-
-    fourier_sin = np.zeros((2, 2))
-    fourier_sin[1] = AMPLITUDE
-    return HumanMotion(
-        source="synthetic/rocking.txt", period_s=PERIOD, t_s=t, theta_rad=theta(0),
-        theta_dot_rad_s=theta(1), theta_ddot_rad_s2=theta(2),
-        stance=np.where(theta(0)[:, 0] >= 0, 1, -1).astype(np.int8),
-        switch_times_s=np.array([0.0, PERIOD / 2]), fourier_cos=np.zeros((2, 2)),
-        fourier_sin=fourier_sin, frame_t_s=t, frame_theta_rad=theta(0),
-        frame_markers_m=np.zeros((samples, 4, 3)), frame_toe_height_m=np.zeros((samples, 2)),
-        stance_agreement=1.0, human_torque_nm=np.zeros(samples))
-
-
-def orbit_problem(torque_limit_nm: float = 1.5, min_normal_force_n: float = 1.0):
-    robot = load_robot("tapdance_small")
-    limits = OrbitLimits(torque_limit_nm=torque_limit_nm, min_normal_force_n=min_normal_force_n,
-                         friction_mu=0.8, head_limits_rad=robot.head_limits_rad)
-    return orbit.build(robot, synthetic_human(), limits, OrbitWeights())
+from synthetic_motion import OMEGA, PERIOD, orbit_problem, synthetic_human
 
 
 # --- the filter matrices (5.3–5.15) ---------------------------------------------------------

@@ -8,45 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.mocap.motion import MARKERS, HumanMotion
-from pipeline.optimise import orbit
 from pipeline.optimise.integration_matrices import integration_matrices
-from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.thesis_ch6 import Ch6Params, build_ch6, descend, solve_ch6
 from pipeline.optimise.trajectory import RobotTrajectory
-from pipeline.robots.model import load_robot
 
-PERIOD = 1.27
-SAMPLES = 30
-AMPLITUDE = np.array([0.077, -0.09])
-OMEGA = 2 * np.pi / PERIOD
-
-
-def sinusoid(t, derivative=0):
-    t = np.asarray(t, dtype=float)[:, None]
-    return AMPLITUDE * OMEGA ** derivative * np.sin(OMEGA * t + derivative * np.pi / 2)
-
-
-def synthetic_human() -> HumanMotion:
-    t = np.arange(SAMPLES) * PERIOD / SAMPLES
-    theta = sinusoid(t)
-    fourier_sin = np.zeros((2, 2))
-    fourier_sin[1] = AMPLITUDE
-    return HumanMotion(
-        source="synthetic/rocking.txt", period_s=PERIOD, t_s=t, theta_rad=theta,
-        theta_dot_rad_s=sinusoid(t, 1), theta_ddot_rad_s2=sinusoid(t, 2),
-        stance=np.where(theta[:, 0] >= 0, 1, -1).astype(np.int8),
-        switch_times_s=np.array([0.0, PERIOD / 2]), fourier_cos=np.zeros((2, 2)),
-        fourier_sin=fourier_sin, frame_t_s=t, frame_theta_rad=theta,
-        frame_markers_m=np.zeros((SAMPLES, len(MARKERS), 3)), frame_toe_height_m=np.zeros((SAMPLES, 2)),
-        stance_agreement=1.0, human_torque_nm=np.zeros(SAMPLES))
-
-
-def orbit_problem(torque_limit_nm=1.5, min_normal_force_n=1.0):
-    robot = load_robot("tapdance_small")
-    limits = OrbitLimits(torque_limit_nm=torque_limit_nm, min_normal_force_n=min_normal_force_n,
-                         friction_mu=0.8, head_limits_rad=robot.head_limits_rad)
-    return orbit.build(robot, synthetic_human(), limits, OrbitWeights())
+from synthetic_motion import orbit_problem, synthetic_human
 
 
 @pytest.fixture(scope="module")
