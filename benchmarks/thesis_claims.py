@@ -61,7 +61,8 @@ def main() -> None:
     lines += table + ["", "| method | robots | thesis fig. | claim | our numbers | confirmed |",
                       "|---|---|---|---|---|---|"]
     for method, robots, v in verdicts:
-        lines.append(f"| {method} | {robots} | {v.figure} | {v.claim} | {v.measured} | "
+        measured = v.measured.replace("|", "\\|")
+        lines.append(f"| {method} | {robots} | {v.figure} | {v.claim} | {measured} | "
                      f"{'yes' if v.confirmed else 'no'} |")
     confirmed = sum(v.confirmed for _, _, v in verdicts)
     lines += ["", f"{confirmed} of {len(verdicts)} claim checks confirmed by our numbers."]

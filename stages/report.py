@@ -159,6 +159,6 @@ def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> F
     return FileManifest(files=manifest)
 
 
-STAGE = Stage(name="report", version=1, params=ReportParams,
+STAGE = Stage(name="report", version=2, params=ReportParams,
               inputs=("import", "reduce", "optimise", "fit_field", "simulate"),
               output=FileManifest, run=run, sink=True)

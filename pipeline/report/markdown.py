@@ -175,7 +175,7 @@ def claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
         return ["No thesis claim concerns this robot."]
     lines = ["| thesis fig. | claim | our numbers | confirmed |", "|---|---|---|---|"]
     for v in verdicts:
-        lines.append(f"| {v.figure} | {v.claim} | {v.measured} | {'yes' if v.confirmed else 'no'} |")
+        lines.append(f"| {v.figure} | {_cell(v.claim)} | {_cell(v.measured)} | {'yes' if v.confirmed else 'no'} |")
     lines += ["", "Claims comparing Small with Large (heavy head), figs. 5.8–5.9, are judged across "
                   "experiments by `benchmarks/thesis_claims.py`."]
     return lines
