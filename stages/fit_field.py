@@ -39,17 +39,18 @@ class FitFieldParams:
             PyBullet period was 7.7 % long (1.365 s) against 1.0 % for the reference-only choice.
     """
 
-    m: int = 10
-    j: int = 60
+    # the field settings' defaults live in FieldSettings, in one place
+    m: int = FieldSettings.m
+    j: int = FieldSettings.j
     degrees: tuple = (4, 5, 6)
     gradient_weights: tuple = (0.3, 1.0)
-    spread: float = 0.1
-    pairs_per_sequence: int = 20
-    input_ridge: float = 10.0
-    velocity_weight: float = 0.3
-    fit_ridge: float = 1e-9
-    seed: int = 0
-    substeps: int = 2
+    spread: float = FieldSettings.spread
+    pairs_per_sequence: int = FieldSettings.pairs_per_sequence
+    input_ridge: float = FieldSettings.input_ridge
+    velocity_weight: float = FieldSettings.velocity_weight
+    fit_ridge: float = FieldSettings.fit_ridge
+    seed: int = FieldSettings.seed
+    substeps: int = FieldSettings.substeps
     selection_cycles: int = 10
     selection_perturbed_starts: int = 0
     selection_seed: int = 1
