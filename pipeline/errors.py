@@ -50,3 +50,13 @@ class StageFailure(PipelineError):
 
 class CacheCorruption(PipelineError):
     """An artefact on disk does not match its content hash."""
+
+
+class MappingError(PipelineError):
+    """Two bodies cannot be mapped onto each other (thesis ch. 3): mismatched dimensions, an
+    uncontrollable pair, eigenvalues that cannot be matched… ``details`` holds the figures
+    (ranks, singular values, eigenvalues, residuals) that show why."""
+
+    def __init__(self, message: str, details: dict[str, Any] | None = None):
+        super().__init__(message)
+        self.details = dict(details or {})
