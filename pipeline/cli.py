@@ -90,25 +90,27 @@ def list_command() -> None:
     from pipeline.experiment import list_experiments, load_experiment
 
     with _reported():
-        stages = runner.registry()
         exps = Table(title="experiments", header_style="bold")
         exps.add_column("name")
+        exps.add_column("pipeline")
         exps.add_column("description")
         for name in list_experiments():
             try:
-                exp = load_experiment(name, stages)
+                exp = load_experiment(name)
                 desc = exp.description + (f" (extends {exp.extends[0]})" if exp.extends else "")
+                chain = exp.pipeline
             except PipelineError as exc:
-                desc = f"[red]invalid: {escape(str(exc))}[/]"
-            exps.add_row(name, desc)
+                desc, chain = f"[red]invalid: {escape(str(exc))}[/]", "?"
+            exps.add_row(name, chain, desc)
         console.print(exps)
-        st = Table(title="stages, in order", header_style="bold")
-        st.add_column("stage")
-        st.add_column("version")
-        st.add_column("inputs")
-        for s in stages:
-            st.add_row(s.name + (" (sink)" if s.sink else ""), str(s.version), ", ".join(s.inputs) or "—")
-        console.print(st)
+        for chain in runner.pipeline_names():
+            st = Table(title=f"pipeline {chain}: stages, in order", header_style="bold")
+            st.add_column("stage")
+            st.add_column("version")
+            st.add_column("inputs")
+            for s in runner.registry(chain):
+                st.add_row(s.name + (" (sink)" if s.sink else ""), str(s.version), ", ".join(s.inputs) or "—")
+            console.print(st)
 
 
 def main() -> None:  # pragma: no cover - convenience for ``python -m pipeline.cli``

@@ -1,8 +1,10 @@
 """Experiments: TOML files that give every stage its parameters.
 
 ``assets/experiments/<name>.toml`` holds ``description = "..."``, optionally
-``extends = "<other experiment>"`` (deep-merged; the child wins; arrays are replaced, not
-concatenated) and one table per stage (``[optimise]``, ``[optimise.solver]`` for nested params).
+``pipeline = "<name>"`` (which stage chain runs it, ``stages.PIPELINES``; default
+``"tapdance"``), optionally ``extends = "<other experiment>"`` (deep-merged; the child wins;
+arrays are replaced, not concatenated) and one table per stage of its pipeline (``[optimise]``,
+``[optimise.solver]`` for nested params).
 A missing table means that stage's defaults. Every key is checked against the params dataclass's
 field annotations; errors name the file, the table and the key.
 """
@@ -19,7 +21,8 @@ from typing import Any, Sequence
 from pipeline.engine.stage import Stage
 from pipeline.errors import ParamError, UnknownNameError
 
-TOP_LEVEL_KEYS = ("description", "extends")
+TOP_LEVEL_KEYS = ("description", "extends", "pipeline")
+DEFAULT_PIPELINE = "tapdance"
 
 
 def experiments_dir() -> Path:
@@ -37,6 +40,7 @@ class Experiment:
         path: the TOML file it came from.
         params: stage name → that stage's validated params instance (defaults where no table).
         extends: the chain of experiments it inherits from, nearest first.
+        pipeline: the name of the stage chain that runs it (``stages.PIPELINES``).
     """
 
     name: str
@@ -44,6 +48,7 @@ class Experiment:
     path: Path
     params: dict
     extends: tuple = ()
+    pipeline: str = DEFAULT_PIPELINE
 
 
 def list_experiments(directory: Path | None = None) -> tuple[str, ...]:
@@ -56,11 +61,14 @@ def load_experiment(name_or_path: str | Path, stages: Sequence[Stage] | None = N
                     directory: Path | None = None) -> Experiment:
     """Load and validate an experiment by name (in ``directory``) or by path to a ``.toml`` file.
 
+    Without ``stages`` the experiment's own ``pipeline`` key picks them (``runner.registry``).
     Raises ``UnknownNameError`` for an unknown experiment (listing the available ones) and
-    ``ParamError`` naming file, table and key for anything that does not fit the stages' params.
+    ``ParamError`` naming file, table and key for anything that does not fit the stages' params
+    (an unknown pipeline included).
     """
-    stages = _default_stages() if stages is None else tuple(stages)
     path = _locate(name_or_path, directory)
+    pipeline = pipeline_of(path)
+    stages = _default_stages(pipeline, path) if stages is None else tuple(stages)
     by_name = {s.name: s for s in stages}
     chain: list[Path] = []
     merged = _load_chain(path, by_name, chain)
@@ -70,13 +78,43 @@ def load_experiment(name_or_path: str | Path, stages: Sequence[Stage] | None = N
         table = merged.get(stage.name, {})
         params[stage.name] = _build(stage.params, table, path, stage.name, chain)
     return Experiment(name=path.stem, description=description, path=path, params=params,
-                      extends=tuple(p.stem for p in chain[1:]))
+                      extends=tuple(p.stem for p in chain[1:]), pipeline=pipeline)
 
 
-def _default_stages() -> tuple[Stage, ...]:
-    from pipeline.engine.runner import registry
+def pipeline_of(path: Path) -> str:
+    """The ``pipeline`` key of an experiment file, or of the nearest file it extends that has one
+    (default ``DEFAULT_PIPELINE``). Only the top-level keys are read here."""
+    seen: list[Path] = []
+    while path not in seen:
+        seen.append(path)
+        try:
+            with path.open("rb") as f:
+                data = tomllib.load(f)
+        except tomllib.TOMLDecodeError as exc:
+            raise ParamError(f"{path}: not valid TOML: {exc}") from None
+        value = data.get("pipeline")
+        if value is not None:
+            if not isinstance(value, str):
+                raise ParamError(f"{path}: top-level key 'pipeline' must be a string, got {_show(value)}")
+            return value
+        parent = data.get("extends")
+        if not isinstance(parent, str):
+            break
+        try:
+            path = _locate(parent, path.parent)
+        except UnknownNameError:
+            break  # _load_chain reports it, with the file
+    return DEFAULT_PIPELINE
 
-    return registry()
+
+def _default_stages(pipeline: str, path: Path) -> tuple[Stage, ...]:
+    from pipeline.engine.runner import pipeline_names, registry
+
+    try:
+        return registry(pipeline)
+    except UnknownNameError:
+        raise ParamError(f"{path}: top-level key 'pipeline': unknown pipeline {pipeline!r}; valid "
+                         f"choices: {', '.join(pipeline_names())}") from None
 
 
 def _locate(name_or_path: str | Path, directory: Path | None) -> Path:

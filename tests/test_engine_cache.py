@@ -346,7 +346,7 @@ def test_cli_exit_codes_and_messages(cache, tmp_path, monkeypatch):
     (tmp_path / "exps").mkdir()
     (tmp_path / "exps" / "toy.toml").write_text('description = "a toy"\n[optimise]\nfail = "stage-failure"\n')
     monkeypatch.setattr(experiment_module, "experiments_dir", lambda: tmp_path / "exps")
-    monkeypatch.setattr(runner, "registry", lambda: TOY)
+    monkeypatch.setattr(runner, "registry", lambda pipeline=None: TOY)
     cli_runner = CliRunner()
 
     r = cli_runner.invoke(cli.app, ["run", "nope"])

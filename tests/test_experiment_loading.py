@@ -168,3 +168,32 @@ def test_unknown_experiment_lists_the_available_ones(tmp_path):
 def test_a_path_loads_directly(tmp_path):
     path = _write(tmp_path, "direct", "[import]\nsamples = 8\n")
     assert load_experiment(str(path), STAGES).params["import"].samples == 8
+
+
+def test_the_pipeline_key_picks_the_stage_chain_and_is_inherited(tmp_path, monkeypatch):
+    """``pipeline = "…"`` chooses which stages validate and run the file; a child inherits it."""
+    from pipeline.engine import runner
+
+    chains = {"tapdance": STAGES, "other": STAGES[:1]}
+    monkeypatch.setattr(runner, "registry", lambda pipeline=None: chains[pipeline or "tapdance"])
+    monkeypatch.setattr(runner, "pipeline_names", lambda: tuple(chains))
+    _write(tmp_path, "base", 'pipeline = "other"\n[import]\nsamples = 4\n')
+    _write(tmp_path, "child", 'extends = "base"\n[import]\nsamples = 5\n')
+    child = load_experiment("child", directory=tmp_path)
+    assert child.pipeline == "other" and set(child.params) == {"import"}
+    assert child.params["import"].samples == 5
+    assert load_experiment("base", directory=tmp_path).pipeline == "other"
+    # a table of a stage the chain does not have is an unknown table
+    _write(tmp_path, "wrong", 'pipeline = "other"\n[optimise]\ngain = 1.0\n')
+    with pytest.raises(ParamError, match=r"wrong.toml: unknown table \[optimise\]; valid tables: import"):
+        load_experiment("wrong", directory=tmp_path)
+
+
+def test_an_unknown_pipeline_names_the_file_and_lists_the_chains(tmp_path):
+    from pipeline.engine.runner import pipeline_names
+
+    path = _write(tmp_path, "bad", 'pipeline = "tap-dance"\n')
+    with pytest.raises(ParamError) as info:
+        load_experiment(str(path))
+    assert str(info.value) == (f"{path.resolve()}: top-level key 'pipeline': unknown pipeline "
+                               f"'tap-dance'; valid choices: {', '.join(pipeline_names())}")

@@ -234,7 +234,7 @@ def file_hashes(stage: Stage, params: Any) -> dict[str, str]:
 
 
 def stage_names(stages: Sequence[Stage] | None = None) -> tuple[str, ...]:
-    """The stages' names in order (default: the registry ``stages.PIPELINE``)."""
+    """The stages' names in order (default: the default pipeline's)."""
     return tuple(s.name for s in (registry() if stages is None else stages))
 
 
@@ -353,21 +353,36 @@ def _file_sha256(path: Path) -> str:
 
 # --- helpers ------------------------------------------------------------------------------------
 
-def registry() -> tuple[Stage, ...]:
-    """The project's stages: ``stages.PIPELINE``."""
+def registry(pipeline: str | None = None) -> tuple[Stage, ...]:
+    """The stages of pipeline ``pipeline`` (``stages.PIPELINES``; default ``stages.DEFAULT``)."""
     try:
         import stages as package
 
-        return tuple(package.PIPELINE)
+        table, default = package.PIPELINES, package.DEFAULT
     except (ImportError, AttributeError) as exc:
-        raise PipelineError(f"the stage registry stages.PIPELINE cannot be loaded: {exc}") from None
+        raise PipelineError(f"the stage registry stages.PIPELINES cannot be loaded: {exc}") from None
+    name = default if pipeline is None else pipeline
+    if name not in table:
+        raise UnknownNameError("pipeline", name, list(table))
+    return tuple(table[name])
+
+
+def pipeline_names() -> tuple[str, ...]:
+    """The names of the stage chains experiments can choose (``pipeline = "…"``)."""
+    import stages as package
+
+    return tuple(package.PIPELINES)
 
 
 def _prepare(experiment: Experiment | str, stages: Sequence[Stage] | None,
              store: ArtefactStore | None) -> tuple[tuple[Stage, ...], Experiment, ArtefactStore]:
-    stages = registry() if stages is None else tuple(stages)
+    if stages is not None:
+        stages = tuple(stages)
+        exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment, stages)
+    else:
+        exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment)
+        stages = registry(exp.pipeline)
     _check_graph(stages)
-    exp = experiment if isinstance(experiment, Experiment) else load_experiment(experiment, stages)
     return stages, exp, store or ArtefactStore()
 
 
