@@ -121,6 +121,13 @@ def fit_field(robot: RobotModel, traj: RobotTrajectory, settings: FieldSettings,
               progress: Callable[[int], None] | None = None) -> tuple[AttractorField, LinearisedCycle]:
     """The field for ``traj`` and the linearised cycle it was built on."""
     lin = linearise_cycle(robot, traj, settings.substeps)
+    return fit_field_on_cycle(lin, settings, traj.method, progress), lin
+
+
+def fit_field_on_cycle(lin: LinearisedCycle, settings: FieldSettings, source_method: str,
+                       progress: Callable[[int], None] | None = None) -> AttractorField:
+    """The field around any linearised reference cycle (a tap-dance orbit, a regulated cart–pole
+    motion…): the pairs and gains of eq. 2.21 and their polynomial fit (module docstring)."""
     data = training_set(lin, settings, progress)
     mean = lin.x_ref.mean(axis=0)
     scale = amplitude(lin.x_ref)
@@ -128,7 +135,7 @@ def fit_field(robot: RobotModel, traj: RobotTrajectory, settings: FieldSettings,
     phi = np.prod(((data.X - mean) / scale)[:, None, :] ** exps[None], axis=-1)
     rows, targets = [phi], [data.U]
     if settings.gradient_weight > 0.0:
-        # gain rows, in N·m per amplitude, projected on the transverse hyperplane
+        # gain rows, in input units per amplitude, projected on the transverse hyperplane
         dphi = _feature_gradients((lin.x_ref - mean) / scale, exps, scale) * scale[None, :, None]
         dphi = np.einsum("mab,mbp->map", data.projectors, dphi).reshape(-1, exps.shape[0])
         gains = np.einsum("mab,mb->ma", data.projectors, data.gains * scale).reshape(-1)
@@ -137,14 +144,13 @@ def fit_field(robot: RobotModel, traj: RobotTrajectory, settings: FieldSettings,
         targets.append(w * gains)
     coef = ridge_fit(np.vstack(rows), np.concatenate(targets), settings.fit_ridge)
     rms = float(np.sqrt(np.mean((phi @ coef - data.U) ** 2)))
-    field = AttractorField(
+    return AttractorField(
         degree=settings.degree, exponents=exps, x_mean=mean, x_scale=scale, coefficients=coef,
         ridge=settings.fit_ridge, fit_rms_nm=rms, n_pairs=int(data.U.shape[0]), reference_x=lin.x_ref,
-        reference_u_nm=lin.u_ref, source_method=traj.method,
+        reference_u_nm=lin.u_ref, source_method=source_method,
         settings={"m": settings.m, "j": settings.j, "degree": settings.degree,
                   "spread": settings.spread, "pairs_per_sequence": settings.pairs_per_sequence,
                   "input_ridge": settings.input_ridge, "velocity_weight": settings.velocity_weight,
                   "gradient_weight": settings.gradient_weight, "seed": settings.seed,
                   "substeps": settings.substeps,
                   "max_linearisation_defect": float(lin.defect.max())})
-    return field, lin
