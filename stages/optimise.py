@@ -76,8 +76,8 @@ class OptimiseParams:
         return getattr(self, self.method.replace("-", "_"))
 
     def __post_init__(self) -> None:
-        if self.robot not in robot_names():
-            raise UnknownNameError("robot", self.robot, robot_names())
+        if self.robot not in robot_names("tapdance"):
+            raise UnknownNameError("robot", self.robot, robot_names("tapdance"))
         if self.method not in METHODS:
             raise UnknownNameError("optimise method", self.method, METHODS)
         checks = [

@@ -122,7 +122,7 @@ def run(params: SimulateParams, inputs: Mapping[str, Any], ctx: StageContext) ->
 def data_files(params: SimulateParams) -> dict:
     """Every robot URDF (PyBullet reads collision shapes and limits the optimiser never sees; the
     robot itself is named by the input, so all are declared)."""
-    return {f"robot {name}": urdf_path(name) for name in robot_names()}
+    return {f"robot {name}": urdf_path(name) for name in robot_names("tapdance")}
 
 
 STAGE = Stage(name="simulate", version=1, params=SimulateParams, inputs=("optimise", "fit_field"),

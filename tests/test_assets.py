@@ -1,5 +1,6 @@
-"""Claims about the robot files in assets/robots: they are the generator's output, both physics
-engines read the same masses and lengths from them, and the bodies carry the thesis' tables."""
+"""Claims about the robot files in assets/robots: they are their generators' output, both physics
+engines read the same masses and lengths from them, and the tap-dance bodies carry the thesis'
+tables. Each robot has a kind ("tapdance", "cartpole", "two_mass") and each kind one generator."""
 from __future__ import annotations
 
 
@@ -8,10 +9,15 @@ import pinocchio as pin
 import pybullet as p
 import pytest
 
-from pipeline.robots.registry import ASSETS_DIR, robot_names
-from pipeline.robots.tapdance_urdf import BODIES, TapDanceBody, urdf_text
+from pipeline.errors import UnknownNameError
+from pipeline.robots.cartpole_urdf import CART_POLES, CartPoleBody
+from pipeline.robots.registry import (ASSETS_DIR, body, generated_urdf, robot_kind, robot_kinds,
+                                      robot_names, urdf_path, write_assets)
+from pipeline.robots.tapdance_urdf import BODIES, TapDanceBody
+from pipeline.robots.two_mass_urdf import TWO_MASSES, TwoMassBody
 
 URDFS = sorted(ASSETS_DIR.glob("*.urdf"))
+TAPDANCE_URDFS = [path for path in URDFS if path.stem in BODIES]
 
 # (leg mass kg, head mass kg, l1 m, l2 m, l3 m)
 THESIS_TABLES = {
@@ -25,8 +31,8 @@ PYBULLET_JOINTS = ("slide_x", "slide_z", "tilt", "head_joint", "right_foot_fixed
 PYBULLET_LINKS = ("base_x", "base_z", "leg", "head", "right_foot", "left_foot")
 
 
-def _params() -> list:
-    return [pytest.param(path, id=path.stem) for path in URDFS]
+def _params(paths=None) -> list:
+    return [pytest.param(path, id=path.stem) for path in (URDFS if paths is None else paths)]
 
 
 @pytest.fixture(scope="module")
@@ -37,22 +43,54 @@ def bullet():
 
 
 def test_every_shipped_urdf_belongs_to_a_body_and_every_body_has_one():
-    assert len(URDFS) == 4
-    assert sorted(path.stem for path in URDFS) == sorted(BODIES) == sorted(robot_names())
+    assert len(URDFS) == 7
+    assert tuple(path.stem for path in URDFS) == robot_names()
+    assert len(TAPDANCE_URDFS) == 4
+    assert tuple(path.stem for path in TAPDANCE_URDFS) == tuple(sorted(BODIES)) == robot_names("tapdance")
+    assert robot_names("cartpole") == ("cartpole_large", "cartpole_small") == tuple(sorted(CART_POLES))
+    assert robot_names("two_mass") == ("two_mass_spring",) == tuple(TWO_MASSES)
+
+
+def test_the_registry_gives_each_robot_its_kind_and_its_kinds_parameters():
+    assert robot_kinds() == ("tapdance", "cartpole", "two_mass")
+    kinds = {name: robot_kind(name) for name in robot_names()}
+    assert kinds == {"cartpole_large": "cartpole", "cartpole_small": "cartpole",
+                     "human_2link": "tapdance", "tapdance_large": "tapdance",
+                     "tapdance_large_heavy": "tapdance", "tapdance_small": "tapdance",
+                     "two_mass_spring": "two_mass"}
+    classes = {"tapdance": TapDanceBody, "cartpole": CartPoleBody, "two_mass": TwoMassBody}
+    for name, kind in kinds.items():
+        assert isinstance(body(name), classes[kind]) and body(name).name == name
+        assert urdf_path(name) == ASSETS_DIR / f"{name}.urdf"
+    valid = ", ".join(robot_names())
+    for lookup in (body, robot_kind, urdf_path, generated_urdf):
+        with pytest.raises(UnknownNameError, match=f"unknown robot 'nope'; valid choices: {valid}$"):
+            lookup("nope")
+    with pytest.raises(UnknownNameError, match="unknown robot kind 'biped'; valid choices: "
+                                               "cartpole, tapdance, two_mass$"):
+        robot_names("biped")
+
+
+def test_write_assets_writes_every_generators_output(tmp_path):
+    written = write_assets(tmp_path)
+    assert tuple(path.name for path in written) == tuple(f"{n}.urdf" for n in robot_names())
+    for path in written:
+        assert path.read_bytes() == (ASSETS_DIR / path.name).read_bytes()
 
 
 @pytest.mark.parametrize("path", _params())
 def test_the_urdf_file_is_exactly_the_generators_output(path):
-    expected = urdf_text(BODIES[path.stem])
+    expected = generated_urdf(path.stem)
     text = path.read_text(encoding="utf-8")
     if text != expected:
         diff = [f"line {i + 1}: file {a!r} != generated {b!r}"
                 for i, (a, b) in enumerate(zip(text.splitlines(), expected.splitlines())) if a != b]
         pytest.fail(f"{path.name} is stale or hand-edited ({len(text.splitlines())} vs "
-                    f"{len(expected.splitlines())} lines); first differences: {diff[:3]}")
+                    f"{len(expected.splitlines())} lines); first differences: {diff[:3]}; "
+                    f"regenerate with python -m pipeline.robots.registry")
 
 
-@pytest.mark.parametrize("path", _params())
+@pytest.mark.parametrize("path", _params(TAPDANCE_URDFS))
 def test_pinocchio_reads_a_four_dof_planar_body_with_the_bodys_mass_and_lengths(path):
     b: TapDanceBody = BODIES[path.stem]
     model = pin.buildModelFromUrdf(str(path))
@@ -75,7 +113,7 @@ def test_pinocchio_reads_a_four_dof_planar_body_with_the_bodys_mass_and_lengths(
     assert model.damping[3] == pytest.approx(b.head_damping_nms)
 
 
-@pytest.mark.parametrize("path", _params())
+@pytest.mark.parametrize("path", _params(TAPDANCE_URDFS))
 def test_pybullet_reads_six_joints_and_the_files_masses_and_inertias(path, bullet):
     b: TapDanceBody = BODIES[path.stem]
     body = p.loadURDF(str(path), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
@@ -113,3 +151,48 @@ def test_the_tap_dance_robots_share_the_thesis_torque_limit_and_carry_their_foot
         assert b.leg_inertia_kgm2 == pytest.approx(b.leg_mass_kg * ((spacing + 0.03) ** 2 + b.leg_length_m ** 2) / 12)
         assert b.head_inertia_kgm2 == pytest.approx(b.head_mass_kg * 2 * 0.07 ** 2 / 12)
     assert np.isclose(BODIES["human_2link"].foot_spacing_m, 0.20)
+
+
+@pytest.mark.parametrize("name", sorted(CART_POLES))
+def test_both_engines_read_the_cart_poles_masses_pole_centre_and_inertia(name, bullet):
+    b: CartPoleBody = CART_POLES[name]
+    model = pin.buildModelFromUrdf(str(urdf_path(name)))
+    assert list(model.names) == ["universe", "slider", "hinge"] and (model.nq, model.nv) == (2, 2)
+    cart, pole = model.inertias[1], model.inertias[2]
+    assert (cart.mass, pole.mass) == (b.cart_mass_kg, b.pole_mass_kg)  # exact: full-precision file
+    assert pole.lever.tolist() == [0.0, 0.0, b.com_length_m]
+    assert pole.inertia[1, 1] == b.pole_inertia_kgm2
+    assert model.damping.tolist() == [b.cart_damping_n_s_m, b.pole_damping_n_m_s_rad]
+    assert (model.lowerPositionLimit[0], model.upperPositionLimit[0]) == (-b.rail_limit_m, b.rail_limit_m)
+    robot = p.loadURDF(str(urdf_path(name)), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                       physicsClientId=bullet)
+    try:
+        info = [p.getJointInfo(robot, j, physicsClientId=bullet) for j in range(2)]
+        assert [(i[1].decode(), i[2], i[12].decode()) for i in info] == [
+            ("slider", p.JOINT_PRISMATIC, "cart"), ("hinge", p.JOINT_REVOLUTE, "pole")]
+        dyn = [p.getDynamicsInfo(robot, j, physicsClientId=bullet) for j in range(2)]
+        assert [d[0] for d in dyn] == [b.cart_mass_kg, b.pole_mass_kg]
+        assert dyn[1][2][1] == pytest.approx(b.pole_inertia_kgm2, rel=1e-15)
+        assert dyn[1][3] == pytest.approx((0.0, 0.0, b.com_length_m), abs=1e-15)  # pole CoM
+        # no collision shapes: nothing can touch
+        assert all(p.getCollisionShapeData(robot, j, physicsClientId=bullet) == () for j in (-1, 0, 1))
+    finally:
+        p.removeBody(robot, physicsClientId=bullet)
+
+
+def test_both_engines_read_the_two_mass_chain_as_two_sliders_from_the_world(bullet):
+    b: TwoMassBody = TWO_MASSES["two_mass_spring"]
+    model = pin.buildModelFromUrdf(str(urdf_path(b.name)))
+    assert list(model.names) == ["universe", "slide_1", "slide_2"] and list(model.parents) == [0, 0, 0]
+    assert [model.inertias[i].mass for i in (1, 2)] == [b.m1_kg, b.m2_kg]
+    assert model.damping.tolist() == [0.0, 0.0]  # springs and dampers are not in the file
+    assert model.effortLimit.tolist() == [0.0, b.force_limit_n]
+    robot = p.loadURDF(str(urdf_path(b.name)), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                       physicsClientId=bullet)
+    try:
+        info = [p.getJointInfo(robot, j, physicsClientId=bullet) for j in range(2)]
+        assert [(i[1].decode(), i[2], i[16]) for i in info] == [
+            ("slide_1", p.JOINT_PRISMATIC, -1), ("slide_2", p.JOINT_PRISMATIC, -1)]
+        assert [p.getDynamicsInfo(robot, j, physicsClientId=bullet)[0] for j in range(2)] == [b.m1_kg, b.m2_kg]
+    finally:
+        p.removeBody(robot, physicsClientId=bullet)

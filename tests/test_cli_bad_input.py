@@ -166,8 +166,8 @@ def test_an_unknown_robot_lists_the_valid_ones(env, clips, cached_good_import):
     exp = experiment_file(clips, "bad-robot", '[optimise]\nrobot = "nope"\n')
     proc = pipeline(env, "run", str(exp))
     assert proc.returncode == 2
-    assert f"unknown robot 'nope'; valid choices: {', '.join(robot_names())}" in proc.stderr, proc.stderr
-    assert robot_names() == ("human_2link", "tapdance_large", "tapdance_large_heavy", "tapdance_small")
+    assert f"unknown robot 'nope'; valid choices: {', '.join(robot_names('tapdance'))}" in proc.stderr, proc.stderr
+    assert robot_names("tapdance") == ("human_2link", "tapdance_large", "tapdance_large_heavy", "tapdance_small")
     assert "Traceback" not in proc.stderr + proc.stdout
     assert cache_snapshot(env) == cached_good_import
 
