@@ -1,17 +1,23 @@
 """The pipeline's stages, one module each, and the stage chains (pipelines) experiments run.
 
-    tapdance:   import_motion → reduce → optimise → fit_field → simulate → report
+    tapdance:    import_motion → reduce → optimise → fit_field → simulate → report
+    linear-map:  linear_models → regulated_motion → fit_smooth_field → map_linear
+                 → simulate_linear_map → report_linear_map
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
 Each module declares ``STAGE`` (``pipeline.engine.stage.Stage``): its name (the table of its
 params in experiment files), version, params dataclass, inputs, output type and run function.
 A stage shared by two chains is the same object, so its cached artefacts serve both.
 """
-from stages import fit_field, import_motion, optimise, reduce, report, simulate
+from stages import (fit_field, fit_smooth_field, import_motion, linear_models, map_linear, optimise,
+                    reduce, regulated_motion, report, report_linear_map, simulate, simulate_linear_map)
 
 TAPDANCE = (import_motion.STAGE, reduce.STAGE, optimise.STAGE, fit_field.STAGE, simulate.STAGE,
             report.STAGE)
 
-PIPELINES = {"tapdance": TAPDANCE}
+LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAGE, map_linear.STAGE,
+              simulate_linear_map.STAGE, report_linear_map.STAGE)
+
+PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP}
 DEFAULT = "tapdance"
 PIPELINE = TAPDANCE  # the default chain

@@ -103,7 +103,7 @@ def _geometry(robot_name: str) -> RobotGeometry:
                          head_com_m=b.head_com_m)
 
 
-def _sha256(path: Path) -> str:
+def sha256_of(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -154,7 +154,7 @@ def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> F
     write_report(out / "report.md", ctx.experiment, created, criteria, figure_list, figures, claims)
 
     names = list(REPORT_FILES) + [f"{FIGURES_DIR}/{name}" for name, _ in figure_list]
-    manifest = {name: _sha256(out / name) for name in names}
+    manifest = {name: sha256_of(out / name) for name in names}
     ctx.log(f"report: wrote {len(manifest)} files into {out.name}/")
     return FileManifest(files=manifest)
 

@@ -50,6 +50,11 @@ DPI = 110
 
 
 def _save(fig: plt.Figure, out_dir: Path, name: str, detail: str = "") -> list[tuple[str, str]]:
+    return save_figure(fig, out_dir, name, CAPTIONS[name] + (f" ({detail})" if detail else ""))
+
+
+def save_figure(fig: plt.Figure, out_dir: Path, name: str, caption: str) -> list[tuple[str, str]]:
+    """Write ``fig`` as ``out_dir/name`` atomically (readable by all), close it; [(name, caption)]."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=f".{name}.", suffix=".png")
@@ -61,7 +66,6 @@ def _save(fig: plt.Figure, out_dir: Path, name: str, detail: str = "") -> list[t
     finally:
         plt.close(fig)
         Path(tmp).unlink(missing_ok=True)
-    caption = CAPTIONS[name] + (f" ({detail})" if detail else "")
     return [(name, caption)]
 
 

@@ -163,7 +163,7 @@ def periodic_schedule(t_s: np.ndarray, period_s: float, duration_s: float,
     return which[sel], times[sel]
 
 
-def _scalars(rec: rr.RecordingStream, path: str, t_s: np.ndarray, values: np.ndarray) -> None:
+def log_scalars(rec: rr.RecordingStream, path: str, t_s: np.ndarray, values: np.ndarray) -> None:
     values = np.asarray(values, dtype=float).reshape(-1)
     if values.size == 0:
         return
@@ -171,7 +171,7 @@ def _scalars(rec: rr.RecordingStream, path: str, t_s: np.ndarray, values: np.nda
                      columns=rr.Scalars.columns(scalars=values))
 
 
-def _strips(rec: rr.RecordingStream, path: str, t_s: np.ndarray, strips: np.ndarray,
+def log_strips(rec: rr.RecordingStream, path: str, t_s: np.ndarray, strips: np.ndarray,
             colors: np.ndarray, radius: float) -> None:
     """Line strips per time sample as one column; strips: (T, S, P, 3). Style logged once, static."""
     strips = np.asarray(strips, dtype=float)
@@ -226,16 +226,16 @@ def write_recording(path: Path, human: HumanMotion | None, optimise_output: Opti
     # The reference, repeated over the simulated duration.
     k_idx, k_t = periodic_schedule(ref.t_s, period, duration, max_rate_hz)
     q_ref = _trajectory_q(ref, geometry)
-    _strips(rec, "robot/reference/links", k_t, link_strips(q_ref[k_idx], geometry), LINK_COLORS, 0.004)
+    log_strips(rec, "robot/reference/links", k_t, link_strips(q_ref[k_idx], geometry), LINK_COLORS, 0.004)
     theta = np.asarray(ref.theta_rad, dtype=float)
     force = np.asarray(ref.contact_force_n, dtype=float)
     residual = np.max(np.abs(np.asarray(ref.eom_residual, dtype=float).reshape(len(ref.t_s), -1)), axis=1)
-    _scalars(rec, "robot/reference/theta1", k_t, theta[k_idx, 0])
-    _scalars(rec, "robot/reference/theta2", k_t, theta[k_idx, 1])
-    _scalars(rec, "robot/reference/torque", k_t, np.asarray(ref.tau_nm, dtype=float)[k_idx])
-    _scalars(rec, "robot/reference/floor_force/tangential", k_t, force[k_idx, 0])
-    _scalars(rec, "robot/reference/floor_force/normal", k_t, force[k_idx, 1])
-    _scalars(rec, "robot/reference/eom_residual", k_t, residual[k_idx])
+    log_scalars(rec, "robot/reference/theta1", k_t, theta[k_idx, 0])
+    log_scalars(rec, "robot/reference/theta2", k_t, theta[k_idx, 1])
+    log_scalars(rec, "robot/reference/torque", k_t, np.asarray(ref.tau_nm, dtype=float)[k_idx])
+    log_scalars(rec, "robot/reference/floor_force/tangential", k_t, force[k_idx, 0])
+    log_scalars(rec, "robot/reference/floor_force/normal", k_t, force[k_idx, 1])
+    log_scalars(rec, "robot/reference/eom_residual", k_t, residual[k_idx])
 
     # The human's source frames, repeated the same way.
     if human is not None and len(human.frame_t_s):
@@ -253,7 +253,7 @@ def write_recording(path: Path, human: HumanMotion | None, optimise_output: Opti
             # Each toe → belly → head_top; the left one stops at the belly (shared segment).
             right = m[:, [i_rt, i_belly, i_head]]
             left = np.concatenate([m[:, [i_lt, i_belly]], m[:, [i_belly]]], axis=1)  # pad to 3 points
-            _strips(rec, "human/stick", f_t, np.stack([right, left], axis=1), HUMAN_COLORS, 0.008)
+            log_strips(rec, "human/stick", f_t, np.stack([right, left], axis=1), HUMAN_COLORS, 0.008)
 
     # The simulations.
     for rollout in rollouts_opt:
@@ -261,17 +261,17 @@ def write_recording(path: Path, human: HumanMotion | None, optimise_output: Opti
         sel = decimate(t, max_rate_hz)
         x = np.asarray(rollout.x, dtype=float)
         base = f"sim/pybullet/{_sim_path(rollout)}"
-        _scalars(rec, f"{base}/theta1", t[sel], x[sel, 0])
+        log_scalars(rec, f"{base}/theta1", t[sel], x[sel, 0])
         if rollout.label == "reference":
             q = _rollout_q(rollout, geometry)
-            _strips(rec, f"{base}/links", t[sel], link_strips(q[sel], geometry), SIM_COLORS, 0.004)
-            _scalars(rec, f"{base}/theta2", t[sel], x[sel, 1])
-            _scalars(rec, f"{base}/torque", t[sel], np.asarray(rollout.u_nm, dtype=float)[sel])
+            log_strips(rec, f"{base}/links", t[sel], link_strips(q[sel], geometry), SIM_COLORS, 0.004)
+            log_scalars(rec, f"{base}/theta2", t[sel], x[sel, 1])
+            log_scalars(rec, f"{base}/torque", t[sel], np.asarray(rollout.u_nm, dtype=float)[sel])
     for rollout in rollouts_base:
         t = np.asarray(rollout.t_s, dtype=float)
         sel = decimate(t, max_rate_hz)
         x = np.asarray(rollout.x, dtype=float)
-        _scalars(rec, f"sim/baseline/{_sim_path(rollout)}/theta1", t[sel], x[sel, 0])
+        log_scalars(rec, f"sim/baseline/{_sim_path(rollout)}/theta1", t[sel], x[sel, 0])
 
     rec.flush()
     rec.disconnect()

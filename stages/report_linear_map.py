@@ -1,0 +1,100 @@
+"""Stage ``report_linear_map`` (sink): criteria, figures (thesis figs. 3.3, 3.4 / 3.6), the Rerun
+recording and the Markdown report of a linear-map experiment.
+
+Writes into ``ctx.report_dir``: ``report.md``, ``figures/*.png``, ``validation.json``,
+``validation.xml`` and ``run.rrd``. A failed criterion does not fail the stage: the report says so.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Mapping
+
+from pipeline.engine.stage import FileManifest, Stage, StageContext
+from pipeline.errors import ParamError
+from pipeline.report.criteria import all_gating_passed
+from pipeline.report.linear_map_criteria import evaluate_linear_map
+from pipeline.report.linear_map_figures import linear_map_figures
+from pipeline.report.linear_map_markdown import linear_map_key_figures, write_linear_map_report
+from pipeline.report.linear_map_recording import write_linear_map_recording
+from pipeline.report.markdown import FIGURES_DIR
+from pipeline.report.validation_files import write_validation_json, write_validation_xml
+from stages.report import REPORT_FILES, sha256_of
+
+
+@dataclass(frozen=True)
+class ReportLinearMapParams:
+    """``[report_linear_map]`` thresholds.
+
+    Attributes:
+        map_residual_max: max residual of eqs. 3.7, 3.9, 3.10 and of the linear-model check (the
+            issue's 1e-9).
+        min_cycles: cycles a PyBullet run must complete.
+        period_tolerance_fraction: allowed |period / source period − 1|.
+        orbit_rms_max_fraction: max steady RMS distance to the orbit / amplitude.
+        converged_distance: a perturbed start has converged when its mean distance to the orbit
+            over the last period is below this (amplitude-normalised).
+        min_perturbed_converged: perturbed starts (of each body) that must converge.
+        max_rate_hz: sample rate cap of ``run.rrd`` [Hz].
+    """
+
+    map_residual_max: float = 1e-9
+    min_cycles: int = 30
+    period_tolerance_fraction: float = 0.02
+    orbit_rms_max_fraction: float = 0.05
+    converged_distance: float = 0.05
+    min_perturbed_converged: int = 4
+    max_rate_hz: float = 100.0
+
+    def __post_init__(self) -> None:
+        for key in ("map_residual_max", "period_tolerance_fraction", "orbit_rms_max_fraction",
+                    "converged_distance", "max_rate_hz"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ParamError(f"[report_linear_map] {key} = {v!r}: must be a positive finite number")
+        for key in ("min_cycles", "min_perturbed_converged"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ParamError(f"[report_linear_map] {key} = {v!r}: must be an integer ≥ 0")
+
+
+def run(params: ReportLinearMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> FileManifest:
+    models, motion = inputs["linear_models"], inputs["regulated_motion"]
+    field, m, sim = inputs["fit_smooth_field"].field, inputs["map_linear"], inputs["simulate_linear_map"]
+    out = Path(ctx.report_dir)
+    fig_dir = out / FIGURES_DIR
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    criteria = evaluate_linear_map(params, m, sim)
+    gating = [c for c in criteria if c.gating]
+    ctx.log(f"report_linear_map: {sum(c.passed for c in gating)}/{len(gating)} gating criteria met"
+            f" ({'PASS' if all_gating_passed(criteria) else 'FAIL'})")
+    for c in gating:
+        if not c.passed:
+            ctx.log(f"report_linear_map: failed {c.id} = {c.value!r} (required {c.comparison} {c.threshold!r})")
+    figure_list = linear_map_figures(models, motion, m, sim, fig_dir)
+    produced = {name for name, _ in figure_list}
+    for stale in fig_dir.glob("*.png"):
+        if stale.name not in produced:
+            stale.unlink()
+    figures = linear_map_key_figures(models, motion, field, m, sim)
+    write_validation_json(out / "validation.json", ctx.experiment, criteria, figures, created)
+    write_validation_xml(out / "validation.xml", ctx.experiment, criteria)
+    tmp = out / ".run.rrd.tmp"
+    write_linear_map_recording(tmp, models, motion, m, sim, params.max_rate_hz)
+    os.replace(tmp, out / "run.rrd")
+    write_linear_map_report(out / "report.md", ctx.experiment, created, criteria, figure_list, figures, models,
+                            params.orbit_rms_max_fraction)
+    names = list(REPORT_FILES) + [f"{FIGURES_DIR}/{n}" for n, _ in figure_list]
+    manifest = {n: sha256_of(out / n) for n in names}
+    ctx.log(f"report_linear_map: wrote {len(manifest)} files into {out.name}/")
+    return FileManifest(files=manifest)
+
+
+STAGE = Stage(name="report_linear_map", version=1, params=ReportLinearMapParams,
+              inputs=("linear_models", "regulated_motion", "fit_smooth_field", "map_linear",
+                      "simulate_linear_map"),
+              output=FileManifest, run=run, sink=True)
