@@ -3,14 +3,17 @@
     tapdance:    import_motion → reduce → optimise → fit_field → simulate → report
     linear-map:  linear_models → regulated_motion → fit_smooth_field → map_linear
                  → simulate_linear_map → report_linear_map
+    tapdance-map: import_motion → reduce → optimise → fit_field → map_structure
+                 → simulate_structure_map → report_structure_map
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
 Each module declares ``STAGE`` (``pipeline.engine.stage.Stage``): its name (the table of its
 params in experiment files), version, params dataclass, inputs, output type and run function.
 A stage shared by two chains is the same object, so its cached artefacts serve both.
 """
-from stages import (fit_field, fit_smooth_field, import_motion, linear_models, map_linear, optimise,
-                    reduce, regulated_motion, report, report_linear_map, simulate, simulate_linear_map)
+from stages import (fit_field, fit_smooth_field, import_motion, linear_models, map_linear, map_structure,
+                    optimise, reduce, regulated_motion, report, report_linear_map, report_structure_map,
+                    simulate, simulate_linear_map, simulate_structure_map)
 
 TAPDANCE = (import_motion.STAGE, reduce.STAGE, optimise.STAGE, fit_field.STAGE, simulate.STAGE,
             report.STAGE)
@@ -18,6 +21,9 @@ TAPDANCE = (import_motion.STAGE, reduce.STAGE, optimise.STAGE, fit_field.STAGE, 
 LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAGE, map_linear.STAGE,
               simulate_linear_map.STAGE, report_linear_map.STAGE)
 
-PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP}
+TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, optimise.STAGE, fit_field.STAGE, map_structure.STAGE,
+                simulate_structure_map.STAGE, report_structure_map.STAGE)
+
+PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP}
 DEFAULT = "tapdance"
 PIPELINE = TAPDANCE  # the default chain

@@ -1,0 +1,97 @@
+"""Stage ``map_structure``: the nonlinear structure-matching map ξ = T(x) from the source
+tap-dance robot (whose optimised orbit and field come from the upstream stages) to the target
+(thesis 3.3, eqs. 3.30–3.32, ``pipeline.mapping.nonlinear_map``), and its fitted inverse.
+
+With more equations than coefficients (8 per point, 4 per monomial) the equations have, in
+general, no exact solution (the thesis: with too many points no solution exists); the
+Levenberg–Marquardt iterations then stop at the least-squares map, a stationary point. That map
+is the result, and the report says that the equations were not solved exactly, with the residuals
+on and off the points. The stage fails, caching nothing, only when the iterations did not reach
+a stationary point or the tolerance (the iteration limit ran out): that is a failed solve."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, fields
+from typing import Any, Mapping
+
+from pipeline.engine.stage import Stage, StageContext
+from pipeline.errors import ParamError, StageFailure
+from pipeline.field.linearise import reference_points
+from pipeline.mapping.nonlinear_map import StructureMapSettings, solve_structure_map
+from pipeline.mapping.structure_map_output import StructureMapOutput
+from pipeline.robots.model import load_robot
+from pipeline.robots.registry import robot_names, urdf_path
+
+_S = StructureMapSettings
+
+
+@dataclass(frozen=True)
+class MapStructureParams:
+    """``[map_structure]``: the target robot and the map's settings (``StructureMapSettings``:
+    polynomial degree, number and transverse spread of the representative points, held-out
+    points, Levenberg–Marquardt limits and tolerance, the inverse's degree, points and ridge).
+
+    points = 80 (measured on tapdance_small → tapdance_large, degree 3): the held-out residual of
+    eq. 3.30 equals the one on the points (2.4e-3 against 2.3e-3); at 20 points the points are
+    fitted 10× better and the held-out ones 8× worse (1.9e-2); only at 5 points are the equations
+    solved exactly, and then the held-out residuals (0.06, 0.23) are worse than the identity's."""
+
+    target: str = "tapdance_large"
+    degree: int = _S.degree
+    points: int = 80
+    spread: float = _S.spread
+    held_out_points: int = _S.held_out_points
+    seed: int = _S.seed
+    max_iterations: int = _S.max_iterations
+    tolerance: float = _S.tolerance
+    initial_damping: float = _S.initial_damping
+    inverse_degree: int = _S.inverse_degree
+    inverse_points: int = _S.inverse_points
+    inverse_ridge: float = _S.inverse_ridge
+
+    def __post_init__(self) -> None:
+        if self.target not in robot_names("tapdance"):
+            raise ParamError(f"[map_structure] target = {self.target!r}: not a tap-dance robot; valid "
+                             f"choices: {', '.join(robot_names('tapdance'))}")
+        try:
+            self.settings()
+        except ValueError as exc:
+            raise ParamError(f"[map_structure] {exc}") from None
+
+    def settings(self) -> StructureMapSettings:
+        return StructureMapSettings(**{f.name: getattr(self, f.name) for f in fields(StructureMapSettings)})
+
+
+def run(params: MapStructureParams, inputs: Mapping[str, Any], ctx: StageContext) -> StructureMapOutput:
+    traj = inputs["optimise"].optimised
+    x_ref, _, _, side, _ = reference_points(traj)
+    source, target = load_robot(traj.robot), load_robot(params.target)
+    settings = params.settings()
+    t0 = time.perf_counter()
+    with ctx.progress(f"structure map {traj.robot} → {params.target} (Levenberg–Marquardt)",
+                      total=settings.max_iterations) as bar:
+        m = solve_structure_map(source, target, x_ref, side, settings, progress=lambda i: bar.advance(1))
+    wall = time.perf_counter() - t0
+    ctx.log(f"map_structure {traj.robot} → {params.target}: degree {settings.degree}, {settings.points} "
+            f"points, {m.iterations} iterations ({m.stop_reason}) in {wall:.2f} s; scaled residual RMS "
+            f"{m.history[0]:.3g} at the identity → {m.history[-1]:.3g}; held out: drift "
+            f"{m.held_out_drift_rms:.3g}, input {m.held_out_input_rms:.3g}; T⁻¹ round trip max "
+            f"{m.round_trip_max:.3g} of the amplitude")
+    if not (m.solved or m.stop_reason.startswith("stationary")):
+        raise StageFailure(
+            f"the map's Levenberg–Marquardt iterations stopped without converging ({m.stop_reason}): "
+            f"scaled residual RMS {m.history[-1]:.3g} after {m.iterations} iterations",
+            {"history": [float(h) for h in m.history], "stop_reason": m.stop_reason,
+             "points": settings.points, "degree": settings.degree})
+    if not m.solved:
+        ctx.log(f"map_structure: eqs. 3.30–3.31 have no exact solution at {settings.points} points and "
+                f"degree {settings.degree}; the least-squares map is used (residual RMS {m.history[-1]:.3g})")
+    return StructureMapOutput(source=traj.robot, target=params.target, map=m, wall_time_s=wall)
+
+
+def _files(params: MapStructureParams) -> dict:
+    return {f"robot {params.target}": urdf_path(params.target)}
+
+
+STAGE = Stage(name="map_structure", version=1, params=MapStructureParams, inputs=("optimise",),
+              output=StructureMapOutput, run=run, files=_files)

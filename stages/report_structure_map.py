@@ -1,0 +1,96 @@
+"""Stage ``report_structure_map`` (sink): criteria, figures (thesis figs. 3.8, 3.9), the Rerun
+recording and the Markdown report of a nonlinear-map experiment. Writes ``report.md``,
+``figures/*.png``, ``validation.json``, ``validation.xml`` and ``run.rrd`` into the report directory."""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Mapping
+
+from pipeline.engine.stage import FileManifest, Stage, StageContext
+from pipeline.errors import ParamError
+from pipeline.report.criteria import all_gating_passed
+from pipeline.report.markdown import FIGURES_DIR
+from pipeline.report.structure_map_criteria import evaluate_structure_map
+from pipeline.report.structure_map_figures import structure_map_figures
+from pipeline.report.structure_map_markdown import structure_map_key_figures, write_structure_map_report
+from pipeline.report.structure_map_recording import write_structure_map_recording
+from pipeline.report.validation_files import write_validation_json, write_validation_xml
+from stages.report import REPORT_FILES, sha256_of
+
+
+@dataclass(frozen=True)
+class ReportStructureMapParams:
+    """``[report_structure_map]`` thresholds.
+
+    Attributes:
+        residual_max: max scaled RMS residual of eqs. 3.30–3.31, on the representative points and on
+            the held-out ones (a fraction of the reference's ẋ amplitude; 0.01 is 1 %).
+        round_trip_max: max |T⁻¹(T(x)) − x| / amplitude at the held-out points.
+        min_cycles: cycles a PyBullet run must complete.
+        orbit_rms_max_fraction: max steady RMS distance to the orbit / amplitude.
+        min_perturbed_survivors: perturbed starts on which the target must complete the cycles.
+        claim_period_tolerance: "nearly the same period" of thesis 3.3.2, as |P_target / P_source − 1|.
+        max_rate_hz: sample rate cap of ``run.rrd`` [Hz].
+    """
+
+    residual_max: float = 0.01
+    round_trip_max: float = 0.02
+    min_cycles: int = 30
+    orbit_rms_max_fraction: float = 0.15
+    min_perturbed_survivors: int = 3
+    claim_period_tolerance: float = 0.03
+    max_rate_hz: float = 100.0
+
+    def __post_init__(self) -> None:
+        for key in ("residual_max", "round_trip_max", "orbit_rms_max_fraction",
+                    "claim_period_tolerance", "max_rate_hz"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ParamError(f"[report_structure_map] {key} = {v!r}: must be a positive finite number")
+        for key in ("min_cycles", "min_perturbed_survivors"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ParamError(f"[report_structure_map] {key} = {v!r}: must be an integer ≥ 0")
+
+
+def run(params: ReportStructureMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> FileManifest:
+    out_map, sim = inputs["map_structure"], inputs["simulate_structure_map"]
+    x_ref = inputs["fit_field"].optimised.reference_x
+    out = Path(ctx.report_dir)
+    fig_dir = out / FIGURES_DIR
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    criteria = evaluate_structure_map(params, out_map, sim)
+    gating = [c for c in criteria if c.gating]
+    ctx.log(f"report_structure_map: {sum(c.passed for c in gating)}/{len(gating)} gating criteria met"
+            f" ({'PASS' if all_gating_passed(criteria) else 'FAIL'})")
+    for c in criteria:
+        if not c.passed:
+            ctx.log(f"report_structure_map: {'failed' if c.gating else 'informational, not met'} {c.id} = "
+                    f"{c.value!r} (required {c.comparison} {c.threshold!r})")
+    figure_list = structure_map_figures(x_ref, out_map, sim, fig_dir)
+    produced = {n for n, _ in figure_list}
+    for stale in fig_dir.glob("*.png"):
+        if stale.name not in produced:
+            stale.unlink()
+    figures = structure_map_key_figures(out_map, sim)
+    write_validation_json(out / "validation.json", ctx.experiment, criteria, figures, created)
+    write_validation_xml(out / "validation.xml", ctx.experiment, criteria)
+    tmp = out / ".run.rrd.tmp"
+    write_structure_map_recording(tmp, x_ref, sim, params.max_rate_hz)
+    os.replace(tmp, out / "run.rrd")
+    write_structure_map_report(out / "report.md", ctx.experiment, created, criteria, figure_list, figures,
+                               params.claim_period_tolerance)
+    names = list(REPORT_FILES) + [f"{FIGURES_DIR}/{n}" for n, _ in figure_list]
+    manifest = {n: sha256_of(out / n) for n in names}
+    ctx.log(f"report_structure_map: wrote {len(manifest)} files into {out.name}/")
+    return FileManifest(files=manifest)
+
+
+STAGE = Stage(name="report_structure_map", version=1, params=ReportStructureMapParams,
+              inputs=("fit_field", "map_structure", "simulate_structure_map"), output=FileManifest,
+              run=run, sink=True)

@@ -1,0 +1,91 @@
+"""Stage ``simulate_structure_map``: PyBullet runs of the source robot under its own field, the
+target under the mapped controller μ = h(T⁻¹(ξ)) (eq. 3.33) and, as the thesis' comparison, the
+target under the source's field used unchanged (``pipeline.mapping.structure_runs``)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from pipeline.engine.stage import Stage, StageContext
+from pipeline.errors import ParamError
+from pipeline.mapping.structure_runs import StructureMapSimulation, mapped_field
+from pipeline.robots.registry import robot_names, urdf_path
+from pipeline.sim.bullet import BulletSettings, simulate_pybullet
+from pipeline.sim.starts import CORNERS, initial_states
+
+
+@dataclass(frozen=True)
+class SimulateStructureMapParams:
+    """``[simulate_structure_map]``: cycles (reference periods simulated), perturbations (starts
+    besides the reference one, mapped through T for the target), perturbation_fraction, seed,
+    substeps (physics steps per control period; the control period is the field's step),
+    solver_iterations, tilt_limit_rad (fall threshold), log_rate_hz — as ``[simulate]``."""
+
+    cycles: int = 34
+    perturbations: int = 3
+    perturbation_fraction: float = 0.10
+    seed: int = 0
+    substeps: int = 6
+    solver_iterations: int = 100
+    tilt_limit_rad: float = 0.35
+    log_rate_hz: float = 200.0
+
+    def __post_init__(self) -> None:
+        checks = [("cycles", self.cycles >= 2, "≥ 2"),
+                  ("perturbations", 0 <= self.perturbations <= CORNERS, f"in 0..{CORNERS}"),
+                  ("perturbation_fraction", 0.0 < self.perturbation_fraction <= 1.0, "in (0, 1]"),
+                  ("substeps", self.substeps >= 1, "≥ 1"), ("solver_iterations", self.solver_iterations >= 1, "≥ 1"),
+                  ("tilt_limit_rad", 0.0 < self.tilt_limit_rad < math.pi / 2, "in (0, π/2) rad"),
+                  ("log_rate_hz", self.log_rate_hz > 0.0, "> 0 Hz")]
+        for key, ok, rule in checks:
+            if not ok:
+                raise ParamError(f"[simulate_structure_map] {key} = {getattr(self, key)!r}: must be {rule}")
+
+
+def run(params: SimulateStructureMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> StructureMapSimulation:
+    traj = inputs["optimise"].optimised
+    field = inputs["fit_field"].optimised
+    out = inputs["map_structure"]
+    T = out.map
+    x_ref = field.reference_x
+    control = float(traj.period_s) / x_ref.shape[0]
+    step = control / params.substeps
+    settings = BulletSettings(duration_s=params.cycles * float(traj.period_s), control_period_s=control,
+                              substeps=params.substeps, solver_iterations=params.solver_iterations,
+                              friction_mu=float(traj.friction_mu), tilt_limit_rad=params.tilt_limit_rad,
+                              log_every=max(1, math.ceil(1.0 / (params.log_rate_hz * step) - 1e-9)))
+    image = T.forward(x_ref)
+    starts = initial_states(x_ref, params.perturbations, params.perturbation_fraction, params.seed)
+    controller = mapped_field(field, T.inverse)
+    plan = ([("own", out.source, field, label, x0, x_ref) for label, x0 in starts]
+            + [("mapped", out.target, controller, label, T.forward(x0), image) for label, x0 in starts]
+            + [("unchanged", out.target, field, "reference", x_ref[0], image)])
+    runs: dict[str, list] = {"own": [], "mapped": [], "unchanged": []}
+    with ctx.progress("PyBullet runs", total=len(plan)) as bar:
+        for kind, robot, h, label, x0, ref in plan:
+            r = simulate_pybullet(robot, h, np.asarray(x0, dtype=float), settings, label=label,
+                                  controller_name=kind, x_ref=ref)
+            runs[kind].append(r)
+            bar.advance(1)
+            period = f"{r.period_s:.3f} s" if np.isfinite(r.period_s) else "—"
+            ctx.log(f"simulate_structure_map {robot} ({kind}, {label}): {r.cycles} cycles, period {period} "
+                    f"(source reference {traj.period_s:.3f} s), orbit RMS {r.orbit_rms_fraction:.3f}, "
+                    + (f"fell at {r.fall_time_s:.2f} s: {r.fall_reason}" if r.fell else "no fall"))
+    return StructureMapSimulation(own=tuple(runs["own"]), mapped=tuple(runs["mapped"]),
+                                  unchanged=tuple(runs["unchanged"]), source=out.source, target=out.target,
+                                  reference_period_s=float(traj.period_s), mapped_reference=image,
+                                  settings={"engine": "pybullet", **dataclasses.asdict(params),
+                                            "bullet": dataclasses.asdict(settings)})
+
+
+def _files(params: SimulateStructureMapParams) -> dict:
+    return {f"robot {name}": urdf_path(name) for name in robot_names("tapdance")}
+
+
+STAGE = Stage(name="simulate_structure_map", version=1, params=SimulateStructureMapParams,
+              inputs=("optimise", "fit_field", "map_structure"), output=StructureMapSimulation,
+              run=run, files=_files)
