@@ -29,6 +29,8 @@ class ReportStructureMapParams:
     Attributes:
         residual_max: max scaled RMS residual of eqs. 3.30–3.31, on the representative points and on
             the held-out ones (a fraction of the reference's ẋ amplitude; 0.01 is 1 %).
+        min_residual_reduction: informational: the solved map's residual should be at least this
+            many times below the identity map's.
         round_trip_max: max |T⁻¹(T(x)) − x| / amplitude at the held-out points.
         min_cycles: cycles a PyBullet run must complete.
         orbit_rms_max_fraction: max steady RMS distance to the orbit / amplitude.
@@ -38,6 +40,7 @@ class ReportStructureMapParams:
     """
 
     residual_max: float = 0.01
+    min_residual_reduction: float = 10.0
     round_trip_max: float = 0.02
     min_cycles: int = 30
     orbit_rms_max_fraction: float = 0.15
@@ -46,7 +49,7 @@ class ReportStructureMapParams:
     max_rate_hz: float = 100.0
 
     def __post_init__(self) -> None:
-        for key in ("residual_max", "round_trip_max", "orbit_rms_max_fraction",
+        for key in ("residual_max", "min_residual_reduction", "round_trip_max", "orbit_rms_max_fraction",
                     "claim_period_tolerance", "max_rate_hz"):
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:

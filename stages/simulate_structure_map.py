@@ -1,6 +1,10 @@
 """Stage ``simulate_structure_map``: PyBullet runs of the source robot under its own field, the
 target under the mapped controller μ = h(T⁻¹(ξ)) (eq. 3.33) and, as the thesis' comparison, the
-target under the source's field used unchanged (``pipeline.mapping.structure_runs``)."""
+target under the source's field used unchanged (``pipeline.mapping.structure_runs``).
+
+The unchanged controller starts twice: from the image T(x0) of the source's reference start (label
+"reference": the same start as the mapped controller's, so only the controller differs) and from
+the source's own start x0 (label "source-start")."""
 from __future__ import annotations
 
 import dataclasses
@@ -63,7 +67,8 @@ def run(params: SimulateStructureMapParams, inputs: Mapping[str, Any], ctx: Stag
     controller = mapped_field(field, T.inverse)
     plan = ([("own", out.source, field, label, x0, x_ref) for label, x0 in starts]
             + [("mapped", out.target, controller, label, T.forward(x0), image) for label, x0 in starts]
-            + [("unchanged", out.target, field, "reference", x_ref[0], image)])
+            + [("unchanged", out.target, field, "reference", T.forward(x_ref[0]), image),
+               ("unchanged", out.target, field, "source-start", x_ref[0], image)])
     runs: dict[str, list] = {"own": [], "mapped": [], "unchanged": []}
     with ctx.progress("PyBullet runs", total=len(plan)) as bar:
         for kind, robot, h, label, x0, ref in plan:
@@ -86,6 +91,6 @@ def _files(params: SimulateStructureMapParams) -> dict:
     return {f"robot {name}": urdf_path(name) for name in robot_names("tapdance")}
 
 
-STAGE = Stage(name="simulate_structure_map", version=1, params=SimulateStructureMapParams,
+STAGE = Stage(name="simulate_structure_map", version=2, params=SimulateStructureMapParams,
               inputs=("optimise", "fit_field", "map_structure"), output=StructureMapSimulation,
               run=run, files=_files)

@@ -20,8 +20,8 @@ class StructureMapSimulation:
         own: Rollouts of the source robot under its own field (reference start first).
         mapped: Rollouts of the target under μ = h(T⁻¹(ξ)) from the images T(x0) of the same starts;
             their orbit figures are against the image T(X_r) of the source's reference.
-        unchanged: the target under the source's field h from the source's own reference start;
-            orbit figures against T(X_r) too.
+        unchanged: the target under the source's field h, from T(x0) (label "reference") and from
+            the source's own start x0 (label "source-start"); orbit figures against T(X_r) too.
         source, target: robot names; reference_period_s: the source motion's period [s].
         mapped_reference: (M, 4) T(X_r), the orbit the mapped target should follow.
         settings: the scenario.

@@ -45,9 +45,10 @@ def evaluate_structure_map(params: Any, out: StructureMapOutput, sim: StructureM
                   "points near the orbit", m.held_out_drift_rms, params.residual_max, "<=", "", GROUP_MAP),
         criterion("map.held_out_input_rms", "scaled RMS residual of eq. 3.31 at the held-out points",
                   m.held_out_input_rms, params.residual_max, "<=", "", GROUP_MAP),
-        criterion("map.identity_residual_rms", "the same residual for T = identity (how far the two "
-                  "bodies' dynamics are apart to start with)", float(m.history[0]),
-                  float(m.settings.tolerance), "<=", "", GROUP_MAP, gating=False),
+        criterion("map.residual_reduction", "scaled RMS residual at the points for T = identity (how far "
+                  "the two bodies' dynamics are apart to start with) / the same for the solved map",
+                  float(m.history[0]) / max(float(m.history[-1]), 1e-300), params.min_residual_reduction,
+                  ">=", "", GROUP_MAP, gating=False),
         criterion("map.inverse_round_trip_max", "max |T⁻¹(T(x)) − x| / amplitude at the held-out points",
                   m.round_trip_max, params.round_trip_max, "<=", "", GROUP_MAP),
     ]
