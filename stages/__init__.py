@@ -1,9 +1,9 @@
 """The pipeline's stages, one module each, and the stage chains (pipelines) experiments run.
 
-    tapdance:    import_motion → reduce → optimise → fit_field → simulate → report
+    tapdance:    import → reduce → optimise → fit_field → simulate → report
     linear-map:  linear_models → regulated_motion → fit_smooth_field → map_linear
                  → simulate_linear_map → report_linear_map
-    tapdance-map: import_motion → reduce → optimise → fit_field → map_structure
+    tapdance-map: import → reduce → optimise → fit_field → map_structure
                  → simulate_structure_map → report_structure_map
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
