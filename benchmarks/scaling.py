@@ -1,8 +1,10 @@
 """Benchmark (not a test): how the solve time grows with the samples per cycle N.
 
 For N ∈ {50, 100, 200, 400, 800} (``--samples``) builds the default conversion problem and times
-our SQP (best of ``--repeat``): total solve time, iterations, time per iteration; fits the exponent
-p of time ∝ N^p by least squares on log–log, for the total and the per-iteration time; does the
+our SQP (best of ``--repeat``): total solve time, SQP iterations, time per iteration, the time
+spent in the QP solves (``pipeline.optimise.qp.solve_qp``, ProxQP) and ProxQP's iterations over
+the solve, and the KKT size (non-zeros of H, [A; Jc] and C); fits the exponent p of time ∝ N^p
+by least squares on log–log, for the total, the per-iteration and the QP time; does the
 same for Crocoddyl's box-FDDP when an interpreter for it is available (``--crocoddyl-python`` or
 CROCODDYL_PYTHON; see benchmarks/README.md). Target: time linear in N (p ≤ 1.2).
 Writes reports/benchmarks/scaling.md and scaling.png (log–log, Agg backend).
@@ -24,20 +26,51 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from crocoddyl_baseline import OUT_DIR, REPO, crocoddyl_arrays, make_problem, run_sqp  # noqa: E402
+from crocoddyl_baseline import OUT_DIR, REPO, crocoddyl_arrays, make_problem  # noqa: E402
 from pipeline.optimise import crocoddyl_problem as cp  # noqa: E402
+from pipeline.optimise import orbit, qp, sqp  # noqa: E402
 
 TARGET = 1.2
 
 
+def timed_sqp(problem, settings, repeat: int) -> dict:
+    """Best of ``repeat`` SQP solves: wall, iterations, converged, QP time, ProxQP iterations, KKT nnz."""
+    program, _ = orbit.nlp(problem)
+    qp_time, kkt = [0.0], []
+
+    def timed_qp(qp_problem, *args):
+        if not kkt:
+            kkt.append(qp_problem.H.nnz + qp_problem.A.nnz + qp_problem.C.nnz)
+        t0 = time.perf_counter()
+        try:
+            return qp.solve_qp(qp_problem, *args)
+        finally:
+            qp_time[0] += time.perf_counter() - t0
+
+    best = None
+    sqp.solve_qp = timed_qp
+    try:
+        for _ in range(repeat):
+            qp_time[0] = 0.0
+            t0 = time.perf_counter()
+            result = sqp.solve_sqp(program, settings)
+            wall = time.perf_counter() - t0
+            if best is None or wall < best["wall"]:
+                best = {"wall": wall, "iterations": result.iterations, "converged": result.converged,
+                        "qp_s": qp_time[0], "qp_iterations": int(np.sum(result.history["qp_iterations"])),
+                        "kkt_nnz": kkt[0]}
+    finally:
+        sqp.solve_qp = qp.solve_qp
+    return best
+
+
 def _sqp_child(n, repeat, out):
     problem, _, _, settings = make_problem(n)
-    m = run_sqp(problem, settings, repeat, trace=False)
-    out.put((m["wall_s"], m["iterations"], m["converged"]))
+    out.put(timed_sqp(problem, settings, repeat))
 
 
 def sqp_with_limit(n: int, repeat: int, limit_s: float):
-    """(wall, iterations, converged) of the SQP at N = n, or None when it did not finish within
+    """``timed_sqp``'s figures for the SQP at N = n, or None when it did not finish within
     ``limit_s`` (the solve runs in a child process that is then ended: a ProxSuite QP cannot be
     interrupted from Python)."""
     ctx = multiprocessing.get_context("fork")
@@ -73,7 +106,7 @@ def main() -> None:
                     help="seconds one N's SQP solves may take before that N is reported as unfinished")
     args = ap.parse_args()
 
-    sqp, croc, notes = [], [], []
+    sqp_rows, sqp_qp, croc, notes = [], [], [], []
     croc_ok = True
     for n in args.samples:
         t0 = time.perf_counter()
@@ -83,10 +116,12 @@ def main() -> None:
                          f"(ended; left out of the fit)")
             print(f"SQP        N = {n:4d}: not finished within {args.sqp_time_limit:.0f} s", flush=True)
         else:
-            wall, its, conv = got
-            sqp.append((n, wall, its, conv))
-            print(f"SQP        N = {n:4d}: {wall:7.2f} s, {its:3d} iterations, "
-                  f"{1e3 * wall / its:8.1f} ms/iteration, converged {conv} "
+            sqp_rows.append((n, got["wall"], got["iterations"], got["converged"]))
+            sqp_qp.append(got)
+            print(f"SQP        N = {n:4d}: {got['wall']:7.2f} s, {got['iterations']:3d} iterations, "
+                  f"{1e3 * got['wall'] / got['iterations']:8.1f} ms/iteration, QP {got['qp_s']:.2f} s, "
+                  f"{got['qp_iterations']} ProxQP iterations, KKT nnz {got['kkt_nnz']}, "
+                  f"converged {got['converged']} "
                   f"({time.perf_counter() - t0:.1f} s incl. problem building)", flush=True)
         if not croc_ok:
             continue
@@ -118,8 +153,17 @@ def main() -> None:
     md = ["# Solve time against samples per cycle N (tap-dance robot Small, default weights)", "",
           f"Target: time linear in N, exponent ≤ {TARGET}. Best of {args.repeat} solve(s) per N; "
           "time = solver only (problem building excluded).", ""]
-    s_lines, s_fit = table("SQP (ours), default weights", sqp)
+    s_lines, s_fit = table("SQP (ours), default weights", sqp_rows)
     md += s_lines
+    if sqp_qp:
+        ns = [r[0] for r in sqp_rows]
+        p_qp = exponent(ns, [g["qp_s"] for g in sqp_qp])
+        md += ["#### SQP: where the time goes", "",
+               "| N | total [s] | SQP iterations | time/iteration [ms] | QP time [s] | ProxQP iterations | KKT nnz |",
+               "|---|---|---|---|---|---|---|"]
+        md += [f"| {n} | {g['wall']:.3f} | {g['iterations']} | {1e3 * g['wall'] / g['iterations']:.1f} | "
+               f"{g['qp_s']:.3f} | {g['qp_iterations']} | {g['kkt_nnz']} |" for n, g in zip(ns, sqp_qp)]
+        md += ["", f"fitted exponent of the QP time: p = {p_qp:.2f}", ""]
     fits = [("SQP (ours)", s_fit, "C0")]
     if croc:
         c_lines, c_fit = table("Crocoddyl BoxFDDP (human guess, torque-rate weight 0)", croc)

@@ -208,3 +208,45 @@ def test_band_order_sorts_rows_by_first_column_and_keeps_empty_rows_last():
     from pipeline.optimise.sqp import band_order
     m = sp.csr_matrix(np.array([[0, 0, 1], [1, 0, 0], [0, 0, 0], [0, 1, 1], [1, 1, 0]]))
     np.testing.assert_array_equal(band_order(m), [1, 4, 3, 0, 2])
+
+
+def chain_qp():
+    """A banded QP with a coupled H (a difference penalty, as a torque-rate term makes), a chain of
+    equalities x_{k+1} − x_k = 0.1 and bounds, two of which are active: x_i ≤ 0.35 for the last two."""
+    n = 12
+    D = sp.diags([np.ones(n - 1), -np.ones(n - 1)], [1, 0], shape=(n - 1, n)).tocsr()
+    H = (sp.identity(n) + 5.0 * (D.T @ D)).tocsc()
+    g = -np.linspace(0.0, 1.0, n)
+    A = sp.csc_matrix(D[: n // 2])
+    b = 0.1 * np.ones(A.shape[0])
+    C = sp.identity(n, format="csc")
+    return QpProblem(H=H, g=g, A=A, b=b, C=C, l=-np.ones(n), u=np.r_[np.ones(n - 2), 0.35, 0.35])
+
+
+def test_split_hessian_reproduces_the_coupled_block():
+    from pipeline.optimise.qp import split_hessian
+    H = chain_qp().H
+    s = split_hessian(H)
+    J = s.coupled
+    full = np.diag(s.diagonal)
+    full[np.ix_(J, J)] += (s.lower @ sp.diags(s.pivots) @ s.lower.T).toarray()
+    np.testing.assert_allclose(full, H.toarray(), atol=1e-12)
+    assert np.all(s.pivots >= 0.0)
+    assert split_hessian(sp.identity(3, format="csc")) is None
+
+
+def test_proxqp_form_and_screening_give_the_plain_solution():
+    """The lifted, screened, fixed-μ solve and the plain one (every row, ProxQP's μ schedule)
+    agree, with the two bounds active and the rest inactive."""
+    problem = chain_qp()
+    sol = solve_qp(problem)
+    plain = solve_qp(problem, QpSettings(screen_inequalities=False, mu_eq=None, mu_in=None))
+    np.testing.assert_allclose(sol.x, plain.x, atol=1e-8)
+    np.testing.assert_allclose(sol.y, plain.y, atol=1e-7)
+    np.testing.assert_allclose(sol.z, plain.z, atol=1e-7)
+    assert np.flatnonzero(np.abs(sol.z) > 1e-8).tolist() == [10, 11]
+    assert sol.primal_residual <= 1e-9 and sol.dual_residual <= 1e-9
+    # the equality rows are handed to ProxQP band-ordered, the multipliers come back in the caller's order
+    shuffled = QpProblem(H=problem.H, g=problem.g, A=problem.A[::-1].tocsc(), b=problem.b[::-1], C=problem.C,
+                         l=problem.l, u=problem.u)
+    np.testing.assert_allclose(solve_qp(shuffled).y, sol.y[::-1], atol=1e-7)

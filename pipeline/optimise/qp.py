@@ -4,14 +4,44 @@
 
 Matrices are scipy CSC (ProxQP's sparse backend). The caller recomputes nothing: ``solve_qp``
 returns residuals measured here from the returned x, y, z, never the solver's own claim.
+
+What ProxQP is given is an equivalent QP with the same solution (x, y, z), shaped for how
+ProxQP 0.8's sparse backend works; on the orbit problem this turned its time per QP from
+growing as N^2.8 into linear in N. The reasons, each measured on the orbit transcription:
+
+- Ordering. ProxQP orders its KKT matrix [H Aᵀ Cᵀ; A −μ 0; C 0 −μ] with Eigen's AMD, which
+  treats every node without a *structural* diagonal entry as dense and puts it last, in index
+  order; the constraint columns never have one (−μ is added at factorisation). So the variables
+  are eliminated first, then the equality rows in the order given, then the inequality rows.
+  With a torque-rate term, H couples τ_k and τ_{k+1} along a whole phase, and eliminating that
+  chain before any constraint row makes all its constraint rows one dense block: 1.5·10⁶ factor
+  entries at N = 400 (quadratic in N), against 1.05·10⁵ here. ``proxqp_form`` therefore writes
+  the coupled part of H as H_JJ = L D Lᵀ (``split_hessian``: unit lower L, D ≥ 0 diagonal),
+  adds variables w = Lᵀ x_J with the equality rows w − Lᵀ x_J = 0 and the cost ½ wᵀ D w (H
+  becomes diagonal, the QP is the same), and sorts the equality rows by first column
+  (``band_order``), which keeps the Schur complement of a knot-major transcription banded.
+- μ updates. When ProxQP's BCL schedule changes μ it applies one sparse rank-one update per
+  constraint row, each along the elimination-tree path to the root. For a banded problem that
+  path has O(N) columns, so every μ change costs O(N²): about 0.8 s at N = 800, and a QP made
+  4–6 of them. ``mu_eq``/``mu_in`` hold μ fixed instead (``mu_update_factor`` = 1); with μ fixed
+  ProxQP meets its residual test in fewer iterations but with a less accurate step along the
+  directions that only the SQP's 10⁻⁹ proximal weight pins down, so it solves to
+  ``eps_abs × fixed_mu_tolerance``; that matches ProxQP's own schedule to ~10⁻⁹.
+- Inequality rows are eliminated last, so ProxQP's factor storage (sized for every row active)
+  holds a dense block over them all, n_in²/2 entries; its Automatic backend switches to a
+  matrix-free MINRES when that passes 10⁷ (N = 800), so ``sparse_backend`` is SparseCholesky,
+  and ``screen_inequalities`` gives ProxQP only a working set of rows (``solve_qp_once``).
+- A solve that fails this way is retried once with every row and ProxQP's own μ schedule
+  (``fallback``), the formulation used before, so a hard QP costs more but is not lost.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import proxsuite
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from pipeline.errors import StageFailure
 
@@ -40,6 +70,9 @@ class QpProblem:
 class QpSettings:
     """ProxQP tolerances: eps_abs (absolute primal/dual residual and duality gap), eps_rel, max_iter.
 
+    ``sparse_backend``, ``screen_inequalities``, ``mu_eq``/``mu_in`` and ``fallback`` are how the QP
+    is given to ProxQP (module docstring); they change the cost of a solve, not its solution.
+
     The duality gap is checked too: without it ProxQP may stop with an inequality's multiplier
     non-zero while the constraint is still 1e-6 away from active (seen on a two-variable box QP).
     """
@@ -48,6 +81,12 @@ class QpSettings:
     eps_rel: float = 0.0
     max_iter: int = 10_000
     check_duality_gap: bool = True
+    sparse_backend: str = "SparseCholesky"   # a proxsuite.proxqp.SparseBackend name
+    screen_inequalities: bool = True
+    mu_eq: float | None = 1e-5   # ProxQP's μ_eq, μ_in held fixed; None: ProxQP's own BCL schedule
+    mu_in: float | None = 1e-4
+    fixed_mu_tolerance: float = 1e-2  # with μ fixed, ProxQP's eps_abs is eps_abs × this
+    fallback: bool = True        # a failed solve is retried with every row and ProxQP's schedule
 
 
 @dataclass(frozen=True)
@@ -90,34 +129,210 @@ def residuals(problem: QpProblem, x: np.ndarray, y: np.ndarray, z: np.ndarray) -
     return max(primal, 0.0), float(np.max(np.abs(dual_vec)))
 
 
-def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
-             warm_start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> QpSolution:
-    """Solve with ProxQP's sparse backend; raise ``QpFailure`` unless the status is PROXQP_SOLVED."""
-    n, n_eq, n_in = problem.n, problem.A.shape[0], problem.C.shape[0]
-    qp = proxsuite.proxqp.sparse.QP(n, n_eq, n_in)
-    qp.settings.eps_abs = settings.eps_abs
+def band_order(matrix: sp.spmatrix) -> np.ndarray:
+    """Row permutation sorting rows by their first non-zero column (stable); empty rows last.
+
+    Transcriptions stack constraints by kind (all dynamics rows, then all integration rows…);
+    interleaving them along the knots keeps the constraint part of ProxQP's KKT matrix banded
+    (see the module docstring for why ProxQP keeps the rows in the order given).
+    """
+    m = matrix.tocsr()
+    first = np.full(m.shape[0], m.shape[1], dtype=np.int64)
+    nonempty = np.diff(m.indptr) > 0
+    first[nonempty] = np.minimum.reduceat(m.indices, m.indptr[:-1][nonempty]) if nonempty.any() else 0
+    return np.argsort(first, kind="stable")
+
+
+@dataclass(frozen=True)
+class HessianSplit:
+    """H = diag(h) + E_Jᵀ L diag(d) Lᵀ E_J: ``coupled`` (J, the variables with an off-diagonal
+    entry), ``lower`` (L, unit lower, |J| × |J|), ``pivots`` (d ≥ 0), ``diagonal`` (h, 0 on J)."""
+
+    coupled: np.ndarray
+    lower: sp.csc_matrix
+    pivots: np.ndarray
+    diagonal: np.ndarray
+
+
+def split_hessian(H: sp.spmatrix) -> HessianSplit | None:
+    """The split above, or None when H is diagonal or its coupled block has no LDLᵀ in natural
+    order with d ≥ 0 (then H is passed to ProxQP as it is)."""
+    H = sp.csc_matrix(H)
+    off = sp.triu(H, 1).tocoo()
+    keep = off.data != 0.0
+    if not keep.any():
+        return None
+    J = np.unique(np.concatenate([off.row[keep], off.col[keep]]))
+    HJ = H[J][:, J].tocsc()
+    try:
+        lu = spla.splu(HJ, permc_spec="NATURAL", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+    except RuntimeError:
+        return None
+    if not (np.array_equal(lu.perm_r, np.arange(J.size)) and np.array_equal(lu.perm_c, np.arange(J.size))):
+        return None
+    L, d = lu.L.tocsc(), lu.U.diagonal().copy()
+    scale = max(float(np.max(np.abs(HJ.data))), 1e-300)
+    if np.any(d < -1e-12 * scale) or abs(L @ sp.diags(d) @ L.T - HJ).max() > 1e-12 * scale:
+        return None
+    h = H.diagonal().copy()
+    h[J] = 0.0
+    return HessianSplit(coupled=J, lower=L, pivots=np.maximum(d, 0.0), diagonal=h)
+
+
+@dataclass(frozen=True)
+class ProxqpForm:
+    """The QP handed to ProxQP (``problem``: variables x then w, rows permuted by ``eq_order``) and
+    how to map its solution back."""
+
+    problem: QpProblem
+    n: int
+    n_eq: int
+    eq_order: np.ndarray
+    split: HessianSplit | None
+
+
+def proxqp_form(problem: QpProblem, split: HessianSplit | None = None,
+                rows: np.ndarray | None = None) -> ProxqpForm:
+    """The equivalent QP ProxQP factorises with fill linear in the size of a banded problem
+    (module docstring). ``split``: ``split_hessian(problem.H)``, computed here when not given;
+    ``rows``: the inequality rows to keep (all when None)."""
+    n, n_eq = problem.n, problem.A.shape[0]
+    split = split_hessian(problem.H) if split is None else split
+    C, l, u = problem.C, problem.l, problem.u
+    if rows is not None:
+        C, l, u = sp.csr_matrix(C)[rows], l[rows], u[rows]
+    if split is None:
+        H, g, A, b = problem.H, problem.g, problem.A, problem.b
+    else:
+        J, k = split.coupled, split.coupled.size
+        H = sp.diags(np.concatenate([split.diagonal, split.pivots]), format="csc")
+        g = np.concatenate([problem.g, np.zeros(k)])
+        pick = sp.csr_matrix((np.ones(k), (np.arange(k), J)), shape=(k, n))
+        W = sp.hstack([-(split.lower.T @ pick), sp.identity(k)], format="csr")
+        A = sp.vstack([sp.hstack([problem.A, sp.csr_matrix((n_eq, k))]), W], format="csr")
+        b = np.concatenate([problem.b, np.zeros(k)])
+        C = sp.hstack([C, sp.csr_matrix((C.shape[0], k))], format="csc")
+    order = band_order(A) if A.shape[0] else np.arange(0)
+    A = sp.csr_matrix(A)[order].tocsc()
+    return ProxqpForm(problem=QpProblem(H=sp.csc_matrix(H), g=g, A=A, b=b[order], C=sp.csc_matrix(C),
+                                        l=l, u=u),
+                      n=n, n_eq=n_eq, eq_order=order, split=split)
+
+
+def _proxqp(P: QpProblem, settings: QpSettings, guess=None):
+    """One ProxQP solve of ``P`` (already in ProxQP form) from ``guess`` = (x, y, z) or cold."""
+    qp = proxsuite.proxqp.sparse.QP(P.n, P.A.shape[0], P.C.shape[0])
+    fixed = settings.mu_eq is not None and settings.mu_in is not None
+    eps = settings.eps_abs * (settings.fixed_mu_tolerance if fixed else 1.0)
+    qp.settings.eps_abs = eps
     qp.settings.eps_rel = settings.eps_rel
     qp.settings.max_iter = settings.max_iter
     qp.settings.check_duality_gap = settings.check_duality_gap
-    qp.settings.eps_duality_gap_abs = settings.eps_abs
+    qp.settings.eps_duality_gap_abs = eps
     qp.settings.eps_duality_gap_rel = 0.0
     qp.settings.verbose = False
-    if warm_start is not None:
+    qp.settings.sparse_backend = getattr(proxsuite.proxqp.SparseBackend, settings.sparse_backend)
+    if guess is not None:
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
-    qp.init(problem.H, problem.g, problem.A, problem.b, problem.C, problem.l, problem.u)
-    if warm_start is not None:
-        qp.solve(*warm_start)
+    if fixed:
+        qp.settings.mu_update_factor = 1.0
+        qp.settings.default_mu_eq = settings.mu_eq
+        qp.settings.default_mu_in = settings.mu_in
+    qp.init(P.H, P.g, P.A, P.b, P.C, P.l, P.u)
+    if guess is not None:
+        qp.solve(*guess)
     else:
         qp.solve()
-    res = qp.results
-    x, y, z = np.array(res.x), np.array(res.y), np.array(res.z)
+    return qp.results
+
+
+def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
+             warm_start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+             split: HessianSplit | None = None) -> QpSolution:
+    """``solve_qp_once``; if that fails and ``settings.fallback``, once more with every
+    inequality row and ProxQP's own μ schedule (the error raised is then the second one's)."""
+    split = split_hessian(problem.H) if split is None else split
+    try:
+        return solve_qp_once(problem, settings, warm_start, split)
+    except QpFailure:
+        plain = replace(settings, screen_inequalities=False, mu_eq=None, mu_in=None)
+        if not settings.fallback or plain == settings:
+            raise
+        return solve_qp_once(problem, plain, warm_start, split)
+
+
+def solve_qp_once(problem: QpProblem, settings: QpSettings = QpSettings(),
+                  warm_start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                  split: HessianSplit | None = None) -> QpSolution:
+    """Solve with ProxQP's sparse backend (on ``proxqp_form(problem, split, rows)``); raise
+    ``QpFailure`` unless the status is PROXQP_SOLVED. ``split``: pass ``split_hessian(H)`` when
+    solving many QPs with the same H.
+
+    With ``settings.screen_inequalities`` ProxQP is given only a working set of inequality rows:
+    those with a non-zero warm-start multiplier or violated at the warm-start point (at 0 when
+    cold). After each solve, rows left out that the solution violates by more than eps_abs join
+    the set and ProxQP is warm-started again. At the end every row is satisfied and the rows left
+    out have z = 0, so (x, y, z) satisfies the KKT conditions of the whole QP: the solution is the
+    one of the QP with every row (it is unique, H being positive definite).
+    """
+    n_in = problem.C.shape[0]
+    split = split_hessian(problem.H) if split is None else split
+    if settings.screen_inequalities and n_in:
+        x0 = np.zeros(problem.n) if warm_start is None else np.asarray(warm_start[0], dtype=float)
+        cx0 = problem.C @ x0
+        keep = (cx0 > problem.u + settings.eps_abs) | (cx0 < problem.l - settings.eps_abs)
+        if warm_start is not None:
+            keep |= np.asarray(warm_start[2]) != 0
+    else:
+        keep = np.ones(n_in, dtype=bool)
+    guess = None
+    iterations = 0
+    z_full = np.zeros(n_in)
+    while True:
+        rows = np.flatnonzero(keep)
+        form = proxqp_form(problem, split, rows)
+        if guess is None and warm_start is not None:
+            guess = _lift_guess(form, warm_start[0], warm_start[1], np.asarray(warm_start[2])[rows])
+        elif guess is not None:
+            guess = (guess[0], guess[1], z_full[rows])
+        res = _proxqp(form.problem, settings, guess)
+        iterations += int(res.info.iter)
+        solved = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        z_full = np.zeros(n_in)
+        z_full[rows] = np.array(res.z)
+        if not solved or keep.all():
+            break
+        cx = problem.C @ np.array(res.x)[:form.n]
+        added = ~keep & ((cx > problem.u + settings.eps_abs) | (cx < problem.l - settings.eps_abs))
+        if not added.any():
+            break
+        keep |= added
+        guess = (np.array(res.x), np.array(res.y), None)
+    x = np.array(res.x)[:form.n]
+    y_lifted = np.empty(form.problem.A.shape[0])
+    y_lifted[form.eq_order] = np.array(res.y)
+    y, z = y_lifted[:form.n_eq], z_full
     primal, dual = residuals(problem, x, y, z)
     status = str(res.info.status).split(".")[-1]
-    sol = QpSolution(x=x, y=y, z=z, status=status, iterations=int(res.info.iter),
+    sol = QpSolution(x=x, y=y, z=z, status=status, iterations=iterations,
                      primal_residual=primal, dual_residual=dual)
-    if res.info.status != proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED or not np.all(np.isfinite(x)):
+    if not solved or not np.all(np.isfinite(x)):
         raise QpFailure(f"QP not solved: status {status} after {sol.iterations} iterations "
                         f"(primal residual {primal:.3e}, dual residual {dual:.3e})", problem, sol,
                         {"qp_status": status, "qp_iterations": sol.iterations,
                          "primal_residual": primal, "dual_residual": dual})
     return sol
+
+
+def _lift_guess(form: ProxqpForm, x: np.ndarray, y: np.ndarray, z: np.ndarray):
+    """A warm start (x, y, z) of the original QP as one of ``form.problem``: w = Lᵀ x_J and, from
+    w's stationarity D w + y_w = 0, y_w = −D w."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if form.split is None:
+        x2, y2 = x, y
+    else:
+        w = form.split.lower.T @ x[form.split.coupled]
+        x2 = np.concatenate([x, w])
+        y2 = np.concatenate([y, -form.split.pivots * w])
+    return x2, y2[form.eq_order], np.asarray(z, dtype=float)

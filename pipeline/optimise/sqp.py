@@ -23,7 +23,8 @@ import scipy.sparse as sp
 
 from pipeline.errors import StageFailure
 from pipeline.optimise.nlp import NonlinearProgram
-from pipeline.optimise.qp import QpFailure, QpProblem, QpSettings, solve_qp
+from pipeline.optimise.qp import (QpFailure, QpProblem, QpSettings, band_order,
+                                  solve_qp, split_hessian)
 
 
 @dataclass(frozen=True)
@@ -84,21 +85,6 @@ def _history(rows: list[SqpIteration]) -> dict:
     return {k: np.array([getattr(r, k) for r in rows], dtype=float) for k in keys}
 
 
-def band_order(matrix: sp.spmatrix) -> np.ndarray:
-    """Row permutation sorting rows by their first non-zero column (stable).
-
-    Transcriptions stack constraints by kind (all dynamics rows, then all integration rows…);
-    interleaving them along the knots keeps ProxQP's KKT matrix close to banded. Measured on the
-    orbit problem: the QP at N = 200 solves in 0.10 s instead of 0.25 s, at N = 400 in 2.7 s
-    instead of 5.6 s.
-    """
-    m = matrix.tocsr()
-    first = np.full(m.shape[0], m.shape[1], dtype=np.int64)
-    nonempty = np.diff(m.indptr) > 0
-    first[nonempty] = np.minimum.reduceat(m.indices, m.indptr[:-1][nonempty]) if nonempty.any() else 0
-    return np.argsort(first, kind="stable")
-
-
 def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
               callback: Callable[[SqpIteration], None] | None = None) -> SqpResult:
     """Solve ``nlp`` from ``nlp.x0``. Raises ``SqpFailure`` when a QP fails."""
@@ -117,7 +103,8 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
     warm = None
     y_all = np.zeros(nlp.A.shape[0] + c.shape[0])
     converged, message = False, "iteration limit reached"
-    # the sparsity pattern of [A; Jc] and C does not change between iterations
+    # H and the sparsity pattern of [A; Jc] and C do not change between iterations
+    split = split_hessian(H)
     eq_order = band_order(sp.vstack([nlp.A, jc], format="csr"))
     in_order = band_order(nlp.C)
     C_ordered = nlp.C.tocsr()[in_order].tocsc()
@@ -128,7 +115,7 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         problem = QpProblem(H=H, g=nlp.H @ x + nlp.g, A=A, b=b, C=C_ordered,
                             l=(nlp.l - cx)[in_order], u=(nlp.u - cx)[in_order])
         try:
-            sol = solve_qp(problem, settings.qp, warm)
+            sol = solve_qp(problem, settings.qp, warm, split)
         except QpFailure as err:
             raise SqpFailure(
                 f"SQP iteration {it}: {err}",
