@@ -6,9 +6,7 @@ A failed criterion does not fail the stage: the report records it.
 """
 from __future__ import annotations
 
-import hashlib
 import math
-import os
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -16,16 +14,14 @@ from typing import Any, Mapping
 
 from pipeline.engine.stage import FileManifest, Stage, StageContext
 from pipeline.errors import ParamError
-from pipeline.report.criteria import all_gating_passed, evaluate
+from pipeline.report.criteria import evaluate
 from pipeline.report.figures import all_figures
 from pipeline.robots.registry import body
 from pipeline.report.claims import single_robot_claims
 from pipeline.report.markdown import FIGURES_DIR, write_report
 from pipeline.report.recording import RobotGeometry, write_recording
-from pipeline.report.validation_files import key_figures, write_validation_json, write_validation_xml
-
-REPORT_FILES = ("report.md", "validation.json", "validation.xml", "run.rrd")
-
+from pipeline.report.publish import log_verdict, publish
+from pipeline.report.validation_files import key_figures
 
 @dataclass(frozen=True)
 class ReportParams:
@@ -103,14 +99,6 @@ def _geometry(robot_name: str) -> RobotGeometry:
                          head_com_m=b.head_com_m)
 
 
-def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> FileManifest:
     """Evaluate the criteria and write the report files into ``ctx.report_dir``."""
     human = inputs.get("import")
@@ -124,39 +112,22 @@ def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> F
     created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
     criteria = evaluate(params, human, optimise_output, field_output, simulation_output)
-    gating = [c for c in criteria if c.gating]
-    ctx.log(f"report: {sum(c.passed for c in gating)}/{len(gating)} gating criteria met"
-            f" ({'PASS' if all_gating_passed(criteria) else 'FAIL'})")
-    for c in gating:
-        if not c.passed:
-            ctx.log(f"report: failed {c.id} = {c.value!r} (required {c.comparison} {c.threshold!r})")
+    log_verdict("report", criteria, ctx.log)
 
     with ctx.progress("report figures", total=None) as bar:
         figure_list = all_figures(human, basis, optimise_output, simulation_output, fig_dir,
                                   params.torque_limit_nm)
         bar.advance(len(figure_list))
-    # figures/ belongs to this stage: drop PNGs an earlier run wrote that this run did not.
-    produced = {name for name, _ in figure_list}
-    for stale in fig_dir.glob("*.png"):
-        if stale.name not in produced:
-            stale.unlink()
-
     figures = key_figures(human, basis, optimise_output, field_output, simulation_output, criteria)
-    write_validation_json(out / "validation.json", ctx.experiment, criteria, figures, created)
-    write_validation_xml(out / "validation.xml", ctx.experiment, criteria)
-
-    tmp_rrd = out / ".run.rrd.tmp"
-    write_recording(tmp_rrd, human, optimise_output, simulation_output, _geometry(optimise_output.optimised.robot),
-                    params.max_rate_hz)
-    os.replace(tmp_rrd, out / "run.rrd")
-
     claims = single_robot_claims(optimise_output.optimised, params.claim_switch_tolerance_s)
-    write_report(out / "report.md", ctx.experiment, created, criteria, figure_list, figures, claims)
-
-    names = list(REPORT_FILES) + [f"{FIGURES_DIR}/{name}" for name, _ in figure_list]
-    manifest = {name: sha256_of(out / name) for name in names}
-    ctx.log(f"report: wrote {len(manifest)} files into {out.name}/")
-    return FileManifest(files=manifest)
+    geometry = _geometry(optimise_output.optimised.robot)
+    manifest = publish(
+        out, ctx.experiment, created, criteria, figure_list, figures,
+        lambda path: write_recording(path, human, optimise_output, simulation_output, geometry,
+                                     params.max_rate_hz),
+        lambda path: write_report(path, ctx.experiment, created, criteria, figure_list, figures, claims))
+    ctx.log(f"report: wrote {len(manifest.files)} files into {out.name}/")
+    return manifest
 
 
 STAGE = Stage(name="report", version=2, params=ReportParams,

@@ -7,7 +7,6 @@ Writes into ``ctx.report_dir``: ``report.md``, ``figures/*.png``, ``validation.j
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -15,14 +14,12 @@ from typing import Any, Mapping
 
 from pipeline.engine.stage import FileManifest, Stage, StageContext
 from pipeline.errors import ParamError
-from pipeline.report.criteria import all_gating_passed
 from pipeline.report.linear_map_criteria import evaluate_linear_map
 from pipeline.report.linear_map_figures import linear_map_figures
 from pipeline.report.linear_map_markdown import linear_map_key_figures, write_linear_map_report
 from pipeline.report.linear_map_recording import write_linear_map_recording
 from pipeline.report.markdown import FIGURES_DIR
-from pipeline.report.validation_files import write_validation_json, write_validation_xml
-from stages.report import REPORT_FILES, sha256_of
+from pipeline.report.publish import log_verdict, publish
 
 
 @dataclass(frozen=True)
@@ -65,33 +62,18 @@ def run(params: ReportLinearMapParams, inputs: Mapping[str, Any], ctx: StageCont
     models, motion = inputs["linear_models"], inputs["regulated_motion"]
     field, m, sim = inputs["fit_smooth_field"].field, inputs["map_linear"], inputs["simulate_linear_map"]
     out = Path(ctx.report_dir)
-    fig_dir = out / FIGURES_DIR
-    fig_dir.mkdir(parents=True, exist_ok=True)
     created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     criteria = evaluate_linear_map(params, m, sim)
-    gating = [c for c in criteria if c.gating]
-    ctx.log(f"report_linear_map: {sum(c.passed for c in gating)}/{len(gating)} gating criteria met"
-            f" ({'PASS' if all_gating_passed(criteria) else 'FAIL'})")
-    for c in gating:
-        if not c.passed:
-            ctx.log(f"report_linear_map: failed {c.id} = {c.value!r} (required {c.comparison} {c.threshold!r})")
-    figure_list = linear_map_figures(models, motion, m, sim, fig_dir)
-    produced = {name for name, _ in figure_list}
-    for stale in fig_dir.glob("*.png"):
-        if stale.name not in produced:
-            stale.unlink()
+    log_verdict("report_linear_map", criteria, ctx.log)
+    figure_list = linear_map_figures(models, motion, m, sim, out / FIGURES_DIR)
     figures = linear_map_key_figures(models, motion, field, m, sim)
-    write_validation_json(out / "validation.json", ctx.experiment, criteria, figures, created)
-    write_validation_xml(out / "validation.xml", ctx.experiment, criteria)
-    tmp = out / ".run.rrd.tmp"
-    write_linear_map_recording(tmp, models, motion, m, sim, params.max_rate_hz)
-    os.replace(tmp, out / "run.rrd")
-    write_linear_map_report(out / "report.md", ctx.experiment, created, criteria, figure_list, figures, models,
-                            params.orbit_rms_max_fraction)
-    names = list(REPORT_FILES) + [f"{FIGURES_DIR}/{n}" for n, _ in figure_list]
-    manifest = {n: sha256_of(out / n) for n in names}
-    ctx.log(f"report_linear_map: wrote {len(manifest)} files into {out.name}/")
-    return FileManifest(files=manifest)
+    manifest = publish(
+        out, ctx.experiment, created, criteria, figure_list, figures,
+        lambda path: write_linear_map_recording(path, models, motion, m, sim, params.max_rate_hz),
+        lambda path: write_linear_map_report(path, ctx.experiment, created, criteria, figure_list, figures,
+                                             models, params.orbit_rms_max_fraction))
+    ctx.log(f"report_linear_map: wrote {len(manifest.files)} files into {out.name}/")
+    return manifest
 
 
 STAGE = Stage(name="report_linear_map", version=1, params=ReportLinearMapParams,

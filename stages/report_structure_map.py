@@ -4,7 +4,6 @@ recording and the Markdown report of a nonlinear-map experiment. Writes ``report
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -12,14 +11,12 @@ from typing import Any, Mapping
 
 from pipeline.engine.stage import FileManifest, Stage, StageContext
 from pipeline.errors import ParamError
-from pipeline.report.criteria import all_gating_passed
 from pipeline.report.markdown import FIGURES_DIR
 from pipeline.report.structure_map_criteria import evaluate_structure_map
 from pipeline.report.structure_map_figures import structure_map_figures
 from pipeline.report.structure_map_markdown import structure_map_key_figures, write_structure_map_report
 from pipeline.report.structure_map_recording import write_structure_map_recording
-from pipeline.report.validation_files import write_validation_json, write_validation_xml
-from stages.report import REPORT_FILES, sha256_of
+from pipeline.report.publish import log_verdict, publish
 
 
 @dataclass(frozen=True)
@@ -64,34 +61,18 @@ def run(params: ReportStructureMapParams, inputs: Mapping[str, Any], ctx: StageC
     out_map, sim = inputs["map_structure"], inputs["simulate_structure_map"]
     x_ref = inputs["fit_field"].optimised.reference_x
     out = Path(ctx.report_dir)
-    fig_dir = out / FIGURES_DIR
-    fig_dir.mkdir(parents=True, exist_ok=True)
     created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     criteria = evaluate_structure_map(params, out_map, sim)
-    gating = [c for c in criteria if c.gating]
-    ctx.log(f"report_structure_map: {sum(c.passed for c in gating)}/{len(gating)} gating criteria met"
-            f" ({'PASS' if all_gating_passed(criteria) else 'FAIL'})")
-    for c in criteria:
-        if not c.passed:
-            ctx.log(f"report_structure_map: {'failed' if c.gating else 'informational, not met'} {c.id} = "
-                    f"{c.value!r} (required {c.comparison} {c.threshold!r})")
-    figure_list = structure_map_figures(x_ref, out_map, sim, fig_dir)
-    produced = {n for n, _ in figure_list}
-    for stale in fig_dir.glob("*.png"):
-        if stale.name not in produced:
-            stale.unlink()
+    log_verdict("report_structure_map", criteria, ctx.log)
+    figure_list = structure_map_figures(x_ref, out_map, sim, out / FIGURES_DIR)
     figures = structure_map_key_figures(out_map, sim)
-    write_validation_json(out / "validation.json", ctx.experiment, criteria, figures, created)
-    write_validation_xml(out / "validation.xml", ctx.experiment, criteria)
-    tmp = out / ".run.rrd.tmp"
-    write_structure_map_recording(tmp, x_ref, sim, params.max_rate_hz)
-    os.replace(tmp, out / "run.rrd")
-    write_structure_map_report(out / "report.md", ctx.experiment, created, criteria, figure_list, figures,
-                               params.claim_period_tolerance)
-    names = list(REPORT_FILES) + [f"{FIGURES_DIR}/{n}" for n, _ in figure_list]
-    manifest = {n: sha256_of(out / n) for n in names}
-    ctx.log(f"report_structure_map: wrote {len(manifest)} files into {out.name}/")
-    return FileManifest(files=manifest)
+    manifest = publish(
+        out, ctx.experiment, created, criteria, figure_list, figures,
+        lambda path: write_structure_map_recording(path, x_ref, sim, params.max_rate_hz),
+        lambda path: write_structure_map_report(path, ctx.experiment, created, criteria, figure_list,
+                                                figures, params.claim_period_tolerance))
+    ctx.log(f"report_structure_map: wrote {len(manifest.files)} files into {out.name}/")
+    return manifest
 
 
 STAGE = Stage(name="report_structure_map", version=1, params=ReportStructureMapParams,

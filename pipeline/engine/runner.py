@@ -17,7 +17,6 @@ downstream stages cached (their keys only see the hash).
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 import time
@@ -227,7 +226,7 @@ def file_hashes(stage: Stage, params: Any) -> dict[str, str]:
     out = {}
     for name, path in sorted(stage.files(params).items()):
         try:
-            out[name] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+            out[name] = hashing.file_sha256(path)
         except OSError as exc:
             raise PipelineError(f"stage {stage.name}: cannot read its data file {name} ({path}): {exc}") from None
     return out
@@ -338,17 +337,9 @@ def _report_file_reasons(manifest: FileManifest, rdir: Path) -> list[str]:
         path = rdir / name
         if not path.is_file():
             reasons.append(f"report file {name} missing")
-        elif _file_sha256(path) != digest:
+        elif hashing.file_sha256(path) != digest:
             reasons.append(f"report file {name} modified")
     return reasons
-
-
-def _file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 # --- helpers ------------------------------------------------------------------------------------
