@@ -14,6 +14,8 @@ import time
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
+import numpy as np
+
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError, StageFailure
 from pipeline.field.linearise import reference_points
@@ -34,7 +36,14 @@ class MapStructureParams:
     points = 80 (measured on tapdance_small → tapdance_large, degree 3): the held-out residual of
     eq. 3.30 equals the one on the points (2.4e-3 against 2.3e-3); at 20 points the points are
     fitted 10× better and the held-out ones 8× worse (1.9e-2); only at 5 points are the equations
-    solved exactly, and then the held-out residuals (0.06, 0.23) are worse than the identity's."""
+    solved exactly, and then the held-out residuals (0.06, 0.23) are worse than the identity's.
+
+    match_impacts = False (measured, same pair, PyBullet; Small's own period 1.27 s): the guard and
+    impact rows do what they say (weight 10: impact residual 0.023 → 0.0013 of the amplitude, guard
+    0.009 → 0.0009 of amplitude(θ1)), but a single degree-3 T can meet them only by bending the
+    flow part (eq. 3.30 residual 0.0023 → 0.017), and Large's period moves away from Small's:
+    1.13 s unmatched, 1.095 s at weight 1, 1.04 s at 10, 1.02 s at 100. impact_weight = 1 and
+    impact_points = 20 are what the option uses when switched on."""
 
     target: str = "tapdance_large"
     degree: int = _S.degree
@@ -48,6 +57,9 @@ class MapStructureParams:
     inverse_degree: int = _S.inverse_degree
     inverse_points: int = _S.inverse_points
     inverse_ridge: float = _S.inverse_ridge
+    match_impacts: bool = _S.match_impacts
+    impact_weight: float = _S.impact_weight
+    impact_points: int = _S.impact_points
 
     def __post_init__(self) -> None:
         if self.target not in robot_names("tapdance"):
@@ -65,18 +77,28 @@ class MapStructureParams:
 def run(params: MapStructureParams, inputs: Mapping[str, Any], ctx: StageContext) -> StructureMapOutput:
     traj = inputs["optimise"].optimised
     x_ref, _, _, side, _ = reference_points(traj)
+    ends = np.asarray(traj.phase_end)
+    pre_impact = (np.hstack([traj.theta_rad[ends], traj.theta_dot_rad_s[ends]]), np.asarray(traj.phase)[ends])
     source, target = load_robot(traj.robot), load_robot(params.target)
     settings = params.settings()
     t0 = time.perf_counter()
     with ctx.progress(f"structure map {traj.robot} → {params.target} (Levenberg–Marquardt)",
                       total=settings.max_iterations) as bar:
-        m = solve_structure_map(source, target, x_ref, side, settings, progress=lambda i: bar.advance(1))
+        m = solve_structure_map(source, target, x_ref, side, settings, progress=lambda i: bar.advance(1),
+                                pre_impact=pre_impact)
     wall = time.perf_counter() - t0
     ctx.log(f"map_structure {traj.robot} → {params.target}: degree {settings.degree}, {settings.points} "
             f"points, {m.iterations} iterations ({m.stop_reason}) in {wall:.2f} s; scaled residual RMS "
             f"{m.history[0]:.3g} at the identity → {m.history[-1]:.3g}; held out: drift "
             f"{m.held_out_drift_rms:.3g}, input {m.held_out_input_rms:.3g}; T⁻¹ round trip max "
             f"{m.round_trip_max:.3g} of the amplitude")
+    ctx.log(f"map_structure hybrid part ({'matched' if settings.match_impacts else 'not matched'}, "
+            f"weight {settings.impact_weight:g}, {settings.impact_points} guard points): impact "
+            f"T∘Δ_S − Δ_L∘T RMS {m.identity_impact_residual_rms:.3g} at the identity → "
+            f"{m.impact_residual_rms:.3g} (held out {m.held_out_impact_residual_rms:.3g}) of the "
+            f"amplitude, max per coordinate {np.array2string(m.impact_residual_max_per_coordinate, precision=3)} "
+            f"[rad, rad, rad/s, rad/s]; guard |T1(x⁻)| max {m.guard_residual_max:.3g} (held out "
+            f"{m.held_out_guard_residual_max:.3g}) of amplitude(θ1)")
     if not (m.solved or m.stop_reason.startswith("stationary")):
         raise StageFailure(
             f"the map's Levenberg–Marquardt iterations stopped without converging ({m.stop_reason}): "
@@ -93,5 +115,5 @@ def _files(params: MapStructureParams) -> dict:
     return {f"robot {params.target}": urdf_path(params.target)}
 
 
-STAGE = Stage(name="map_structure", version=1, params=MapStructureParams, inputs=("optimise",),
+STAGE = Stage(name="map_structure", version=2, params=MapStructureParams, inputs=("optimise",),
               output=StructureMapOutput, run=run, files=_files)

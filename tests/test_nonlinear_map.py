@@ -1,6 +1,7 @@
 """Claims about the nonlinear structure-matching map ξ = T(x) of thesis ch. 3.3 (eqs. 3.30–3.33):
 the split of the stance flow into F + G u, the polynomial map and its fit, and the
-Gauss–Newton/Levenberg–Marquardt solve of ∂T/∂x F = f(T), ∂T/∂x G = g(T) from Small to Large.
+Gauss–Newton/Levenberg–Marquardt solve of ∂T/∂x F = f(T), ∂T/∂x G = g(T) from Small to Large, and
+its optional hybrid rows: the guard T1(x⁻) = 0 and the impact T(Δ_S(x⁻)) = Δ_L(T(x⁻)).
 
 The reference orbit is synthetic (an ellipse with the tap-dance orbit's amplitudes: θ1 ±0.1 rad,
 θ2 ±0.3 rad, rates ±1 and ±3 rad/s, side = sign θ1) so that no pipeline run is needed."""
@@ -13,6 +14,7 @@ import pytest
 
 from pipeline.errors import MappingError
 from pipeline.field.polynomial import monomial_exponents
+from pipeline.mapping.impact_matching import guard_points, impact_state, pre_impact_states
 from pipeline.mapping.nonlinear_map import (StructureMapSettings, build_structure_problem,
                                             representative_points, solve_structure_map)
 from pipeline.mapping.polynomial_map import PolynomialMap, fit_polynomial_map
@@ -41,7 +43,7 @@ def orbit():
 
 
 def _settings(**kw) -> StructureMapSettings:
-    base = dict(degree=3, points=20, held_out_points=20, inverse_points=200)
+    base = dict(degree=3, points=20, held_out_points=20, inverse_points=200, impact_points=10)
     base.update(kw)
     return StructureMapSettings(**base)
 
@@ -136,7 +138,8 @@ def test_representative_points_lie_near_the_orbit_inside_their_stance(orbit):
 @pytest.mark.parametrize("field_name,value", [("degree", 0), ("points", 0), ("spread", -0.1),
                                               ("spread", 1.5), ("tolerance", 0.0),
                                               ("initial_damping", -1.0), ("inverse_points", 20),
-                                              ("max_iterations", 2.5)])
+                                              ("max_iterations", 2.5), ("impact_weight", -1.0),
+                                              ("impact_points", 0), ("match_impacts", 1)])
 def test_bad_settings_raise_a_value_error_naming_the_field(field_name, value):
     with pytest.raises(ValueError, match=field_name):
         StructureMapSettings(**{field_name: value})
@@ -167,11 +170,15 @@ def test_a_map_that_sends_points_across_the_guard_is_refused(small, large, orbit
 
 def test_mapping_a_robot_onto_itself_the_identity_solves_the_equations(small, orbit):
     x_ref, side = orbit
-    m = solve_structure_map(small, small, x_ref, side, _settings())
+    m = solve_structure_map(small, small, x_ref, side, _settings(match_impacts=True))
     assert m.solved and m.iterations == 0 and m.history.shape == (1,)
     assert m.history[0] <= 1e-12
     assert max(m.residual_drift_max, m.residual_input_max, m.held_out_drift_max,
                m.held_out_input_max, m.identity_drift_rms, m.identity_input_rms) <= 1e-12
+    # ... and it maps the guard onto itself and commutes with the (same) impact map
+    assert max(m.impact_residual_max, m.guard_residual_max, m.held_out_impact_residual_max,
+               m.held_out_guard_residual_max, m.identity_impact_residual_rms) <= 1e-12
+    assert np.abs(m.impact_residual_max_per_coordinate).max() <= 1e-12
     assert np.abs(m.forward.coefficients - m.forward.identity(3, m.forward.x_mean,
                                                               m.forward.x_scale).coefficients).max() == 0.0
     assert m.round_trip_max <= 1e-6                           # the ridge's shrinkage only
@@ -229,3 +236,88 @@ def test_at_degree_3_with_40_points_the_map_generalises_and_its_inverse_round_tr
     assert m.round_trip_max <= 2e-3                           # measured 4.8e-4 of the amplitude
     assert m.round_trip_max_per_coordinate.shape == (4,)
     assert m.points.shape == (40, 4) and m.held_out.shape == (20, 4)
+
+
+# --- the hybrid part: guard and impact ------------------------------------------------------
+
+def test_the_pre_impact_states_of_the_orbit_are_its_guard_crossings(orbit):
+    x_ref, side = orbit
+    X, old = pre_impact_states(x_ref, side)
+    assert old.tolist() == [RIGHT, LEFT] and np.all(X[:, 0] == 0.0)
+    # the ellipse crosses θ1 = 0 at phase π (right → left) and 2π: (0, ∓0.117, ∓1, ∓2.763)
+    exact = np.array([[0.0, 0.3 * np.sin(np.pi + 0.4), -1.0, 3.0 * np.cos(np.pi + 0.4)]])
+    exact = np.vstack([exact, -exact])
+    amp = np.array([0.1, 0.3, 1.0, 3.0])
+    assert np.abs((X - exact) / amp).max() <= 0.03           # the last chord, extended: 0.026 measured
+
+
+def test_guard_points_lie_on_the_guard_and_start_with_the_pre_impact_states(orbit):
+    x_ref, side = orbit
+    X0, old = pre_impact_states(x_ref, side)
+    amp = np.array([0.1, 0.3, 1.0, 3.0])
+    X, sides = guard_points(X0, old, amp, count=12, spread=0.05, seed=0)
+    assert np.all(X[:, 0] == 0.0) and sides.tolist() == [RIGHT, LEFT] * 6
+    assert np.array_equal(X[:2], X0)
+    d = (X[2:] - X0[np.arange(2, 12) % 2]) / amp
+    assert 0.01 <= np.sqrt(np.mean(d[:, 1:] ** 2)) <= 0.1    # displaced ~ spread, within the guard
+    held, _ = guard_points(X0, old, amp, count=2, spread=0.05, seed=1, include_states=False)
+    assert np.abs(held - X0).max() > 0.0
+
+
+@pytest.mark.parametrize("old", [RIGHT, LEFT])
+def test_the_impact_jacobian_matches_central_differences(large, old):
+    data = large.new_data()
+    x = np.array([0.002 * old, -0.03 * old, -0.93 * old, -0.04 * old])    # near the guard, off it
+    xp, D = impact_state(large, data, old, x, derivatives=True)
+    assert np.array_equal(xp[:2], x[:2])                      # angles do not jump
+    h = 1e-6
+    num = np.column_stack([(impact_state(large, data, old, x + h * e)[0]
+                            - impact_state(large, data, old, x - h * e)[0]) / (2 * h) for e in np.eye(4)])
+    assert np.abs(D - num).max() <= 1e-7 * np.abs(D).max()
+
+
+def test_the_analytic_jacobian_of_the_guard_and_impact_rows_matches_finite_differences(small, large, orbit):
+    x_ref, side = orbit
+    problem = build_structure_problem(small, large, x_ref, side,
+                                      _settings(degree=2, points=6, impact_points=6, match_impacts=True,
+                                                impact_weight=3.0))
+    C0 = problem.template.coefficients
+    rng = np.random.default_rng(6)
+    C = C0 + 0.01 * rng.normal(0.0, 1.0, C0.shape) * problem.template.x_scale
+    hyb = problem.hybrid_residuals(C, problem.guard, jacobian=True)
+    assert hyb.jacobian.shape == (6 * 5, 15 * 4)
+    num = np.zeros_like(hyb.jacobian)
+    h = 1e-6
+    for k in range(C.size):
+        e = np.zeros(C.size)
+        e[k] = h
+        plus = problem.hybrid_residuals(C + e.reshape(C.shape), problem.guard).vector
+        minus = problem.hybrid_residuals(C - e.reshape(C.shape), problem.guard).vector
+        num[:, k] = (plus - minus) / (2 * h)
+    assert np.abs(hyb.jacobian - num).max() <= 1e-6 * np.abs(num).max()
+    # the solve's stack: the 8·6 flow rows, then the 5·6 hybrid rows times impact_weight
+    stacked = problem.stacked(C, jacobian=True)
+    assert stacked.jacobian.shape == (6 * 8 + 6 * 5, 15 * 4)
+    assert np.array_equal(stacked.jacobian[48:], 3.0 * hyb.jacobian)
+    assert np.array_equal(stacked.vector[48:], 3.0 * hyb.vector)
+
+
+def test_small_to_large_matching_the_impacts_cuts_the_impact_and_guard_residuals(small, large, orbit):
+    x_ref, side = orbit
+    off = solve_structure_map(small, large, x_ref, side, _settings(points=40))
+    on = solve_structure_map(small, large, x_ref, side,
+                             _settings(points=40, match_impacts=True, impact_weight=10.0))
+    # eqs. 3.30–3.31 alone make the impacts disagree more than the identity does (0.0087 → 0.016)
+    # and send the guard to 7.8 % of amplitude(θ1) — they say nothing about the switch
+    assert off.identity_impact_residual_rms == on.identity_impact_residual_rms
+    assert 0.006 <= off.identity_impact_residual_rms <= 0.012
+    assert off.impact_residual_rms >= 1.5 * off.identity_impact_residual_rms
+    assert off.guard_residual_max >= 0.05
+    # matched (weight 10): impact 0.016 → 0.0008 (20×), guard 0.078 → 0.00067 (116×), held out too
+    assert off.impact_residual_rms / on.impact_residual_rms >= 15.0
+    assert off.held_out_impact_residual_rms / on.held_out_impact_residual_rms >= 15.0
+    assert off.guard_residual_max / on.guard_residual_max >= 50.0
+    assert off.held_out_guard_residual_max / on.held_out_guard_residual_max >= 15.0
+    # ... at a price on the flow rows: drift 0.0016 → 0.0097 (6×) at the points
+    assert 3.0 <= on.residual_drift_rms / off.residual_drift_rms <= 10.0
+    assert on.guard_points.shape == (10, 4) and on.guard_sides.shape == (10,)

@@ -43,7 +43,17 @@ thesis' remark): the solver then stops at a least-squares point and returns ``so
 the residuals, on the points and on held-out points near the orbit that were not used; the caller
 decides. T⁻¹ is fitted afterwards by ridge least squares on pairs (T(x), x) over
 ``inverse_points`` further points near the orbit; its round-trip error is measured on the
-held-out points. The impact map and the guard are not part of eqs. 3.30–3.31 and are not matched.
+held-out points.
+
+The hybrid part (``pipeline.mapping.impact_matching``). Eqs. 3.30–3.31 say nothing about the switch
+of stance, so with ``match_impacts`` the same least-squares problem gets, at ``impact_points``
+points x⁻ on Small's guard θ1 = 0 (the reference's pre-impact states and displacements of them
+within the guard), a guard row T1(x⁻) = 0 and four impact rows T(Δ_S(x⁻)) = Δ_L(T(x⁻)). These rows
+compare states, so each is divided by its coordinate's amplitude along the reference (a fraction of
+the reference's amplitude, dimensionless like the flow rows), then multiplied by ``impact_weight``;
+their Jacobian is analytic too (Large's exact impact Jacobian). ``history`` and the tolerance are on
+the RMS of all rows (flow and, when matched, weighted hybrid rows). The hybrid residuals are
+reported unweighted, on the fitting guard points and on held-out guard points, matched or not.
 """
 from __future__ import annotations
 
@@ -56,6 +66,8 @@ import scipy.linalg
 
 from pipeline.errors import MappingError
 from pipeline.field.build import amplitude, transverse_projectors
+from pipeline.mapping.impact_matching import (GuardPointSet, HybridResiduals, guard_point_set,
+                                              guard_points, hybrid_residuals, pre_impact_states)
 from pipeline.mapping.polynomial_map import PolynomialMap, fit_polynomial_map
 from pipeline.mapping.vector_fields import stance_vector_field_jacobians, stance_vector_fields
 from pipeline.robots.model import RobotModel
@@ -81,14 +93,23 @@ class StructureMapSettings:
         held_out_points: points drawn the same way (another seed) to test the map where it was
             not fitted; they also measure T⁻¹'s round trip.
         seed: seed of the representative points; the held-out and inverse points use seed + 1
-            and seed + 2.
+            and seed + 2, the guard points seed + 3 and the held-out guard points seed + 4.
         max_iterations: Levenberg–Marquardt iterations (trial steps, accepted or not).
         tolerance: solved when the RMS of the scaled residual rows (dimensionless, see the module
-            docstring) at the points is at most this.
+            docstring) at the points — with the weighted guard and impact rows when matched — is
+            at most this.
         initial_damping: λ₀ of (JᵀJ + λ diag(JᵀJ)) δ = −Jᵀ r, relative to the diagonal.
         inverse_degree: polynomial degree of T⁻¹.
         inverse_points: points whose pairs (T(x), x) fit T⁻¹ (at least its monomial count).
         inverse_ridge: Tikhonov weight of that fit (``pipeline.field.polynomial.ridge_fit``).
+        match_impacts: whether the guard and impact rows (module docstring) join eqs. 3.30–3.31 in
+            the solve; either way their residuals are reported.
+        impact_weight: the factor on every guard and impact row (each already a dimensionless
+            fraction of the reference's amplitude) relative to the flow rows (1: a 1 % state
+            mismatch at an impact counts as a 1 % ẋ mismatch along the flow); ≥ 0.
+        impact_points: guard points x⁻ (5 rows each): the reference's pre-impact states, then
+            displacements of them within the guard by ``spread`` of each coordinate's amplitude;
+            as many held-out guard points (all displaced) test the match off them.
     """
 
     degree: int = 3
@@ -102,6 +123,9 @@ class StructureMapSettings:
     inverse_degree: int = 3
     inverse_points: int = 400
     inverse_ridge: float = 1e-10
+    match_impacts: bool = False
+    impact_weight: float = 1.0
+    impact_points: int = 20
 
     def __post_init__(self) -> None:
         def integer(name: str, low: int) -> None:
@@ -116,7 +140,8 @@ class StructureMapSettings:
                 rule = "≥ 0" if allow_zero else "> 0"
                 raise ValueError(f"StructureMapSettings.{name} = {v!r}: must be a finite number {rule}")
 
-        for name in ("degree", "points", "held_out_points", "inverse_degree", "inverse_points"):
+        for name in ("degree", "points", "held_out_points", "inverse_degree", "inverse_points",
+                     "impact_points"):
             integer(name, 1)
         for name in ("seed", "max_iterations"):
             integer(name, 0)
@@ -124,6 +149,10 @@ class StructureMapSettings:
         positive("tolerance")
         positive("initial_damping")
         positive("inverse_ridge", allow_zero=True)
+        positive("impact_weight", allow_zero=True)
+        if not isinstance(self.match_impacts, (bool, np.bool_)):
+            raise ValueError(f"StructureMapSettings.match_impacts = {self.match_impacts!r}: must be "
+                             "True or False")
         if self.spread >= 1.0:
             raise ValueError(f"StructureMapSettings.spread = {self.spread!r}: must be < 1 "
                              "(a fraction of the orbit's amplitude)")
@@ -154,6 +183,20 @@ def _check_reference(x_ref, side) -> tuple[np.ndarray, np.ndarray]:
                            f"(first: side[{bad[0]}] = {s[bad[0]].item()!r})",
                            {"bad_indices": bad[:10].tolist(), "values": s[bad[:10]].tolist()})
     return x, s.astype(np.int64)
+
+
+def _check_pre_impact(x_minus, sides) -> tuple[np.ndarray, np.ndarray]:
+    """X⁻ (n, 4) finite with θ1 set to 0 and old stances (n,) of ±1, or MappingError."""
+    X = np.array(np.atleast_2d(np.asarray(x_minus, dtype=float)))
+    s = np.atleast_1d(np.asarray(sides))
+    if X.ndim != 2 or X.shape[1] != STATE_DIM or X.shape[0] < 1 or not np.all(np.isfinite(X)):
+        raise MappingError(f"pre-impact states have shape {X.shape} or non-finite entries: expected "
+                           "(n, 4) finite states (θ1, θ2, θ̇1, θ̇2) at the switches", {"shape": X.shape})
+    if s.shape != (X.shape[0],) or np.any((s != 1) & (s != -1)):
+        raise MappingError(f"pre-impact stances {s.tolist()}: expected {X.shape[0]} values of +1 "
+                           "(right) or −1 (left), the stance before each impact", {"sides": s.tolist()})
+    X[:, 0] = 0.0
+    return X, s.astype(np.int64)
 
 
 def representative_points(x_ref: np.ndarray, side: np.ndarray, count: int, spread: float,
@@ -239,6 +282,20 @@ class Residuals:
 
 
 @dataclass(frozen=True)
+class StackedResiduals:
+    """All rows of the solve at the fitting points: the flow rows (``Residuals.vector``), then, when
+    impacts are matched, the hybrid rows (``HybridResiduals.vector``) times ``impact_weight``;
+    vector (R,) and, when asked, jacobian (R, 4 P)."""
+
+    vector: np.ndarray
+    jacobian: np.ndarray | None = None
+
+    @property
+    def rms(self) -> float:
+        return float(np.sqrt(np.mean(self.vector ** 2)))
+
+
+@dataclass(frozen=True)
 class StructureProblem:
     """Eqs. 3.30–3.31 for Small → Large, ready to solve.
 
@@ -247,6 +304,7 @@ class StructureProblem:
         template: the identity map of the chosen degree, normalised by the reference's mean and
             amplitude (the starting point; its features are T's).
         points: the representative points; held_out: the held-out points.
+        guard, held_out_guard: the guard points x⁻ with Small's impacts there (fitting, held out).
         inverse_x: the points whose pairs (T(x), x) fit T⁻¹.
         drift_scale: s_c (4,) [rad/s, rad/s, rad/s², rad/s²], the row scale of eq. 3.30.
         input_torque_nm: u_max [N·m], the torque at which eq. 3.31's rows are compared.
@@ -258,6 +316,8 @@ class StructureProblem:
     template: PolynomialMap
     points: PointSet
     held_out: PointSet
+    guard: GuardPointSet
+    held_out_guard: GuardPointSet
     inverse_x: np.ndarray
     drift_scale: np.ndarray
     input_torque_nm: float
@@ -316,10 +376,32 @@ class StructureProblem:
         return Residuals(drift=drift, input=inp,
                          jacobian=None if J is None else J.reshape(K * 2 * STATE_DIM, P * STATE_DIM))
 
+    def hybrid_residuals(self, coefficients: np.ndarray, guard: GuardPointSet,
+                         jacobian: bool = False) -> HybridResiduals:
+        """The guard and impact residuals (unweighted, ``impact_matching``) of T = Θ_Tᵀ φ at ``guard``."""
+        return hybrid_residuals(self.target, coefficients, guard, self.template.x_scale, jacobian)
+
+    def stacked(self, coefficients: np.ndarray, jacobian: bool = False) -> StackedResiduals:
+        """Every row the solve minimises at the fitting points (``StackedResiduals``)."""
+        flow_rows = self.residuals(coefficients, self.points, jacobian)
+        if not self.settings.match_impacts:
+            return StackedResiduals(vector=flow_rows.vector, jacobian=flow_rows.jacobian)
+        w = self.settings.impact_weight
+        hyb = self.hybrid_residuals(coefficients, self.guard, jacobian)
+        return StackedResiduals(
+            vector=np.concatenate([flow_rows.vector, w * hyb.vector]),
+            jacobian=None if not jacobian else np.vstack([flow_rows.jacobian, w * hyb.jacobian]))
+
 
 def build_structure_problem(source: RobotModel, target: RobotModel, x_ref: np.ndarray,
-                            side: np.ndarray, settings: StructureMapSettings) -> StructureProblem:
-    """Points, Small's fields at them, the identity start and the row scales (module docstring)."""
+                            side: np.ndarray, settings: StructureMapSettings,
+                            pre_impact: tuple[np.ndarray, np.ndarray] | None = None) -> StructureProblem:
+    """Points, Small's fields at them, the identity start and the row scales (module docstring).
+
+    ``pre_impact`` = (X⁻ (n, 4), old stances (n,)): Small's states at the reference's switches,
+    around which the guard points are drawn; by default estimated from x_ref
+    (``impact_matching.pre_impact_states``). Their θ1 is taken as 0 (on the guard).
+    """
     x_ref, side = _check_reference(x_ref, side)
     mean, amp = x_ref.mean(axis=0), amplitude(x_ref)
     template = PolynomialMap.identity(settings.degree, mean, amp)
@@ -328,12 +410,18 @@ def build_structure_problem(source: RobotModel, target: RobotModel, x_ref: np.nd
                                    settings.seed + 1)
     Xi, _ = representative_points(x_ref, side, settings.inverse_points, settings.spread,
                                   settings.seed + 2)
+    Xm, Sm = pre_impact_states(x_ref, side) if pre_impact is None else _check_pre_impact(*pre_impact)
+    Xg, Sg = guard_points(Xm, Sm, amp, settings.impact_points, settings.spread, settings.seed + 3)
+    Xgh, Sgh = guard_points(Xm, Sm, amp, settings.impact_points, settings.spread, settings.seed + 4,
+                            include_states=False)
     data = source.new_data()
     F_ref = np.array([stance_vector_fields(source, data, int(s), x)[0] for x, s in zip(x_ref, side)])
     drift_scale = np.maximum(np.abs(F_ref).max(axis=0), 1e-6)
     return StructureProblem(source=source, target=target, template=template,
                             points=_point_set(source, template, X, S),
-                            held_out=_point_set(source, template, Xh, Sh), inverse_x=Xi,
+                            held_out=_point_set(source, template, Xh, Sh),
+                            guard=guard_point_set(source, template, Xg, Sg),
+                            held_out_guard=guard_point_set(source, template, Xgh, Sgh), inverse_x=Xi,
                             drift_scale=drift_scale, input_torque_nm=source.torque_limit_nm,
                             settings=settings)
 
@@ -349,9 +437,10 @@ class StructureMap:
     Fields:
         forward: T, Small's state → Large's state; inverse: T⁻¹ fitted on (T(x), x).
         points: (K, 4) the representative points; sides: (K,) their stances.
-        solved: whether the scaled residual RMS at the points reached ``settings.tolerance``.
+        solved: whether the scaled residual RMS of all rows reached ``settings.tolerance``.
         iterations: Levenberg–Marquardt iterations run; history: (iterations + 1,) the scaled
-            residual RMS at the points after each, history[0] at the identity.
+            RMS of all rows at the fitting points (flow rows, and the weighted guard and impact
+            rows when matched) after each, history[0] at the identity.
         stop_reason: why the iterations stopped.
         residual_drift_rms/max, residual_input_rms/max: eq. 3.30 / 3.31 at the points.
         held_out_drift_rms/max, held_out_input_rms/max: the same at the held-out points.
@@ -360,6 +449,16 @@ class StructureMap:
         round_trip_max, round_trip_rms: T⁻¹(T(x)) − x at the held-out points, each coordinate
             divided by its amplitude along the reference (dimensionless).
         round_trip_max_per_coordinate: (4,) max |T⁻¹(T(x)) − x| [rad, rad, rad/s, rad/s].
+        impact_residual_rms/max: T(Δ_S(x⁻)) − Δ_L(T(x⁻)) at the guard points, each coordinate over
+            its amplitude (dimensionless, unweighted; ``impact_matching``), whether matched or not;
+            guard_residual_rms/max: T1(x⁻) over amplitude(θ1) there.
+        held_out_impact_residual_rms/max, held_out_guard_residual_rms/max: the same at the
+            held-out guard points.
+        identity_impact_residual_rms, identity_guard_residual_max: the same at the guard points
+            for T = identity (how far Small's and Large's impacts differ to start with).
+        impact_residual_max_per_coordinate: (4,) max |T(Δ_S(x⁻)) − Δ_L(T(x⁻))| at the guard and
+            held-out guard points [rad, rad, rad/s, rad/s].
+        guard_points: (Kg, 4) the guard points x⁻; guard_sides: (Kg,) their old stances.
         held_out: (H, 4) the held-out points; drift_scale: (4,) [rad/s, rad/s, rad/s², rad/s²];
         input_torque_nm: the torque of eq. 3.31's scaling [N·m]; settings: as used.
     """
@@ -385,6 +484,19 @@ class StructureMap:
     round_trip_max: float
     round_trip_rms: float
     round_trip_max_per_coordinate: np.ndarray
+    impact_residual_rms: float
+    impact_residual_max: float
+    guard_residual_rms: float
+    guard_residual_max: float
+    held_out_impact_residual_rms: float
+    held_out_impact_residual_max: float
+    held_out_guard_residual_rms: float
+    held_out_guard_residual_max: float
+    identity_impact_residual_rms: float
+    identity_guard_residual_max: float
+    impact_residual_max_per_coordinate: np.ndarray
+    guard_points: np.ndarray
+    guard_sides: np.ndarray
     held_out: np.ndarray
     drift_scale: np.ndarray
     input_torque_nm: float
@@ -406,7 +518,7 @@ def _levenberg_marquardt(problem: StructureProblem, progress: Callable[[int], No
     st = problem.settings
     C = problem.template.coefficients.copy()
     shape = C.shape
-    res = problem.residuals(C, problem.points, jacobian=True)
+    res = problem.stacked(C, jacobian=True)
     r, J = res.vector, res.jacobian
     history = [res.rms]
     lam, nu = st.initial_damping, 2.0
@@ -435,7 +547,7 @@ def _levenberg_marquardt(problem: StructureProblem, progress: Callable[[int], No
         if problem.stance_violations(trial_C, problem.points).size:
             trial, actual = None, -np.inf       # a step too long for the stance: damp harder
         else:
-            trial = problem.residuals(trial_C, problem.points, jacobian=True)
+            trial = problem.stacked(trial_C, jacobian=True)
             actual = float(r @ r - trial.vector @ trial.vector)
         if trial is not None and actual > 0.0 and predicted > 0.0:
             rho = actual / predicted
@@ -466,10 +578,13 @@ def solve_structure_problem(problem: StructureProblem,
     because the equations cannot be met: ``solved`` says whether they were, to tolerance)."""
     st = problem.settings
     ident = problem.residuals(problem.template.coefficients, problem.points)
+    ident_h = problem.hybrid_residuals(problem.template.coefficients, problem.guard)
     C, its, history, solved, reason = _levenberg_marquardt(problem, progress)
     T = problem.template.with_coefficients(C)
     on = problem.residuals(C, problem.points)
     off = problem.residuals(C, problem.held_out)
+    on_h = problem.hybrid_residuals(C, problem.guard)
+    off_h = problem.hybrid_residuals(C, problem.held_out_guard)
     inverse_pairs = problem.inverse_x
     inverse = fit_polynomial_map(T(inverse_pairs), inverse_pairs, st.inverse_degree, st.inverse_ridge)
     xh = problem.held_out.x
@@ -485,14 +600,26 @@ def solve_structure_problem(problem: StructureProblem,
         held_out_input_rms=_rms(off.input), held_out_input_max=float(np.abs(off.input).max()),
         identity_drift_rms=_rms(ident.drift), identity_input_rms=_rms(ident.input),
         round_trip_max=float(np.abs(rel).max()), round_trip_rms=_rms(rel),
-        round_trip_max_per_coordinate=np.abs(err).max(axis=0), held_out=xh,
+        round_trip_max_per_coordinate=np.abs(err).max(axis=0),
+        impact_residual_rms=_rms(on_h.impact), impact_residual_max=float(np.abs(on_h.impact).max()),
+        guard_residual_rms=_rms(on_h.guard), guard_residual_max=float(np.abs(on_h.guard).max()),
+        held_out_impact_residual_rms=_rms(off_h.impact),
+        held_out_impact_residual_max=float(np.abs(off_h.impact).max()),
+        held_out_guard_residual_rms=_rms(off_h.guard),
+        held_out_guard_residual_max=float(np.abs(off_h.guard).max()),
+        identity_impact_residual_rms=_rms(ident_h.impact),
+        identity_guard_residual_max=float(np.abs(ident_h.guard).max()),
+        impact_residual_max_per_coordinate=np.abs(np.vstack([on_h.impact, off_h.impact])).max(axis=0) * amp,
+        guard_points=problem.guard.x_minus, guard_sides=problem.guard.sides, held_out=xh,
         drift_scale=problem.drift_scale, input_torque_nm=problem.input_torque_nm, settings=st)
 
 
 def solve_structure_map(source: RobotModel, target: RobotModel, x_ref: np.ndarray, side: np.ndarray,
                         settings: StructureMapSettings = StructureMapSettings(),
-                        progress: Callable[[int], None] | None = None) -> StructureMap:
+                        progress: Callable[[int], None] | None = None,
+                        pre_impact: tuple[np.ndarray, np.ndarray] | None = None) -> StructureMap:
     """Build the problem for Small = ``source``, Large = ``target`` around Small's reference orbit
-    x_ref (M, 4) with stances side (M,), then solve it (``solve_structure_problem``)."""
-    return solve_structure_problem(build_structure_problem(source, target, x_ref, side, settings),
-                                   progress)
+    x_ref (M, 4) with stances side (M,) (and, if given, its pre-impact states and their stances,
+    ``build_structure_problem``), then solve it (``solve_structure_problem``)."""
+    return solve_structure_problem(
+        build_structure_problem(source, target, x_ref, side, settings, pre_impact), progress)
