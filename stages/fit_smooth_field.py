@@ -20,13 +20,14 @@ from pipeline.linear.smooth_field import SmoothFieldOutput
 class FitSmoothFieldParams:
     """``[fit_smooth_field]``: the field settings (``FieldSettings``) and the selection trials.
 
-    Defaults that differ from the tap-dance robot's, measured on cartpole_small (±0.1 m sway):
+    Defaults that differ from the tap-dance robot's, measured on cartpole_small swaying ±0.2 m
+    (2 s, N = 200; closed loop on the discrete model from the reference and 2 perturbed starts):
         input_ridge = 0.01 [1/N²]: with the tap-dance value 10 (for inputs of 0.2 N·m) the
-            pull-back law barely pushes, the pendulum's unstable mode (5.6 1/s) wins, and every
-            field diverged; 0.01 to 0.1 keeps it.
-        degrees = (3, 4, 5): degree 3 already attracts (final orbit distance about 1 % of the
-            amplitude from ±10 % starts on the discrete model).
-        j = 60 steps (0.6 s): at j = 20 most candidates diverged.
+            pull-back law barely pushes, the pendulum's unstable mode (5.6 1/s) wins, and all 12
+            candidates tried (degrees 3–5, j = 20 and 60, gain weights 0.3 and 1) diverged; at 0.01
+            the degree-3 and degree-5 fields (gain weight 1, j = 60) came back to within 1–3 % of the orbit.
+        j = 60 steps (0.6 s): at j = 20 the degree-5 field diverged from one of the three starts.
+        degrees = (3, 4, 5), gradient_weights = (1.0,): the candidates of the trials.
     selection_cycles: reference periods per trial; selection_perturbed_starts: starts besides the
     reference one (±spread of the amplitude, ``pipeline.sim.starts``); selection_seed: their signs.
     """
