@@ -43,7 +43,20 @@ class MapStructureParams:
     0.009 → 0.0009 of amplitude(θ1)), but a single degree-3 T can meet them only by bending the
     flow part (eq. 3.30 residual 0.0023 → 0.017), and Large's period moves away from Small's:
     1.13 s unmatched, 1.095 s at weight 1, 1.04 s at 10, 1.02 s at 100. impact_weight = 1 and
-    impact_points = 20 are what the option uses when switched on."""
+    impact_points = 20 are what the option uses when switched on.
+
+    per_stance = False: one map per stance (T_R and its mirror T_L(x) = −T_R(−x), the bodies being
+    left–right symmetric; ``pipeline.mapping.stance_maps``) measured on the Pinocchio hybrid model
+    (80 points, degree 3; single map unmatched 1.136 s, Small 1.267 s): unmatched, T_R's flow is
+    the best yet (eq. 3.30 residual 0.0008; Large's flow pulled back through it with Small's guard
+    and impact steps at 1.266 s) but nothing ties T_R to its mirror across the impact (impact
+    residual 1.2 of the amplitude) and Large falls; matched, the guard and impact are met far
+    better than a single map can (weight 10: 6e-5 impact, 2e-4 guard) at a flow residual no worse
+    than the single unmatched map's (0.0022), yet Large steps at 1.11 s (weight 1: 1.107 s, 100:
+    1.117 s; degree 4 or 5: 1.10 s), the flow part now carrying the whole gap (pulled back with
+    Small's guard and impact: 1.11 s). In PyBullet (reference start; single map unmatched 1.130 s,
+    matched at weight 10 1.038 s): per-stance matched 1.110 s at weight 1, 1.114 s at weight 10;
+    unmatched Large falls within the first step. None is within 3 % of Small's 1.27 s."""
 
     target: str = "tapdance_large"
     degree: int = _S.degree
@@ -60,6 +73,7 @@ class MapStructureParams:
     match_impacts: bool = _S.match_impacts
     impact_weight: float = _S.impact_weight
     impact_points: int = _S.impact_points
+    per_stance: bool = _S.per_stance
 
     def __post_init__(self) -> None:
         if self.target not in robot_names("tapdance"):
@@ -92,8 +106,8 @@ def run(params: MapStructureParams, inputs: Mapping[str, Any], ctx: StageContext
             f"{m.history[0]:.3g} at the identity → {m.history[-1]:.3g}; held out: drift "
             f"{m.held_out_drift_rms:.3g}, input {m.held_out_input_rms:.3g}; T⁻¹ round trip max "
             f"{m.round_trip_max:.3g} of the amplitude")
-    ctx.log(f"map_structure hybrid part ({'matched' if settings.match_impacts else 'not matched'}, "
-            f"weight {settings.impact_weight:g}, {settings.impact_points} guard points): impact "
+    ctx.log(f"map_structure hybrid part ({'one map per stance, ' if settings.per_stance else 'one map, '}"
+            f"{'matched' if settings.match_impacts else 'not matched'}, weight {settings.impact_weight:g}, {settings.impact_points} guard points): impact "
             f"T∘Δ_S − Δ_L∘T RMS {m.identity_impact_residual_rms:.3g} at the identity → "
             f"{m.impact_residual_rms:.3g} (held out {m.held_out_impact_residual_rms:.3g}) of the "
             f"amplitude, max per coordinate {np.array2string(m.impact_residual_max_per_coordinate, precision=3)} "

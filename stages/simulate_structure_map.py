@@ -4,7 +4,11 @@ target under the source's field used unchanged (``pipeline.mapping.structure_run
 
 The unchanged controller starts twice: from the image T(x0) of the source's reference start (label
 "reference": the same start as the mapped controller's, so only the controller differs) and from
-the source's own start x0 (label "source-start")."""
+the source's own start x0 (label "source-start").
+
+T and T⁻¹ are the map stage's callables: one map for both stances, or one per stance
+(``pipeline.mapping.stance_maps.StanceMaps``), which maps each state — the reference's knots, each
+start, each state the target's controller sees — by the map of that state's stance."""
 from __future__ import annotations
 
 import dataclasses

@@ -1,7 +1,8 @@
 """Claims about the nonlinear structure-matching map ξ = T(x) of thesis ch. 3.3 (eqs. 3.30–3.33):
 the split of the stance flow into F + G u, the polynomial map and its fit, and the
 Gauss–Newton/Levenberg–Marquardt solve of ∂T/∂x F = f(T), ∂T/∂x G = g(T) from Small to Large, and
-its optional hybrid rows: the guard T1(x⁻) = 0 and the impact T(Δ_S(x⁻)) = Δ_L(T(x⁻)).
+its optional hybrid rows: the guard T1(x⁻) = 0 and the impact T(Δ_S(x⁻)) = Δ_L(T(x⁻)); and the
+per-stance maps T_R, T_L(x) = −T_R(−x) that the bodies' left–right symmetry allows.
 
 The reference orbit is synthetic (an ellipse with the tap-dance orbit's amplitudes: θ1 ±0.1 rad,
 θ2 ±0.3 rad, rates ±1 and ±3 rad/s, side = sign θ1) so that no pipeline run is needed."""
@@ -18,6 +19,7 @@ from pipeline.mapping.impact_matching import guard_points, impact_state, pre_imp
 from pipeline.mapping.nonlinear_map import (StructureMapSettings, build_structure_problem,
                                             representative_points, solve_structure_map)
 from pipeline.mapping.polynomial_map import PolynomialMap, fit_polynomial_map
+from pipeline.mapping.stance_maps import StanceMaps, fold_to_right, stance_of
 from pipeline.mapping.vector_fields import stance_vector_field_jacobians, stance_vector_fields
 from pipeline.robots.model import LEFT, RIGHT, load_robot
 from pipeline.sim import flow
@@ -139,7 +141,8 @@ def test_representative_points_lie_near_the_orbit_inside_their_stance(orbit):
                                               ("spread", 1.5), ("tolerance", 0.0),
                                               ("initial_damping", -1.0), ("inverse_points", 20),
                                               ("max_iterations", 2.5), ("impact_weight", -1.0),
-                                              ("impact_points", 0), ("match_impacts", 1)])
+                                              ("impact_points", 0), ("match_impacts", 1),
+                                              ("per_stance", 1)])
 def test_bad_settings_raise_a_value_error_naming_the_field(field_name, value):
     with pytest.raises(ValueError, match=field_name):
         StructureMapSettings(**{field_name: value})
@@ -321,3 +324,115 @@ def test_small_to_large_matching_the_impacts_cuts_the_impact_and_guard_residuals
     # ... at a price on the flow rows: drift 0.0016 → 0.0097 (6×) at the points
     assert 3.0 <= on.residual_drift_rms / off.residual_drift_rms <= 10.0
     assert on.guard_points.shape == (10, 4) and on.guard_sides.shape == (10,)
+
+
+# --- one map per stance, by the bodies' left–right symmetry -------------------------------------
+
+@pytest.mark.parametrize("name", ["tapdance_small", "tapdance_large"])
+def test_the_left_stance_at_minus_x_is_the_right_stance_at_x_with_the_torque_mirrored(name):
+    robot = load_robot(name)
+    data = robot.new_data()
+    rng = np.random.default_rng(7)
+    scale = np.array([0.1, 0.3, 1.0, 3.0])
+    worst_F = worst_G = worst_impact = worst_D = 0.0
+    for _ in range(20):
+        x = rng.normal(0.0, 1.0, 4) * scale
+        x[0] = abs(x[0])
+        F_R, G_R = stance_vector_fields(robot, data, RIGHT, x)
+        F_L, G_L = stance_vector_fields(robot, data, LEFT, -x)
+        worst_F = max(worst_F, np.abs(F_L + F_R).max())        # F_L(−x) = −F_R(x)
+        worst_G = max(worst_G, np.abs(G_L - G_R).max())        # G_L(−x) = +G_R(x): u ↦ −u
+        assert np.abs(G_L + G_R).max() >= 100.0                # so the torque does flip [rad/s² per N·m]
+        x[0] = 0.0
+        plus_R, D_R = impact_state(robot, data, RIGHT, x, derivatives=True)
+        plus_L, D_L = impact_state(robot, data, LEFT, -x, derivatives=True)
+        worst_impact = max(worst_impact, np.abs(plus_L + plus_R).max())   # Δ_L(−x⁻) = −Δ_R(x⁻)
+        worst_D = max(worst_D, np.abs(D_L - D_R).max())
+    # measured: 0 for F and Δ, ≤ 2e-12 for G (fields of order 10–300)
+    assert worst_F <= 1e-10 and worst_G <= 1e-10 and worst_impact <= 1e-12 and worst_D <= 1e-10
+
+
+def test_the_stance_of_a_state_is_the_sign_of_theta1_and_on_the_guard_where_it_heads():
+    x = np.array([[0.02, 0.0, -1.0, 0.0], [-0.02, 0.0, 1.0, 0.0], [0.0, 0.1, 0.5, 0.0],
+                  [0.0, 0.1, -0.5, 0.0], [0.0, 0.0, 0.0, 0.0]])
+    assert stance_of(x).tolist() == [RIGHT, LEFT, RIGHT, LEFT, RIGHT]
+    assert fold_to_right(x[:2], np.array([RIGHT, LEFT]))[1].tolist() == [0.02, 0.0, -1.0, 0.0]
+
+
+def test_stance_maps_apply_t_r_in_right_stance_and_its_mirror_in_left():
+    rng = np.random.default_rng(8)
+    exps = monomial_exponents(4, 2)
+    right = PolynomialMap(degree=2, exponents=exps, x_mean=np.array([0.05, 0.0, 0.0, 0.0]),
+                          x_scale=np.array([0.1, 0.3, 1.0, 3.0]), coefficients=rng.normal(0, 1, (15, 4)))
+    T = StanceMaps(right=right)
+    x = np.array([[0.03, 0.2, -0.4, 1.1], [-0.03, -0.2, 0.4, -1.1]])
+    y = T(x)
+    assert np.abs(y[0] - right(x[0])).max() <= 1e-14 and np.abs(y[1] + right(-x[1])).max() <= 1e-14
+    assert np.abs(T(x[1]) - T.left(x[1])).max() <= 1e-14 and T(x[0]).shape == (4,)
+    assert np.array_equal(T.jacobian(x[1]), right.jacobian(-x[1]))
+
+
+def test_per_stance_maps_of_a_robot_onto_itself_are_the_identity_with_zero_residuals(small, orbit):
+    x_ref, side = orbit
+    m = solve_structure_map(small, small, x_ref, side, _settings(match_impacts=True, per_stance=True))
+    assert isinstance(m.forward, StanceMaps) and isinstance(m.inverse, StanceMaps)
+    assert m.solved and m.iterations == 0 and m.history[0] <= 1e-12
+    # the points were folded into the right stance: θ1 > 0 for all, sides all +1
+    assert np.all(m.points[:, 0] > 0.0) and np.all(m.sides == RIGHT) and np.all(m.guard_sides == RIGHT)
+    assert max(m.residual_drift_max, m.residual_input_max, m.held_out_drift_max,
+               m.held_out_input_max, m.identity_drift_rms, m.identity_input_rms) <= 1e-12
+    # T_L(Δ(x⁻)) = Δ(T_R(x⁻)): the mirrored new-stance map commutes with the impact
+    assert max(m.impact_residual_max, m.guard_residual_max, m.held_out_impact_residual_max,
+               m.held_out_guard_residual_max, m.identity_impact_residual_rms) <= 1e-12
+    assert np.abs(m.forward(x_ref) - x_ref).max() <= 1e-14          # both stances
+    assert np.abs(m.inverse(x_ref) - x_ref).max() <= 1e-6
+
+
+def test_the_analytic_jacobian_of_the_per_stance_guard_and_impact_rows_matches_finite_differences(
+        small, large, orbit):
+    x_ref, side = orbit
+    problem = build_structure_problem(small, large, x_ref, side,
+                                      _settings(degree=2, points=6, impact_points=6, match_impacts=True,
+                                                per_stance=True))
+    assert problem.guard.new_map_sign == -1 and np.all(problem.guard.sides == RIGHT)
+    C0 = problem.template.coefficients
+    rng = np.random.default_rng(9)
+    C = C0 + 0.01 * rng.normal(0.0, 1.0, C0.shape) * problem.template.x_scale
+    hyb = problem.hybrid_residuals(C, problem.guard, jacobian=True)
+    # the impact row is −T_R(−x⁺) − Δ_L(T_R(x⁻)), x⁺ = Δ_S(x⁻)
+    T_R = problem.template.with_coefficients(C)
+    data = large.new_data()
+    x_minus, x_plus = problem.guard.x_minus[1], problem.guard.x_plus[1]
+    landed = impact_state(large, data, RIGHT, T_R(x_minus))[0]
+    assert np.allclose(hyb.impact[1] * problem.template.x_scale, -T_R(-x_plus) - landed, atol=1e-14)
+    num = np.zeros_like(hyb.jacobian)
+    h = 1e-6
+    for k in range(C.size):
+        e = np.zeros(C.size)
+        e[k] = h
+        plus = problem.hybrid_residuals(C + e.reshape(C.shape), problem.guard).vector
+        minus = problem.hybrid_residuals(C - e.reshape(C.shape), problem.guard).vector
+        num[:, k] = (plus - minus) / (2 * h)
+    assert np.abs(hyb.jacobian - num).max() <= 1e-6 * np.abs(num).max()
+
+
+def test_small_to_large_per_stance_maps_match_the_impacts_and_their_inverse_round_trips(small, large, orbit):
+    x_ref, side = orbit
+    m = solve_structure_map(small, large, x_ref, side,
+                            _settings(points=40, per_stance=True, match_impacts=True, impact_weight=10.0))
+    single = solve_structure_map(small, large, x_ref, side,
+                                 _settings(points=40, match_impacts=True, impact_weight=10.0))
+    # per stance, the guard and impact rows fight the flow rows far less than a single map's do:
+    # drift 0.0023 against 0.0097, impact 4.6e-5 against 8.0e-4 (measured)
+    assert m.residual_drift_rms <= 0.35 * single.residual_drift_rms
+    assert m.impact_residual_rms <= 0.1 * single.impact_residual_rms
+    assert m.held_out_drift_rms <= 0.005 and m.impact_residual_max <= 5e-4 and m.guard_residual_max <= 1e-3
+    # the inverse: T_R⁻¹ and its mirror, chosen by the stance of ξ (round trip 5.1e-4, measured)
+    assert m.round_trip_max <= 2e-3
+    X, S = representative_points(x_ref, side, count=40, spread=0.05, seed=11)
+    assert set(S.tolist()) == {RIGHT, LEFT}
+    xi = m.forward(X)
+    assert np.array_equal(stance_of(xi), S)                   # T keeps each point in its stance
+    amp = 0.5 * (x_ref.max(axis=0) - x_ref.min(axis=0))
+    assert np.abs((m.inverse(xi) - X) / amp).max() <= 2e-3
+    assert np.abs(m.forward(-X) + xi).max() <= 1e-14          # T(−x) = −T(x): T_L is T_R's mirror

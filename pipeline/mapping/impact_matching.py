@@ -9,6 +9,16 @@ also carry Small's guard onto Large's and commute with the impacts:
     (guard)   T1(x⁻) = 0                   for x⁻ on Small's guard (θ1 = 0),
     (impact)  T(Δ_S(x⁻)) = Δ_L(T(x⁻))      old stance → new stance, both sides in its coordinates.
 
+With one map per stance (``pipeline.mapping.stance_maps``: T_R, and T_L(x) = −T_R(−x) by the
+bodies' symmetry, every point folded into the right stance) the post-impact state is in the new
+stance and is mapped by that stance's map, so for a right-stance x⁻
+
+    (guard)   T_R,1(x⁻) = 0,
+    (impact)  T_L(Δ_S(x⁻)) = −T_R(−Δ_S(x⁻)) = Δ_L(T_R(x⁻)).
+
+Both cases are one formula, σ T(σ Δ_S(x⁻)) = Δ_L(T(x⁻)), with σ = +1 for a single shared map and
+σ = −1 for the mirrored new-stance map (``GuardPointSet.new_map_sign``).
+
 Δ does not depend on the head torque u (the impact is impulsive: a finite torque gives no impulse;
 only the saltation matrix of ``flow.impact_reset`` sees u, through the flows on either side), so
 the points x⁻ need no input. Positions do not jump (θ⁺ = θ⁻), so the θ rows of the impact
@@ -34,7 +44,7 @@ impact rows by the amplitude of θ1, θ2, θ̇1, θ̇2. Every row is thus dimens
 reference's amplitude, as the rows of eqs. 3.30–3.31 are fractions of the reference's ẋ amplitude.
 
 Jacobian. With T(x) = Θ_Tᵀ φ(x), ∂T_a(x)/∂Θ_T[p, b] = φ_p(x) δ_ab, so the impact rows' Jacobian is
-φ(x⁺)ᵀ ⊗ I − φ(x⁻)ᵀ ⊗ DΔ_L(T(x⁻)) with DΔ_L Large's exact impact Jacobian (``impact(...,
+σ φ(σ x⁺)ᵀ ⊗ I − φ(x⁻)ᵀ ⊗ DΔ_L(T(x⁻)) with DΔ_L Large's exact impact Jacobian (``impact(...,
 derivatives=True)``: ∂θ̇⁺/∂θ and ∂θ̇⁺/∂θ̇⁻ by implicit differentiation of the impact's KKT system),
 and the guard row's is φ(x⁻)ᵀ ⊗ e1ᵀ. No finite differences are used.
 """
@@ -131,7 +141,10 @@ class GuardPointSet:
 
     x_minus (K, 4) the pre-impact points on Small's guard; sides (K,) their old stances; x_plus
     (K, 4) Small's post-impact states Δ_S(x⁻) (new stance's coordinates) [rad, rad, rad/s, rad/s];
-    phi_minus, phi_plus (K, P) the features of T at both.
+    new_map_sign σ: +1 when one map T serves both stances (the impact row compares T(x⁺)), −1
+    when the new stance's map is the mirror of the old one's (σ T(σ x⁺) = −T_R(−x⁺) = T_L(x⁺),
+    per-stance maps, module docstring); phi_minus (K, P) the features of T at x⁻ and phi_plus
+    (K, P) at σ x⁺.
     """
 
     x_minus: np.ndarray
@@ -139,6 +152,7 @@ class GuardPointSet:
     x_plus: np.ndarray
     phi_minus: np.ndarray
     phi_plus: np.ndarray
+    new_map_sign: int = 1
 
     @property
     def size(self) -> int:
@@ -146,19 +160,25 @@ class GuardPointSet:
 
 
 def guard_point_set(source: RobotModel, template: PolynomialMap, X: np.ndarray,
-                    sides: np.ndarray) -> GuardPointSet:
-    """Small's impacts and T's features at the guard points X (K, 4) with old stances ``sides``."""
+                    sides: np.ndarray, new_map_sign: int = 1) -> GuardPointSet:
+    """Small's impacts and T's features at the guard points X (K, 4) with old stances ``sides``;
+    ``new_map_sign`` σ as in ``GuardPointSet`` (−1: per-stance maps, the points all in the right
+    stance)."""
+    if new_map_sign not in (1, -1):
+        raise MappingError(f"new_map_sign = {new_map_sign!r}: must be +1 (one map) or −1 (per-stance "
+                           "maps, mirrored)", {"new_map_sign": new_map_sign})
     data = source.new_data()
     X = np.asarray(X, dtype=float)
     Xp = np.array([impact_state(source, data, int(s), x)[0] for x, s in zip(X, sides)])
     return GuardPointSet(x_minus=X, sides=np.asarray(sides, dtype=np.int64), x_plus=Xp,
-                         phi_minus=template.features(X), phi_plus=template.features(Xp))
+                         phi_minus=template.features(X), phi_plus=template.features(new_map_sign * Xp),
+                         new_map_sign=int(new_map_sign))
 
 
 @dataclass(frozen=True)
 class HybridResiduals:
     """Scaled residuals at a guard point set (dimensionless, module docstring): guard (K,) the
-    image's θ1 over amplitude(θ1); impact (K, 4) T(Δ_S(x⁻)) − Δ_L(T(x⁻)) over each coordinate's
+    image's θ1 over amplitude(θ1); impact (K, 4) σ T(σ Δ_S(x⁻)) − Δ_L(T(x⁻)) over each coordinate's
     amplitude; and, when asked, their Jacobian (5 K, 4 P) with respect to Θ_T (P, 4) flattened
     row-major, rows point by point: the guard row, then the four impact rows."""
 
@@ -183,7 +203,8 @@ def hybrid_residuals(target: RobotModel, coefficients: np.ndarray, points: Guard
     inv = 1.0 / np.asarray(x_scale, dtype=float)
     data = target.new_data()
     xi_minus = points.phi_minus @ C                          # T(x⁻)
-    xi_plus = points.phi_plus @ C                            # T(Δ_S(x⁻))
+    sigma = float(points.new_map_sign)
+    xi_plus = sigma * (points.phi_plus @ C)                  # σ T(σ Δ_S(x⁻)): the new stance's map
     K, P = points.phi_minus.shape
     impact = np.empty((K, STATE_DIM))
     J = np.empty((K, 1 + STATE_DIM, P * STATE_DIM)) if jacobian else None
@@ -192,9 +213,10 @@ def hybrid_residuals(target: RobotModel, coefficients: np.ndarray, points: Guard
         landed, D = impact_state(target, data, int(points.sides[i]), xi_minus[i], derivatives=jacobian)
         impact[i] = (xi_plus[i] - landed) * inv
         if jacobian:
-            # ∂/∂C[p, a] of T_r(x⁺) − Δ_L,r(T(x⁻)) = φ_p(x⁺) δ_ra − ∂Δ_L,r/∂ξ_a φ_p(x⁻), column p·4 + a
+            # ∂/∂C[p, a] of σ T_r(σ x⁺) − Δ_L,r(T(x⁻)) = σ φ_p(σ x⁺) δ_ra − ∂Δ_L,r/∂ξ_a φ_p(x⁻),
+            # column p·4 + a
             J[i, 0] = np.kron(points.phi_minus[i], eye[0]) * inv[0]
-            J[i, 1:] = (np.kron(points.phi_plus[i][None, :], eye)
+            J[i, 1:] = (sigma * np.kron(points.phi_plus[i][None, :], eye)
                         - np.kron(points.phi_minus[i][None, :], D)) * inv[:, None]
     if not np.all(np.isfinite(impact)):
         bad = int(np.nonzero(~np.all(np.isfinite(impact), axis=1))[0][0])

@@ -54,6 +54,17 @@ the reference's amplitude, dimensionless like the flow rows), then multiplied by
 their Jacobian is analytic too (Large's exact impact Jacobian). ``history`` and the tolerance are on
 the RMS of all rows (flow and, when matched, weighted hybrid rows). The hybrid residuals are
 reported unweighted, on the fitting guard points and on held-out guard points, matched or not.
+
+One map per stance (``per_stance``, ``pipeline.mapping.stance_maps``). Instead of one T for both
+stances, T_R for the right stance and, by the bodies' left–right symmetry, T_L(x) = −T_R(−x) for
+the left: the unknowns are T_R's coefficients. Every point (representative, held-out, inverse,
+pre-impact) is drawn as above in its own stance and then folded into the right stance (x ↦ −x for
+the left-stance ones, whose rows are then exactly the right-stance rows at −x); the impact rows
+compare the new stance's map at the post-impact state, T_L(Δ_S(x⁻)) = Δ_L(T_R(x⁻)). T⁻¹ is T_R⁻¹
+fitted on the folded pairs, T_L⁻¹ its mirror. ``StructureMap.forward`` and ``.inverse`` are then
+``StanceMaps``, which choose the stance's map per point (by the sign of θ1, on the guard by θ̇1's).
+The template's normalisation and every row scale are those of the unfolded reference, as for a
+single map, so the residuals of the two are comparable.
 """
 from __future__ import annotations
 
@@ -69,6 +80,7 @@ from pipeline.field.build import amplitude, transverse_projectors
 from pipeline.mapping.impact_matching import (GuardPointSet, HybridResiduals, guard_point_set,
                                               guard_points, hybrid_residuals, pre_impact_states)
 from pipeline.mapping.polynomial_map import PolynomialMap, fit_polynomial_map
+from pipeline.mapping.stance_maps import StanceMaps, fold_to_right
 from pipeline.mapping.vector_fields import stance_vector_field_jacobians, stance_vector_fields
 from pipeline.robots.model import RobotModel
 
@@ -110,6 +122,8 @@ class StructureMapSettings:
         impact_points: guard points x⁻ (5 rows each): the reference's pre-impact states, then
             displacements of them within the guard by ``spread`` of each coordinate's amplitude;
             as many held-out guard points (all displaced) test the match off them.
+        per_stance: one map per stance, T_R and its mirror T_L(x) = −T_R(−x) (module docstring),
+            instead of one map shared by both stances.
     """
 
     degree: int = 3
@@ -126,6 +140,7 @@ class StructureMapSettings:
     match_impacts: bool = False
     impact_weight: float = 1.0
     impact_points: int = 20
+    per_stance: bool = False
 
     def __post_init__(self) -> None:
         def integer(name: str, low: int) -> None:
@@ -150,9 +165,10 @@ class StructureMapSettings:
         positive("initial_damping")
         positive("inverse_ridge", allow_zero=True)
         positive("impact_weight", allow_zero=True)
-        if not isinstance(self.match_impacts, (bool, np.bool_)):
-            raise ValueError(f"StructureMapSettings.match_impacts = {self.match_impacts!r}: must be "
-                             "True or False")
+        for name in ("match_impacts", "per_stance"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"StructureMapSettings.{name} = {getattr(self, name)!r}: must be "
+                                 "True or False")
         if self.spread >= 1.0:
             raise ValueError(f"StructureMapSettings.spread = {self.spread!r}: must be < 1 "
                              "(a fraction of the orbit's amplitude)")
@@ -400,7 +416,8 @@ def build_structure_problem(source: RobotModel, target: RobotModel, x_ref: np.nd
 
     ``pre_impact`` = (X⁻ (n, 4), old stances (n,)): Small's states at the reference's switches,
     around which the guard points are drawn; by default estimated from x_ref
-    (``impact_matching.pre_impact_states``). Their θ1 is taken as 0 (on the guard).
+    (``impact_matching.pre_impact_states``). Their θ1 is taken as 0 (on the guard). With
+    ``settings.per_stance`` every point is folded into the right stance after it is drawn.
     """
     x_ref, side = _check_reference(x_ref, side)
     mean, amp = x_ref.mean(axis=0), amplitude(x_ref)
@@ -408,9 +425,14 @@ def build_structure_problem(source: RobotModel, target: RobotModel, x_ref: np.nd
     X, S = representative_points(x_ref, side, settings.points, settings.spread, settings.seed)
     Xh, Sh = representative_points(x_ref, side, settings.held_out_points, settings.spread,
                                    settings.seed + 1)
-    Xi, _ = representative_points(x_ref, side, settings.inverse_points, settings.spread,
-                                  settings.seed + 2)
+    Xi, Si = representative_points(x_ref, side, settings.inverse_points, settings.spread,
+                                   settings.seed + 2)
     Xm, Sm = pre_impact_states(x_ref, side) if pre_impact is None else _check_pre_impact(*pre_impact)
+    new_map_sign = 1
+    if settings.per_stance:
+        (X, S), (Xh, Sh), (Xi, Si), (Xm, Sm) = (
+            (fold_to_right(P, Q), np.ones_like(Q)) for P, Q in ((X, S), (Xh, Sh), (Xi, Si), (Xm, Sm)))
+        new_map_sign = -1                      # the post-impact state is mapped by T_L = −T_R(−·)
     Xg, Sg = guard_points(Xm, Sm, amp, settings.impact_points, settings.spread, settings.seed + 3)
     Xgh, Sgh = guard_points(Xm, Sm, amp, settings.impact_points, settings.spread, settings.seed + 4,
                             include_states=False)
@@ -420,8 +442,9 @@ def build_structure_problem(source: RobotModel, target: RobotModel, x_ref: np.nd
     return StructureProblem(source=source, target=target, template=template,
                             points=_point_set(source, template, X, S),
                             held_out=_point_set(source, template, Xh, Sh),
-                            guard=guard_point_set(source, template, Xg, Sg),
-                            held_out_guard=guard_point_set(source, template, Xgh, Sgh), inverse_x=Xi,
+                            guard=guard_point_set(source, template, Xg, Sg, new_map_sign),
+                            held_out_guard=guard_point_set(source, template, Xgh, Sgh, new_map_sign),
+                            inverse_x=Xi,
                             drift_scale=drift_scale, input_torque_nm=source.torque_limit_nm,
                             settings=settings)
 
@@ -435,8 +458,11 @@ class StructureMap:
     multiply by ``drift_scale`` to get rad/s (angle rows) and rad/s² (rate rows).
 
     Fields:
-        forward: T, Small's state → Large's state; inverse: T⁻¹ fitted on (T(x), x).
-        points: (K, 4) the representative points; sides: (K,) their stances.
+        forward: T, Small's state → Large's state; inverse: T⁻¹ fitted on (T(x), x). Both are
+            callables (..., 4) → (..., 4): a ``PolynomialMap`` for one map shared by both stances,
+            ``StanceMaps`` (the stance's map chosen per point) with ``settings.per_stance``.
+        points: (K, 4) the representative points; sides: (K,) their stances (with per_stance,
+            folded into the right stance: all +1; likewise guard_points and held_out).
         solved: whether the scaled residual RMS of all rows reached ``settings.tolerance``.
         iterations: Levenberg–Marquardt iterations run; history: (iterations + 1,) the scaled
             RMS of all rows at the fitting points (flow rows, and the weighted guard and impact
@@ -463,8 +489,8 @@ class StructureMap:
         input_torque_nm: the torque of eq. 3.31's scaling [N·m]; settings: as used.
     """
 
-    forward: PolynomialMap
-    inverse: PolynomialMap
+    forward: PolynomialMap | StanceMaps
+    inverse: PolynomialMap | StanceMaps
     points: np.ndarray
     sides: np.ndarray
     solved: bool
@@ -587,6 +613,8 @@ def solve_structure_problem(problem: StructureProblem,
     off_h = problem.hybrid_residuals(C, problem.held_out_guard)
     inverse_pairs = problem.inverse_x
     inverse = fit_polynomial_map(T(inverse_pairs), inverse_pairs, st.inverse_degree, st.inverse_ridge)
+    if st.per_stance:                # T_R and T_R⁻¹, fitted on right-stance points, and their mirrors
+        T, inverse = StanceMaps(right=T), StanceMaps(right=inverse)
     xh = problem.held_out.x
     err = inverse(T(xh)) - xh
     amp = problem.template.x_scale

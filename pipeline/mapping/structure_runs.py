@@ -10,6 +10,7 @@ import numpy as np
 
 from pipeline.field.attractor import AttractorField
 from pipeline.mapping.polynomial_map import PolynomialMap
+from pipeline.mapping.stance_maps import StanceMaps
 
 
 @dataclass(frozen=True)
@@ -37,8 +38,9 @@ class StructureMapSimulation:
     settings: dict
 
 
-def mapped_field(field: AttractorField, inverse: PolynomialMap) -> Callable[[np.ndarray], float]:
-    """ξ ↦ h(T⁻¹(ξ)) [N·m] (eq. 3.33)."""
+def mapped_field(field: AttractorField, inverse: PolynomialMap | StanceMaps) -> Callable[[np.ndarray], float]:
+    """ξ ↦ h(T⁻¹(ξ)) [N·m] (eq. 3.33). With per-stance maps (``StanceMaps``) T⁻¹ is the inverse of
+    the stance of ξ (sign of θ1; on the guard, the stance θ̇1 heads into): T_R⁻¹ or its mirror."""
     def controller(xi: np.ndarray) -> float:
         return float(field(inverse(np.asarray(xi, dtype=float))))
 
