@@ -41,7 +41,10 @@ def structure_map_key_figures(out: StructureMapOutput, sim: StructureMapSimulati
                     "residual_drift_rms": m.residual_drift_rms, "residual_input_rms": m.residual_input_rms,
                     "held_out_drift_rms": m.held_out_drift_rms, "held_out_input_rms": m.held_out_input_rms,
                     "round_trip_max": m.round_trip_max, "round_trip_rms": m.round_trip_rms,
-                    "inverse_degree": m.settings.inverse_degree},
+                    "inverse_degree": m.settings.inverse_degree, "per_stance": bool(m.settings.per_stance),
+                    "match_impacts": bool(m.settings.match_impacts),
+                    "impact_residual_rms": m.impact_residual_rms, "guard_residual_max": m.guard_residual_max,
+                    "identity_impact_residual_rms": m.identity_impact_residual_rms},
             "reference_period_s": sim.reference_period_s, "runs": runs}
 
 
@@ -76,7 +79,12 @@ def render_structure_map_report(experiment: str, created: str, criteria: Sequenc
               f"{format_number(mp['held_out_input_rms'])} — the map holds near the orbit only, as the thesis says.",
               f"- T⁻¹: a degree-{mp['inverse_degree']} polynomial fitted afterwards; round trip "
               f"|T⁻¹(T(x)) − x| / amplitude: max {format_number(mp['round_trip_max'])}, RMS "
-              f"{format_number(mp['round_trip_rms'])} at the held-out points.", "",
+              f"{format_number(mp['round_trip_rms'])} at the held-out points.",
+              f"- The hybrid part, not in eqs. 3.30–3.31 ({'matched by extra rows' if mp['match_impacts'] else 'not matched'}; "
+              f"{'one map per stance' if mp['per_stance'] else 'one map for both stances'}): at the pre-impact states "
+              f"|T(Δ_S(x⁻)) − Δ_L(T(x⁻))| / amplitude RMS {format_number(mp['impact_residual_rms'])} (identity map "
+              f"{format_number(mp['identity_impact_residual_rms'])}), and T moves the guard θ1 = 0 by up to "
+              f"{format_number(mp['guard_residual_max'])} of θ1's amplitude.", "",
               "## Runs (PyBullet)", ""]
     names = {"own": f"`{src}`, own controller", "mapped": f"`{tgt}`, mapped controller μ = h(T⁻¹(ξ))",
              "unchanged": f"`{tgt}`, `{src}`'s controller unchanged"}
