@@ -32,7 +32,12 @@ growing as N^2.8 into linear in N. The reasons, each measured on the orbit trans
   matrix-free MINRES when that passes 10⁷ (N = 800), so ``sparse_backend`` is SparseCholesky,
   and ``screen_inequalities`` gives ProxQP only a working set of rows (``solve_qp_once``).
 - A solve that fails this way is retried once with every row and ProxQP's own μ schedule
-  (``fallback``), the formulation used before, so a hard QP costs more but is not lost.
+  (``fallback``), the formulation used before, so a hard QP costs more but is not lost. With μ
+  fixed, a QP far from its solution can make ProxQP's inner line search crawl (measured: the first
+  QP of an SQP started from the thesis-ch6 motion ran 18 000 inner iterations in 20 outer ones,
+  over 200 s in all, where ProxQP's own schedule solves it in 23 iterations, 0.1 s), so the
+  fixed-μ solve is capped at ``fixed_mu_max_iter`` outer and ``fixed_mu_max_iter_in`` inner
+  iterations before the fallback takes over.
 """
 from __future__ import annotations
 
@@ -86,6 +91,8 @@ class QpSettings:
     mu_eq: float | None = 1e-5   # ProxQP's μ_eq, μ_in held fixed; None: ProxQP's own BCL schedule
     mu_in: float | None = 1e-4
     fixed_mu_tolerance: float = 1e-2  # with μ fixed, ProxQP's eps_abs is eps_abs × this
+    fixed_mu_max_iter: int = 200      # with μ fixed: ProxQP's outer iterations at most
+    fixed_mu_max_iter_in: int = 10    # and inner iterations per outer one (then the fallback solves)
     fallback: bool = True        # a failed solve is retried with every row and ProxQP's schedule
 
 
@@ -227,7 +234,9 @@ def _proxqp(P: QpProblem, settings: QpSettings, guess=None):
     eps = settings.eps_abs * (settings.fixed_mu_tolerance if fixed else 1.0)
     qp.settings.eps_abs = eps
     qp.settings.eps_rel = settings.eps_rel
-    qp.settings.max_iter = settings.max_iter
+    qp.settings.max_iter = min(settings.max_iter, settings.fixed_mu_max_iter) if fixed else settings.max_iter
+    if fixed:
+        qp.settings.max_iter_in = settings.fixed_mu_max_iter_in
     qp.settings.check_duality_gap = settings.check_duality_gap
     qp.settings.eps_duality_gap_abs = eps
     qp.settings.eps_duality_gap_rel = 0.0
