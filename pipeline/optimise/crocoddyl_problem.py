@@ -9,18 +9,22 @@ optimal-control problem solved by box-FDDP:
 
 - state x = (q, v) of the full planar base, q = (x, z, θ1, θ2); control u = head torque τ [N·m];
 - each stance interval is an ``IntegratedActionModelEuler`` (semi-implicit Euler, step = the
-  phase's Δt) of a ``DifferentialActionModelContactFwdDynamics`` with a ``ContactModel2D`` (x–z) on
-  the stance foot; the actuation is ``HeadActuation`` below: Sᵀu on the head joint only, minus the
-  URDF's viscous damping D v (Crocoddyl's forward dynamics has no joint damping of its own);
+  phase's Δt) of a ``DifferentialActionModelContactFwdDynamics`` with a ``ContactModel3D`` in
+  ``LOCAL_WORLD_ALIGNED`` axes on the stance foot, so its force λ is the world (x, y, z) floor force
+  (a ``ContactModel2D`` gives λ in the foot's own axes, which tilt with the leg, and Crocoddyl's
+  friction cone is fixed in those axes). The y row of the contact Jacobian is identically zero on
+  the planar base; a JMinvJᵀ damping of 1e-12 (``contact_damping``) makes the y force exactly 0
+  and leaves the x–z dynamics those of a 2-D contact (checked: the same solutions to round-off).
+  The actuation is ``HeadActuation`` below: Sᵀu on the head joint only, minus the URDF's viscous
+  damping D v (Crocoddyl's forward dynamics has no joint damping of its own);
 - at each switch an ``ActionModelImpulseFwdDynamics`` (plastic, restitution 0) with an
-  ``ImpulseModel3D`` on the touching-down foot — Crocoddyl 3.2.1 has no 2-D impulse model; on a
-  planar base the 3-D impulse's y row of the Jacobian is identically zero, so a 1e-12 damping of
-  JMinvJt makes its y impulse exactly zero and the x–z impulse is the plastic impact map's;
+  ``ImpulseModel3D`` on the touching-down foot — Crocoddyl 3.2.1 has no 2-D impulse model; the same
+  1e-12 damping makes its y impulse exactly zero and the x–z impulse is the plastic impact map's;
 - node layout: the shooting problem's states xs[0..K−1] are the grid's K knots (the last knot of
   each phase is the pre-impact state, the impulse node maps it to the next phase's first knot),
   xs[K] is the post-impact state after the cycle's last switch.
 
-Costs (the SQP's, as far as the formulation allows):
+Costs (the SQP's, as far as the formulation allows; ``CrocoddylSettings`` holds every weight):
 - tracking w1 ((θ1 − θ1ʰ)/A1)² + w2 ((θ2 − θ2ʰ)/A2)² and effort wτ (τ/τ_max)², each with the factor
   1/K of ``orbit_transcription``'s (1/K) Σ_k, at every knot (running nodes integrate l·Δt, so their
   weights are divided by Δt; impulse nodes carry the tracking term only, they have no control);
@@ -29,11 +33,33 @@ Costs (the SQP's, as far as the formulation allows):
 - touchdown: the swing foot at its floor anchor at each phase's last knot — a quadratic penalty
   (the SQP has it as a hard equality θ1 = 0);
 - periodicity: Crocoddyl's shooting problem has a FIXED initial state x0 and no periodic
-  constraint, so x0 is the human's state at the cycle origin (the SQP optimises it) and a
-  terminal quadratic penalty ties the final post-impact state xs[K] to x0;
-- torque limits |τ| ≤ τ_max are control boxes (box-FDDP); the floor-force, friction, swing-foot
-  clearance and head-range inequalities are not posed (FDDP has no state or force inequalities):
-  they are only measured afterwards.
+  constraint, so x0 is the human's state at the cycle origin (the SQP optimises it; a warm start
+  replaces it with the warm start's knot 0) and a terminal quadratic penalty ties the final
+  post-impact state xs[K] to x0;
+- torque limits |τ| ≤ τ_max are control boxes (box-FDDP, exact);
+- the SQP's other inequalities are quadratic-barrier penalties (``ActivationModelQuadraticBarrier``:
+  ½‖r − clamp(r, lb, ub)‖², zero inside the bounds), at every running node, per knot like the
+  other costs:
+  - floor force: Crocoddyl's own ``ResidualModelContactFrictionCone`` on the world-aligned force
+    with a ``FrictionCone`` (normal = world z, μ = ``OrbitLimits.friction_mu``, 4 facets, outer
+    approximation, min_nforce = ``OrbitLimits.min_normal_force_n``): its rows are λx ∓ μ λz ≤ 0,
+    λy ∓ μ λz ≤ 0 (λy ≡ 0) and λz ≥ f_min, i.e. exactly the SQP's |λt| ≤ μ λn and λn ≥ f_min;
+    weight ``force_weight`` [1/N²];
+  - swing-foot clearance: ``ResidualModelFrameTranslation`` of the swing foot, its height ≥ the
+    floor (the anchor's z) at the phases' interior knots (not at the first knot after a touchdown,
+    where it leaves the floor; the last knot is the impulse node); weight ``clearance_weight``
+    [1/m²] (the SQP: side·θ1 ≥ 0, the same set);
+  - head range: ``ResidualModelState`` with bounds on θ2 only; weight ``head_range_weight``
+    [1/rad²].
+  These are penalties, not constraints: where a bound is active at the optimum it is violated by
+  about (the cost's gradient) / weight, and FDDP then converges slowly or stalls (with f_min or μ
+  tightened until they bind, it stopped after 20–80 iterations with violations left). At the
+  default limits none of them is active at the solutions it finds, so there they are exact.
+
+Initial guesses (``payload``'s ``guess``): "human" (the human's states and the clipped
+least-squares inverse-dynamics torques), "rollout" (the same torques rolled out from x0: no gaps,
+but the open-loop rollout falls over within the first step), "warm" (any trajectory on the knots,
+e.g. a thesis method's output or the SQP's orbit; its knot 0 becomes x0).
 
 Binary compatibility: the Crocoddyl 3.2.1 wheels are built against libpinocchio 4.0.0 and read a
 4.1.0 ``pinocchio.Model`` with the wrong layout (gravity reads as zero, contact dynamics crash).
@@ -56,7 +82,6 @@ import numpy as np
 import pinocchio as pin
 
 from pipeline.robots import stance
-from pipeline.robots.model import RIGHT
 from pipeline.robots.inverse_dynamics import least_squares_inverse_dynamics
 
 INSTALL_HINT = "pip install 'pin==4.0.0' 'crocoddyl==3.2.1' 'numpy>=2,<3' (in a side interpreter)"
@@ -103,16 +128,34 @@ def check_compatible(model: pin.Model) -> None:
 class CrocoddylSettings:
     """Penalty weights and solver settings of the Crocoddyl formulation.
 
+    Every weight below is per knot, like the SQP's (1/K) Σ_k: a running node's cost is divided by
+    its Δt so that Crocoddyl's ∫ l dt gives weight · ½‖r‖² at that knot.
+
     Attributes:
         periodicity_weight: weight on ½‖xs[K] − x0‖² (dimensionless per unit of m, rad, m/s, rad/s).
         touchdown_weight: weight on ½‖foot − anchor‖² (x, z) [1/m²] at each pre-impact knot.
-        contact_gains: ContactModel2D's Baumgarte gains (position, velocity).
+        force_weight: weight [1/N²] on ½‖A λ − clamp(A λ, lb, ub)‖² with (A, lb, ub) Crocoddyl's
+            linearised friction cone on the world-aligned stance-foot force: λn ≥ f_min and
+            |λt| ≤ μ λn (f_min, μ are the problem's ``OrbitLimits``); 0 leaves the forces free.
+        clearance_weight: weight [1/m²] on ½ min(0, z_swing − z_floor)², the swing foot's height
+            below the floor at interior knots of each phase; 0 leaves it free.
+        head_range_weight: weight [1/rad²] on ½ (distance of θ2 outside the head range)².
+        cone_facets: facets of the linearised cone (4: two of them are |λy| ≤ μ λn, with λy ≡ 0
+            on the planar base; the outer approximation is used, so |λt| ≤ μ λn exactly).
+        contact_damping: JMinvJᵀ damping of the stance contact dynamics, needed because the 3-D
+            contact's y row is identically zero on the planar base (it makes λy exactly 0).
+        contact_gains: the stance contact's Baumgarte gains (position, velocity).
         max_iterations: box-FDDP iteration cap; stop_threshold: its ``th_stop``.
         init_regularization: the first iteration's regularisation (Crocoddyl's ``init_reg``).
     """
 
     periodicity_weight: float = 1e4
     touchdown_weight: float = 1e6
+    force_weight: float = 1.0
+    clearance_weight: float = 1e6
+    head_range_weight: float = 1e2
+    cone_facets: int = 4
+    contact_damping: float = 1e-12
     contact_gains: tuple = (0.0, 0.0)
     max_iterations: int = 200
     stop_threshold: float = 1e-12
@@ -131,7 +174,6 @@ class CrocoddylOrbit:
     xs_guess: list
     us_guess: list
     contact_name: list        # (K,) name of node k's contact ("" at impulse nodes)
-    foot_joint: int           # the feet's parent joint (the leg's tilt joint)
     keep: list                # Python objects the C++ models point to
 
 
@@ -196,12 +238,38 @@ def build(problem, settings: CrocoddylSettings = CrocoddylSettings(), x0=None) -
     idr = least_squares_inverse_dynamics(robot, grid.phase, problem.human_theta,
                                          problem.human_theta_dot, problem.human_theta_ddot)
     tau0 = np.clip(idr.tau_nm, -taumax, taumax)
-    gains = np.asarray(settings.contact_gains, dtype=float)
+    cone = crocoddyl.FrictionCone(np.eye(3), float(lim.friction_mu), int(settings.cone_facets), False,
+                                  float(lim.min_normal_force_n), np.inf)
+    head_lo, head_hi = (float(h) for h in lim.head_limits_rad)
+    starts = {int(s) for s in grid.start}
 
     def tracking_cost(costs, k: int, scale: float, nu: int):
         res = crocoddyl.ResidualModelState(state, human[k], nu)
         act = crocoddyl.ActivationModelWeightedQuad(2.0 * track * scale)
         costs.addCost("track", crocoddyl.CostModelResidual(state, act, res), 1.0)
+
+    def barrier(lb, ub):
+        return crocoddyl.ActivationModelQuadraticBarrier(
+            crocoddyl.ActivationBounds(np.asarray(lb, dtype=float), np.asarray(ub, dtype=float)))
+
+    def inequality_costs(costs, k: int, side: int, scale: float):
+        """The SQP's inequalities as quadratic barriers (zero inside the bounds)."""
+        if settings.force_weight > 0.0:
+            res = crocoddyl.ResidualModelContactFrictionCone(state, robot.foot_frame[side], cone, 1)
+            costs.addCost("friction_cone", crocoddyl.CostModelResidual(
+                state, barrier(cone.lb, cone.ub), res), settings.force_weight * scale)
+        if settings.clearance_weight > 0.0 and k not in starts:
+            floor = float(stance.foot_anchor(robot, -side)[1])
+            res = crocoddyl.ResidualModelFrameTranslation(state, robot.foot_frame[-side], np.zeros(3), 1)
+            costs.addCost("clearance", crocoddyl.CostModelResidual(
+                state, barrier([-np.inf, -np.inf, floor], [np.inf] * 3), res),
+                settings.clearance_weight * scale)
+        if settings.head_range_weight > 0.0:
+            lb, ub = np.full(2 * nv, -np.inf), np.full(2 * nv, np.inf)
+            lb[3], ub[3] = head_lo, head_hi
+            res = crocoddyl.ResidualModelState(state, np.zeros(2 * nv), 1)
+            costs.addCost("head_range", crocoddyl.CostModelResidual(state, barrier(lb, ub), res),
+                          settings.head_range_weight * scale)
 
     models, dynamic, dts, names = [], np.zeros(K, dtype=bool), np.zeros(K), []
     ends = {int(e): p for p, e in enumerate(grid.end)}
@@ -221,17 +289,19 @@ def build(problem, settings: CrocoddylSettings = CrocoddylSettings(), x0=None) -
             impulses = crocoddyl.ImpulseModelMultiple(state)
             impulses.addImpulse(f"impulse_{p}", crocoddyl.ImpulseModel3D(
                 state, robot.foot_frame[new], pin.LOCAL_WORLD_ALIGNED))
-            m = crocoddyl.ActionModelImpulseFwdDynamics(state, impulses, costs, 0.0, 1e-12, False)
+            m = crocoddyl.ActionModelImpulseFwdDynamics(state, impulses, costs, 0.0,
+                                                        float(settings.contact_damping), False)
             names.append("")
         else:
             p = 0 if side == int(grid.sides[0]) else 1
             dt = float(grid.dt[p])
-            m = _stance_model(crocoddyl, state, actuation, robot, side, gains, nv)
+            m = _stance_model(crocoddyl, state, actuation, robot, side, settings)
             costs = m.costs
             tracking_cost(costs, k, 1.0 / (K * dt), 1)
             res = crocoddyl.ResidualModelControl(state, 1)
             act = crocoddyl.ActivationModelWeightedQuad(np.array([2.0 * w.effort / taumax ** 2 / (K * dt)]))
             costs.addCost("effort", crocoddyl.CostModelResidual(state, act, res), 1.0)
+            inequality_costs(costs, k, side, 1.0 / dt)
             m.u_lb, m.u_ub = np.array([-taumax]), np.array([taumax])
             m = crocoddyl.IntegratedActionModelEuler(m, dt)
             m.u_lb, m.u_ub = np.array([-taumax]), np.array([taumax])
@@ -240,26 +310,28 @@ def build(problem, settings: CrocoddylSettings = CrocoddylSettings(), x0=None) -
         models.append(m)
     x0 = human[0].copy() if x0 is None else np.asarray(x0, dtype=float).copy()
     # terminal node: post-impact state of the next cycle's first stance, tied to x0
-    term = _stance_model(crocoddyl, state, actuation, robot, int(grid.sides[0]), gains, nv)
+    term = _stance_model(crocoddyl, state, actuation, robot, int(grid.sides[0]), settings)
     res = crocoddyl.ResidualModelState(state, x0, 1)
     term.costs.addCost("periodicity", crocoddyl.CostModelResidual(state, res), settings.periodicity_weight)
     terminal = crocoddyl.IntegratedActionModelEuler(term, 0.0)
     shooting = crocoddyl.ShootingProblem(x0, models, terminal)
     xs = [h.copy() for h in human] + [x0.copy()]
     us = [np.array([tau0[k]]) if dynamic[k] else np.zeros(0) for k in range(K)]
-    foot_joint = int(model.frames[robot.foot_frame[RIGHT]].parentJoint)
     return CrocoddylOrbit(problem=shooting, models=models, dynamic=dynamic, dt=dts, x0=x0,
-                          xs_guess=xs, us_guess=us, contact_name=names, foot_joint=foot_joint,
-                          keep=[actuation])
+                          xs_guess=xs, us_guess=us, contact_name=names, keep=[actuation])
 
 
-def _stance_model(crocoddyl, state, actuation, robot, side: int, gains, nv: int):
+def _stance_model(crocoddyl, state, actuation, robot, side: int, settings: CrocoddylSettings):
+    """Contact forward dynamics with foot ``side`` held at its anchor by a world-aligned 3-D
+    contact (its force is the world (x, y, z) floor force; y ≡ 0, see ``contact_damping``)."""
     contacts = crocoddyl.ContactModelMultiple(state, 1)
     anchor = stance.foot_anchor(robot, side)
-    contacts.addContact(f"foot_{side:+d}", crocoddyl.ContactModel2D(
-        state, robot.foot_frame[side], np.array([anchor[0], anchor[1]]), 1, gains))
+    contacts.addContact(f"foot_{side:+d}", crocoddyl.ContactModel3D(
+        state, robot.foot_frame[side], np.array([anchor[0], 0.0, anchor[1]]), pin.LOCAL_WORLD_ALIGNED,
+        1, np.asarray(settings.contact_gains, dtype=float)))
     costs = crocoddyl.CostModelSum(state, 1)
-    return crocoddyl.DifferentialActionModelContactFwdDynamics(state, actuation, contacts, costs, 0.0, False)
+    return crocoddyl.DifferentialActionModelContactFwdDynamics(
+        state, actuation, contacts, costs, float(settings.contact_damping), False)
 
 
 @dataclass(frozen=True)
@@ -304,9 +376,8 @@ def read_solution(orbit: CrocoddylOrbit, xs, us, datas=None) -> KnotSolution:
         else:
             multibody = d.multibody
             cd = next(iter(multibody.impulses.impulses.todict().values()))
-        # both report the force in the parent joint's frame (the leg): rotate it to the world
-        rot = multibody.pinocchio.oMi[orbit.foot_joint].rotation
-        f = rot @ np.asarray(cd.f.linear)
+        # both are LOCAL_WORLD_ALIGNED 3-D models: f.linear is the world (x, y, z) force/impulse
+        f = np.asarray(cd.f.linear)
         if orbit.dynamic[k]:
             force[k] = (f[0], f[2])
         else:
@@ -369,19 +440,33 @@ def solve(orbit: CrocoddylOrbit, settings: CrocoddylSettings = CrocoddylSettings
 GRID_FIELDS = ("period_s", "t0_s", "sides", "intervals", "dt", "start", "end", "t_s", "phase")
 
 
+GUESSES = ("human", "rollout", "warm")
+
+
 def payload(problem, settings: CrocoddylSettings, repeat: int = 1, warm_start=None,
-            trace: bool = True) -> dict:
+            trace: bool = True, guess: str | None = None) -> dict:
     """The arrays ``run_payload`` needs for ``problem`` (an ``orbit.OrbitProblem``); ``trace``: also
     re-solve once recording every iterate.
-    ``warm_start``: optional (x0 (8,), xs (K+1, 8), us (K,)) replacing the human guess and x0."""
-    g = problem.grid
+
+    ``guess`` (default "warm" with a ``warm_start``, else "human"):
+    - "human": xs = the human's states, us = the clipped least-squares inverse-dynamics torques;
+    - "rollout": the same us, xs = Crocoddyl's rollout of them from x0 (a dynamically feasible
+      guess: no gaps);
+    - "warm": ``warm_start`` = (x0 (8,), xs (K+1, 8), us (K,)), which also replaces x0."""
+    guess = guess or ("warm" if warm_start is not None else "human")
+    if guess not in GUESSES:
+        raise ValueError(f"unknown Crocoddyl initial guess {guess!r}: expected one of {GUESSES}")
+    if (guess == "warm") != (warm_start is not None):
+        raise ValueError("a warm_start is needed for guess 'warm', and only for it")
+    g, lim = problem.grid, problem.limits
     out = {f"grid_{k}": np.asarray(getattr(g, k)) for k in GRID_FIELDS}
     out.update(robot=np.array(problem.robot.name), human_theta=problem.human_theta,
                human_theta_dot=problem.human_theta_dot, human_theta_ddot=problem.human_theta_ddot,
                human_amplitude=problem.human_amplitude,
                weights=np.array([problem.weights.theta1, problem.weights.theta2, problem.weights.effort]),
-               torque_limit_nm=np.array(problem.limits.torque_limit_nm), repeat=np.array(repeat),
-               trace=np.array(bool(trace)))
+               limits=np.array([lim.torque_limit_nm, lim.min_normal_force_n, lim.friction_mu,
+                                *lim.head_limits_rad], dtype=float),
+               repeat=np.array(repeat), trace=np.array(bool(trace)), guess=np.array(guess))
     for k, val in asdict(settings).items():
         out[f"setting_{k}"] = np.asarray(val)
     if warm_start is not None:
@@ -391,7 +476,8 @@ def payload(problem, settings: CrocoddylSettings, repeat: int = 1, warm_start=No
 
 def run_payload(arrays: dict) -> dict:
     """Build, check compatibility, solve ``repeat`` times (timed) and once more recording every
-    iterate's knot values (for time-to-tolerance). Returns arrays only."""
+    iterate's knot values (for time-to-tolerance). Returns arrays only; "guess_*" are the initial
+    guess's knot values (``read_solution`` of it), so the caller can start its SQP there too."""
     from pipeline.optimise.grid import HybridGrid
     from pipeline.robots.model import load_robot
 
@@ -400,31 +486,36 @@ def run_payload(arrays: dict) -> dict:
     check_compatible(robot.model)
     grid = HybridGrid(**{k: (arrays[f"grid_{k}"].item() if arrays[f"grid_{k}"].ndim == 0
                              else arrays[f"grid_{k}"]) for k in GRID_FIELDS})
-    w = arrays["weights"]
+    w, lim = arrays["weights"], arrays["limits"]
     ns = types.SimpleNamespace
     problem = ns(robot=robot, grid=grid, human_theta=arrays["human_theta"],
                  human_theta_dot=arrays["human_theta_dot"], human_theta_ddot=arrays["human_theta_ddot"],
                  human_amplitude=arrays["human_amplitude"],
                  weights=ns(theta1=float(w[0]), theta2=float(w[1]), effort=float(w[2])),
-                 limits=ns(torque_limit_nm=float(arrays["torque_limit_nm"])))
+                 limits=ns(torque_limit_nm=float(lim[0]), min_normal_force_n=float(lim[1]),
+                           friction_mu=float(lim[2]), head_limits_rad=(float(lim[3]), float(lim[4]))))
     settings = CrocoddylSettings(**{f.name: (tuple(arrays[f"setting_{f.name}"].tolist())
                                              if arrays[f"setting_{f.name}"].ndim else
                                              arrays[f"setting_{f.name}"].item())
                                     for f in CrocoddylSettings.__dataclass_fields__.values()})
+    guess = str(arrays["guess"])
     x0 = arrays.get("warm_x0")
     t0 = time.perf_counter()
     orbit = build(problem, settings, x0=x0)
     setup = time.perf_counter() - t0
-    xs_init = us_init = None
-    if "warm_xs" in arrays:
-        xs_init = list(arrays["warm_xs"])
+    xs_init, us_init = list(orbit.xs_guess), list(orbit.us_guess)
+    if guess == "warm":
+        xs_init = [np.asarray(x, dtype=float) for x in arrays["warm_xs"]]
         us_init = [np.array([u]) if orbit.dynamic[k] else np.zeros(0)
                    for k, u in enumerate(arrays["warm_us"])]
+    elif guess == "rollout":
+        xs_init = [np.array(x) for x in orbit.problem.rollout(us_init)]
+    datas = [m.createData() for m in orbit.models]
+    start = read_solution(orbit, xs_init, us_init, datas)
     walls, result = [], None
     for _ in range(int(arrays["repeat"])):
         result = solve(orbit, settings, xs_init=xs_init, us_init=us_init)
         walls.append(result.solve_time_s)
-    datas = [m.createData() for m in orbit.models]
     iterates = {"q": [], "v": [], "a": [], "tau": [], "force": [], "x_final": []}
 
     def record(t, solver):
@@ -437,8 +528,9 @@ def run_payload(arrays: dict) -> dict:
         traced_time = solve(orbit, settings, on_iteration=record, xs_init=xs_init,
                             us_init=us_init).history["time_s"]
     final = read_solution(orbit, result.xs, result.us, datas)
-    out = {f"final_{k}": getattr(final, k) for k in ("q", "v", "a", "tau", "force", "dynamic",
-                                                     "impulse", "x_final")}
+    fields = ("q", "v", "a", "tau", "force", "dynamic", "impulse", "x_final")
+    out = {f"final_{k}": getattr(final, k) for k in fields}
+    out.update({f"guess_{k}": getattr(start, k) for k in fields})
     out.update({f"iter_{k}": np.array(v) for k, v in iterates.items()})
     out.update({f"history_{k}": v for k, v in result.history.items()})
     out["traced_time_s"] = traced_time
