@@ -75,6 +75,6 @@ def run(params: ReportStructureMapParams, inputs: Mapping[str, Any], ctx: StageC
     return manifest
 
 
-STAGE = Stage(name="report_structure_map", version=2, params=ReportStructureMapParams,
+STAGE = Stage(name="report_structure_map", version=3, params=ReportStructureMapParams,
               inputs=("fit_field", "map_structure", "simulate_structure_map"), output=FileManifest,
               run=run, sink=True)

@@ -109,8 +109,12 @@ def render_structure_map_report(experiment: str, created: str, criteria: Sequenc
                      f"unchanged {format_number(unchanged['period_s'], 's')} ({format_number(eu)} off"
                      + (", and it fell" if unchanged["fell"] else "") + f"); 'nearly' taken as within "
                      f"{format_number(claim_period_tolerance)}.")
-        lines.append(f"- Sec. 3.3.2: `{src}`'s controller used unchanged on `{tgt}` was stable in the thesis — "
-                     + ("confirmed" if not unchanged["fell"] else "not confirmed: it fell") + ".")
+        other = runs.get("unchanged/source-start")
+        line = (f"- Sec. 3.3.2: `{src}`'s controller used unchanged on `{tgt}` was stable in the thesis — "
+                + ("confirmed" if not unchanged["fell"] else "not confirmed: it fell") + f" (from T(x0): {_run_text(unchanged)}")
+        if other:
+            line += f"; from `{src}`'s own start: {_run_text(other)}"
+        lines.append(line + ").")
     lines += ["", "## What did not reach its number", ""]
     lines += failed_section(criteria, {n for n, _ in figure_list})
     return "\n".join(lines) + "\n"
