@@ -11,6 +11,7 @@ Each module declares ``STAGE`` (``pipeline.engine.stage.Stage``): its name (the 
 params in experiment files), version, params dataclass, inputs, output type and run function.
 A stage shared by two chains is the same object, so its cached artefacts serve both.
 """
+from pipeline.experiment import DEFAULT_PIPELINE
 from stages import (fit_field, fit_smooth_field, import_motion, linear_models, map_linear, map_structure,
                     optimise, reduce, regulated_motion, report, report_linear_map, report_structure_map,
                     simulate, simulate_linear_map, simulate_structure_map)
@@ -25,5 +26,4 @@ TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, optimise.STAGE, fit_field.STA
                 simulate_structure_map.STAGE, report_structure_map.STAGE)
 
 PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP}
-DEFAULT = "tapdance"
-PIPELINE = TAPDANCE  # the default chain
+DEFAULT = DEFAULT_PIPELINE  # "tapdance": what an experiment without a ``pipeline`` key runs
