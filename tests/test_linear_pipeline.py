@@ -5,6 +5,10 @@ the exact image of the source's, and the whole chain, run on the reduced experim
 from __future__ import annotations
 
 import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -131,3 +135,47 @@ def test_the_quick_experiment_runs_end_to_end_and_passes_its_validation(tmp_path
                  "figures/fig3_4_target_motion.png"):
         assert (out / name).stat().st_size > 0, name
     assert run("pendulum-small-to-large-quick").recomputed == ()
+    rerun = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
+    if rerun:  # the recording is valid and holds the documented entities
+        rrd = str(out / "run.rrd")
+        assert subprocess.run([rerun, "rrd", "verify", rrd], capture_output=True, timeout=60).returncode == 0
+        printed = subprocess.run([rerun, "rrd", "print", rrd], capture_output=True, text=True, timeout=60).stdout
+        for entity in ("reference/target/theta", "sim/mapped/reference_start/body", "sim/own/reference_start/input",
+                       "sim/unchanged/reference_start/y"):
+            assert entity in printed, entity
+
+
+def _run(controller: str, label: str, x: np.ndarray, ref: np.ndarray, diverged: bool = False):
+    from pipeline.linear.map_runs import MappedRun
+    from pipeline.sim.smooth_bullet import SmoothRollout
+
+    t = np.arange(x.shape[0]) * 0.01
+    rollout = SmoothRollout(t_s=t, x=x, u=np.zeros(len(t)), diverged=diverged,
+                            reason="theta past 1.0 rad" if diverged else "")
+    return MappedRun(label=label, body="b", controller=controller, engine="pybullet", x0=x[0],
+                     rollout=rollout, reference=ref, figures=oscillation_figures(t, x, ref, 2.0))
+
+
+def test_the_linear_map_validation_fails_when_the_target_diverges_or_t_misses_its_equations(motion, small):
+    """The criteria can fail: a diverged mapped run and a T that does not satisfy eq. 3.9 are caught."""
+    from dataclasses import replace
+
+    from pipeline.linear.map_runs import LinearMapSimulation
+    from pipeline.report.linear_map_criteria import evaluate_linear_map
+    from stages.report_linear_map import ReportLinearMapParams
+
+    m = linear_map(small.A, small.B, linear_body("cartpole_large").A, linear_body("cartpole_large").B)
+    cycle = np.tile(motion.x, (40, 1))                       # 40 periods exactly on the orbit
+    good = [_run("own", "reference", cycle, motion.x), _run("mapped", "reference", m.map_state(cycle),
+                                                              m.map_state(motion.x))]
+    sim = LinearMapSimulation(runs=tuple(good), model_check={"max_abs_error": 0.0, "max_relative_error": 0.0,
+                                                             "cycles": 1}, reference_period_s=2.0, settings={})
+    params = ReportLinearMapParams()
+    ok = {c.id: c for c in evaluate_linear_map(params, m, sim)}
+    assert all(c.passed for c in ok.values() if c.gating), [c.id for c in ok.values() if not c.passed]
+    assert ok["target.reference.cycles"].value == 39 and ok["target.reference.orbit_rms"].value < 1e-3
+    broken = replace(sim, runs=(good[0], _run("mapped", "reference", m.map_state(cycle[:300]),
+                                              m.map_state(motion.x), diverged=True)))
+    bad = {c.id: c for c in evaluate_linear_map(params, replace(m, similarity_residual=1e-6), broken)}
+    assert not bad["target.reference.bounded"].passed and not bad["target.reference.cycles"].passed
+    assert not bad["map.similarity_residual"].passed and bad["source.reference.cycles"].passed
