@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -51,6 +52,11 @@ DPI = 110
 
 def _save(fig: plt.Figure, out_dir: Path, name: str, detail: str = "") -> list[tuple[str, str]]:
     return save_figure(fig, out_dir, name, CAPTIONS[name] + (f" ({detail})" if detail else ""))
+
+
+def caption_title(fig: plt.Figure, caption: str, width: int = 95) -> None:
+    """The caption as the figure's title, wrapped to ``width`` characters."""
+    fig.suptitle(textwrap.fill(caption, width), fontsize=8.5)
 
 
 def save_figure(fig: plt.Figure, out_dir: Path, name: str, caption: str) -> list[tuple[str, str]]:

@@ -10,7 +10,6 @@
 """
 from __future__ import annotations
 
-import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -23,7 +22,7 @@ from pipeline.linear.map_runs import LinearMapSimulation, MappedRun  # noqa: E40
 from pipeline.linear.models import LinearBody, LinearModels  # noqa: E402
 from pipeline.linear.regulated_motion import RegulatedMotion  # noqa: E402
 from pipeline.mapping.linear_map import LinearMap  # noqa: E402
-from pipeline.report.figures import save_figure  # noqa: E402
+from pipeline.report.figures import caption_title, save_figure  # noqa: E402
 from pipeline.sim.oscillation import orbit_distances  # noqa: E402
 
 THESIS_AXES = {"cartpole": (1, 3, 0), "two_mass": (0, 2, 1)}
@@ -34,10 +33,6 @@ FIG_SOURCE = "fig3_3_source_motion.png"
 FIG_PHASE = "fig3_target_phase_portraits.png"
 FIG_INPUTS = "fig3_inputs.png"
 FIG_CONVERGENCE = "fig3_convergence.png"
-
-
-def _title(fig, caption: str) -> None:
-    fig.suptitle(textwrap.fill(caption, 95), fontsize=8.5)
 
 
 def target_figure_name(kind: str) -> tuple[str, str]:
@@ -79,7 +74,7 @@ def fig_source(models: LinearModels, motion: RegulatedMotion, sim: LinearMapSimu
     own = _reference_run(sim, "own")
     _orbit3d(ax, models.source, motion.x, [(own, "tab:green", "PyBullet, own controller")] if own else [],
              motion.period_s)
-    _title(fig, caption)
+    caption_title(fig, caption)
     return save_figure(fig, out, FIG_SOURCE, caption)
 
 
@@ -94,7 +89,7 @@ def fig_target(models: LinearModels, motion: RegulatedMotion, m: LinearMap, sim:
             ((_reference_run(sim, "mapped"), "tab:blue", "mapped controller"),
              (_reference_run(sim, "unchanged"), "tab:red", "source's controller unchanged")) if r is not None]
     _orbit3d(ax, models.target, m.map_state(motion.x), runs, motion.period_s)
-    _title(fig, caption)
+    caption_title(fig, caption)
     return save_figure(fig, out, name, caption)
 
 
@@ -115,7 +110,7 @@ def fig_phase(models: LinearModels, motion: RegulatedMotion, m: LinearMap, sim: 
         ax.set_ylabel(_label(body, k + 2))
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
-    _title(fig, caption)
+    caption_title(fig, caption)
     fig.tight_layout()
     return save_figure(fig, out, FIG_PHASE, caption)
 
@@ -138,7 +133,7 @@ def fig_inputs(models: LinearModels, motion: RegulatedMotion, sim: LinearMapSimu
     ax.set_ylabel("input [N]")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
-    _title(fig, caption)
+    caption_title(fig, caption)
     fig.tight_layout()
     return save_figure(fig, out, FIG_INPUTS, caption)
 
@@ -157,7 +152,7 @@ def fig_convergence(motion: RegulatedMotion, sim: LinearMapSimulation, out: Path
     ax.set_ylabel("distance to the orbit")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3, which="both")
-    _title(fig, caption)
+    caption_title(fig, caption)
     fig.tight_layout()
     return save_figure(fig, out, FIG_CONVERGENCE, caption)
 

@@ -26,7 +26,7 @@ from pipeline.linear.models import LinearModels
 from pipeline.linear.regulated_motion import RegulatedMotion
 from pipeline.mapping.linear_map import LinearMap
 from pipeline.report.criteria import Criterion
-from pipeline.report.markdown import FIGURES_DIR, failed_section, summary_line, validation_table
+from pipeline.report.markdown import failed_section, report_head
 from pipeline.report.validation_files import atomic_write, format_number
 
 
@@ -73,14 +73,10 @@ def render_linear_map_report(experiment: str, created: str, criteria: Sequence[C
     criteria = list(criteria)
     mp, mo, runs = figures["map"], figures["motion"], figures["runs"]
     src, tgt = figures["source"], figures["target"]
-    lines = [f"# Controller mapping report — {experiment}", "",
-             f"Experiment `{experiment}`, written {created}: the attractor controller of `{src}` "
-             f"carried to `{tgt}` by the linear eigenstructure map ξ = T x (thesis 3.2).", "",
-             summary_line(criteria), "", "## Validation", ""]
-    lines += validation_table(criteria)
-    lines += ["", "## Figures", ""]
-    for name, caption in figure_list:
-        lines += [f"![{caption}]({FIGURES_DIR}/{name})", "", f"*{caption}*", ""]
+    lines = report_head(f"Controller mapping report — {experiment}",
+                        f"Experiment `{experiment}`, written {created}: the attractor controller of `{src}` "
+                        f"carried to `{tgt}` by the linear eigenstructure map ξ = T x (thesis 3.2).",
+                        criteria, figure_list)
     T = np.array(mp["T"])
     lines += ["## The map", "",
               f"- Source `{src}` open-loop eigenvalues: " + ", ".join(_eig(e) for e in models.source.eigenvalues)

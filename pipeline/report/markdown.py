@@ -181,18 +181,25 @@ def claims_section(verdicts: Sequence[ClaimVerdict]) -> list[str]:
     return lines
 
 
+def report_head(title: str, intro: str, criteria: Sequence[Criterion],
+                figure_list: Sequence[tuple[str, str]]) -> list[str]:
+    """Title, one intro paragraph, the PASS/FAIL line, the validation table and the figures with
+    their captions: how every report opens."""
+    lines = [f"# {title}", "", intro, "", summary_line(criteria), "", "## Validation", ""]
+    lines += validation_table(criteria)
+    lines += ["", "## Figures", ""]
+    for name, caption in figure_list:
+        lines += [f"![{caption}]({FIGURES_DIR}/{name})", "", f"*{caption}*", ""]
+    return lines
+
+
 def render_report(experiment: str, created: str, criteria: Sequence[Criterion],
                   figure_list: Sequence[tuple[str, str]], figures: dict,
                   claims: Sequence[ClaimVerdict] = ()) -> str:
     """The whole ``report.md`` text."""
     criteria = list(criteria)
-    lines = [f"# Motion conversion report — {experiment}", "",
-             f"Experiment `{experiment}`, written {created}.", "",
-             summary_line(criteria), "", "## Validation", ""]
-    lines += validation_table(criteria)
-    lines += ["", "## Figures", ""]
-    for name, caption in figure_list:
-        lines += [f"![{caption}]({FIGURES_DIR}/{name})", "", f"*{caption}*", ""]
+    lines = report_head(f"Motion conversion report — {experiment}",
+                        f"Experiment `{experiment}`, written {created}.", criteria, figure_list)
     lines += ["## Key numbers", ""] + key_numbers(figures)
     lines += ["", "## Baseline vs optimised", "", baseline_paragraph(criteria, figures)]
     lines += ["", "## Thesis claims", ""] + claims_section(claims)

@@ -9,7 +9,6 @@
 """
 from __future__ import annotations
 
-import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -20,17 +19,13 @@ import numpy as np  # noqa: E402
 
 from pipeline.mapping.structure_map_output import StructureMapOutput  # noqa: E402
 from pipeline.mapping.structure_runs import StructureMapSimulation  # noqa: E402
-from pipeline.report.figures import save_figure  # noqa: E402
+from pipeline.report.figures import caption_title, save_figure  # noqa: E402
 from pipeline.sim.rollout import Rollout  # noqa: E402
 
 FIG_SOURCE = "fig3_8_source_motion.png"
 FIG_TARGET = "fig3_9_target_motion.png"
 FIG_PERIODS = "sec3_3_2_periods.png"
 FIG_SOLVE = "sec3_3_1_map_residual.png"
-
-
-def _title(fig, caption: str) -> None:
-    fig.suptitle(textwrap.fill(caption, 95), fontsize=8.5)
 
 
 def _reference(runs) -> Rollout | None:
@@ -71,7 +66,7 @@ def fig_source(x_ref: np.ndarray, sim: StructureMapSimulation, out: Path):
     own = _reference(sim.own)
     _orbit_and_series(fig, x_ref, [(own, "tab:green", "PyBullet, own controller")] if own else [],
                       sim.reference_period_s)
-    _title(fig, caption)
+    caption_title(fig, caption)
     return save_figure(fig, out, FIG_SOURCE, caption)
 
 
@@ -83,7 +78,7 @@ def fig_target(sim: StructureMapSimulation, out: Path):
                                       (_reference(sim.unchanged), "tab:red", "unchanged controller"))
             if r is not None]
     _orbit_and_series(fig, sim.mapped_reference, runs, sim.reference_period_s)
-    _title(fig, caption)
+    caption_title(fig, caption)
     return save_figure(fig, out, FIG_TARGET, caption)
 
 
@@ -105,7 +100,7 @@ def fig_periods(sim: StructureMapSimulation, out: Path):
     ax.set_xticklabels([r[0] for r in rows], fontsize=8)
     ax.set_ylabel("period [s]")
     ax.grid(alpha=0.3)
-    _title(fig, caption)
+    caption_title(fig, caption)
     fig.tight_layout()
     return save_figure(fig, out, FIG_PERIODS, caption)
 
@@ -123,7 +118,7 @@ def fig_solve(out_map: StructureMapOutput, out: Path):
     ax.set_ylabel("scaled residual RMS")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3, which="both")
-    _title(fig, caption)
+    caption_title(fig, caption)
     fig.tight_layout()
     return save_figure(fig, out, FIG_SOLVE, caption)
 

@@ -21,7 +21,7 @@ import numpy as np
 from pipeline.mapping.structure_map_output import StructureMapOutput
 from pipeline.mapping.structure_runs import StructureMapSimulation
 from pipeline.report.criteria import Criterion
-from pipeline.report.markdown import FIGURES_DIR, failed_section, summary_line, validation_table
+from pipeline.report.markdown import failed_section, report_head
 from pipeline.report.validation_files import atomic_write, format_number
 
 
@@ -60,14 +60,10 @@ def render_structure_map_report(experiment: str, created: str, criteria: Sequenc
     criteria = list(criteria)
     mp, runs = figures["map"], figures["runs"]
     src, tgt = figures["source"], figures["target"]
-    lines = [f"# Controller mapping report — {experiment}", "",
-             f"Experiment `{experiment}`, written {created}: the attractor controller of `{src}` carried "
-             f"to `{tgt}` by the nonlinear structure-matching map ξ = T(x) (thesis 3.3).", "",
-             summary_line(criteria), "", "## Validation", ""]
-    lines += validation_table(criteria)
-    lines += ["", "## Figures", ""]
-    for name, caption in figure_list:
-        lines += [f"![{caption}]({FIGURES_DIR}/{name})", "", f"*{caption}*", ""]
+    lines = report_head(f"Controller mapping report — {experiment}",
+                        f"Experiment `{experiment}`, written {created}: the attractor controller of `{src}` "
+                        f"carried to `{tgt}` by the nonlinear structure-matching map ξ = T(x) (thesis 3.3).",
+                        criteria, figure_list)
     lines += ["## The map", "",
               f"- T(x) = Θ_T φ(x), degree {mp['degree']}, solved by Levenberg–Marquardt at {mp['points']} "
               f"representative points near `{src}`'s orbit: {mp['iterations']} iterations in "

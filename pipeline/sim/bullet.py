@@ -33,6 +33,7 @@ from pipeline.robots.model import LEFT, RIGHT, load_robot
 from pipeline.robots.registry import urdf_path
 from pipeline.sim.metrics import cycles_and_period, orbit_rms_fraction, rising_crossings
 from pipeline.sim.native_output import native_stdout_silenced
+from pipeline.sim.timing import SampledTiming
 from pipeline.sim.rollout import Rollout
 
 ENGINE = "pybullet"
@@ -48,7 +49,7 @@ _DISTANCE = 8      # field of a getContactPoints() row: signed distance [m] (neg
 
 
 @dataclass(frozen=True)
-class BulletSettings:
+class BulletSettings(SampledTiming):
     """One PyBullet scenario's numbers.
 
     Attributes:
@@ -96,16 +97,6 @@ class BulletSettings:
         for key, ok, rule in checks:
             if not ok:
                 raise ValueError(f"BulletSettings.{key} = {getattr(self, key)!r}: must be {rule}")
-
-    @property
-    def physics_step_s(self) -> float:
-        """PyBullet's fixed time step [s]."""
-        return self.control_period_s / self.substeps
-
-    @property
-    def control_steps(self) -> int:
-        """Control periods simulated (the duration rounded up to whole control periods)."""
-        return int(np.ceil(self.duration_s / self.control_period_s - 1e-9))
 
 
 def initial_side(x0: np.ndarray) -> int:

@@ -31,13 +31,14 @@ import pybullet as p
 from pipeline.robots.registry import urdf_path
 from pipeline.robots.smooth_system import SmoothSystem, generalised_force, load_smooth_system
 from pipeline.sim.native_output import native_stdout_silenced
+from pipeline.sim.timing import SampledTiming
 
 ENGINE = "pybullet"
 GRAVITY_M_S2 = 9.81
 
 
 @dataclass(frozen=True)
-class SmoothBulletSettings:
+class SmoothBulletSettings(SampledTiming):
     """One smooth-body scenario's numbers (for PyBullet and the Pinocchio model alike).
 
     Attributes:
@@ -67,16 +68,6 @@ class SmoothBulletSettings:
         for key, ok, rule in checks:
             if not ok:
                 raise ValueError(f"SmoothBulletSettings.{key} = {getattr(self, key)!r}: must be {rule}")
-
-    @property
-    def physics_step_s(self) -> float:
-        """The fixed integration step [s]."""
-        return self.control_period_s / self.substeps
-
-    @property
-    def control_steps(self) -> int:
-        """Control periods simulated (the duration rounded up to whole control periods)."""
-        return int(np.ceil(self.duration_s / self.control_period_s - 1e-9))
 
 
 @dataclass(frozen=True)
