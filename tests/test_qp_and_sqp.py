@@ -250,3 +250,21 @@ def test_proxqp_form_and_screening_give_the_plain_solution():
     shuffled = QpProblem(H=problem.H, g=problem.g, A=problem.A[::-1].tocsc(), b=problem.b[::-1], C=problem.C,
                          l=problem.l, u=problem.u)
     np.testing.assert_allclose(solve_qp(shuffled).y, sol.y[::-1], atol=1e-7)
+
+
+def test_a_capped_fixed_mu_solve_falls_back_to_proxqps_schedule_and_returns_the_same_solution():
+    """With μ held fixed ProxQP's inner line search can crawl on a QP far from its solution, so the
+    fixed-μ solve is capped; a capped solve fails and the fallback (every row, ProxQP's own μ
+    schedule) answers. A cap of one outer iteration forces that path here."""
+    from pipeline.optimise.qp import solve_qp_once
+
+    problem = chain_qp()
+    capped = QpSettings(fixed_mu_max_iter=1, fixed_mu_max_iter_in=1)
+    with pytest.raises(QpFailure, match="MAX_ITER"):
+        solve_qp_once(problem, capped)
+    sol = solve_qp(problem, capped)
+    plain = solve_qp(problem, QpSettings(screen_inequalities=False, mu_eq=None, mu_in=None))
+    np.testing.assert_allclose(sol.x, plain.x, atol=1e-10)
+    assert sol.primal_residual <= 1e-9 and sol.dual_residual <= 1e-9
+    with pytest.raises(QpFailure):
+        solve_qp(problem, QpSettings(fixed_mu_max_iter=1, fixed_mu_max_iter_in=1, fallback=False))
