@@ -51,6 +51,8 @@ class SimulateParams:
     tilt_limit_rad: float = 0.35
     log_rate_hz: float = 200.0
 
+    TABLE = "simulate"  # the experiment-file table named in errors (not a field)
+
     def __post_init__(self) -> None:
         def integer(v: Any) -> bool:
             return isinstance(v, int) and not isinstance(v, bool)
@@ -69,7 +71,7 @@ class SimulateParams:
         ]
         for key, ok, rule in checks:
             if not ok:
-                raise ParamError(f"[simulate] {key} = {getattr(self, key)!r}: must be {rule}")
+                raise ParamError(f"[{self.TABLE}] {key} = {getattr(self, key)!r}: must be {rule}")
 
 
 def bullet_settings(params: SimulateParams, trajectory: RobotTrajectory,

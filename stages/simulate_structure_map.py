@@ -12,46 +12,28 @@ start, each state the target's controller sees — by the map of that state's st
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.mapping.structure_runs import StructureMapSimulation, mapped_field
 from pipeline.robots.registry import robot_names, urdf_path
-from pipeline.sim.bullet import BulletSettings, simulate_pybullet
-from pipeline.sim.starts import CORNERS, initial_states
+from pipeline.sim.bullet import simulate_pybullet
+from pipeline.sim.starts import initial_states
+from stages.simulate import SimulateParams, bullet_settings
 
 
 @dataclass(frozen=True)
-class SimulateStructureMapParams:
-    """``[simulate_structure_map]``: cycles (reference periods simulated), perturbations (starts
-    besides the reference one, mapped through T for the target), perturbation_fraction, seed,
-    substeps (physics steps per control period; the control period is the field's step),
-    solver_iterations, tilt_limit_rad (fall threshold), log_rate_hz — as ``[simulate]``."""
+class SimulateStructureMapParams(SimulateParams):
+    """``[simulate_structure_map]``: the ``[simulate]`` scenario (``stages.simulate.SimulateParams``:
+    cycles, perturbations — here mapped through T for the target —, perturbation_fraction, seed,
+    substeps, solver_iterations, tilt_limit_rad, log_rate_hz), with 3 perturbed starts by default."""
 
-    cycles: int = 34
     perturbations: int = 3
-    perturbation_fraction: float = 0.10
-    seed: int = 0
-    substeps: int = 6
-    solver_iterations: int = 100
-    tilt_limit_rad: float = 0.35
-    log_rate_hz: float = 200.0
 
-    def __post_init__(self) -> None:
-        checks = [("cycles", self.cycles >= 2, "≥ 2"),
-                  ("perturbations", 0 <= self.perturbations <= CORNERS, f"in 0..{CORNERS}"),
-                  ("perturbation_fraction", 0.0 < self.perturbation_fraction <= 1.0, "in (0, 1]"),
-                  ("substeps", self.substeps >= 1, "≥ 1"), ("solver_iterations", self.solver_iterations >= 1, "≥ 1"),
-                  ("tilt_limit_rad", 0.0 < self.tilt_limit_rad < math.pi / 2, "in (0, π/2) rad"),
-                  ("log_rate_hz", self.log_rate_hz > 0.0, "> 0 Hz")]
-        for key, ok, rule in checks:
-            if not ok:
-                raise ParamError(f"[simulate_structure_map] {key} = {getattr(self, key)!r}: must be {rule}")
+    TABLE = "simulate_structure_map"
 
 
 def run(params: SimulateStructureMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> StructureMapSimulation:
@@ -60,12 +42,7 @@ def run(params: SimulateStructureMapParams, inputs: Mapping[str, Any], ctx: Stag
     out = inputs["map_structure"]
     T = out.map
     x_ref = field.reference_x
-    control = float(traj.period_s) / x_ref.shape[0]
-    step = control / params.substeps
-    settings = BulletSettings(duration_s=params.cycles * float(traj.period_s), control_period_s=control,
-                              substeps=params.substeps, solver_iterations=params.solver_iterations,
-                              friction_mu=float(traj.friction_mu), tilt_limit_rad=params.tilt_limit_rad,
-                              log_every=max(1, math.ceil(1.0 / (params.log_rate_hz * step) - 1e-9)))
+    settings = bullet_settings(params, traj, field)
     image = T.forward(x_ref)
     starts = initial_states(x_ref, params.perturbations, params.perturbation_fraction, params.seed)
     controller = mapped_field(field, T.inverse)

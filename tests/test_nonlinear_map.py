@@ -25,6 +25,16 @@ from pipeline.robots.model import LEFT, RIGHT, load_robot
 from pipeline.sim import flow
 
 
+
+def central_differences(f, C: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """∂f/∂C by central differences, one column per entry of C (row-major), for f: C → (m,)."""
+    cols = []
+    for k in range(C.size):
+        e = np.zeros(C.size)
+        e[k] = h
+        cols.append((f(C + e.reshape(C.shape)) - f(C - e.reshape(C.shape))) / (2 * h))
+    return np.stack(cols, axis=1)
+
 @pytest.fixture(scope="module")
 def small():
     return load_robot("tapdance_small")
@@ -195,14 +205,7 @@ def test_the_analytic_jacobian_of_the_residual_matches_finite_differences(small,
     C = C0 + 0.01 * rng.normal(0.0, 1.0, C0.shape) * problem.template.x_scale
     res = problem.residuals(C, problem.points, jacobian=True)
     assert res.jacobian.shape == (6 * 8, 15 * 4)
-    num = np.zeros_like(res.jacobian)
-    h = 1e-6
-    for k in range(C.size):
-        e = np.zeros(C.size)
-        e[k] = h
-        plus = problem.residuals(C + e.reshape(C.shape), problem.points).vector
-        minus = problem.residuals(C - e.reshape(C.shape), problem.points).vector
-        num[:, k] = (plus - minus) / (2 * h)
+    num = central_differences(lambda c: problem.residuals(c, problem.points).vector, C)
     assert np.abs(res.jacobian - num).max() <= 1e-5 * np.abs(num).max()
 
 
@@ -289,14 +292,7 @@ def test_the_analytic_jacobian_of_the_guard_and_impact_rows_matches_finite_diffe
     C = C0 + 0.01 * rng.normal(0.0, 1.0, C0.shape) * problem.template.x_scale
     hyb = problem.hybrid_residuals(C, problem.guard, jacobian=True)
     assert hyb.jacobian.shape == (6 * 5, 15 * 4)
-    num = np.zeros_like(hyb.jacobian)
-    h = 1e-6
-    for k in range(C.size):
-        e = np.zeros(C.size)
-        e[k] = h
-        plus = problem.hybrid_residuals(C + e.reshape(C.shape), problem.guard).vector
-        minus = problem.hybrid_residuals(C - e.reshape(C.shape), problem.guard).vector
-        num[:, k] = (plus - minus) / (2 * h)
+    num = central_differences(lambda c: problem.hybrid_residuals(c, problem.guard).vector, C)
     assert np.abs(hyb.jacobian - num).max() <= 1e-6 * np.abs(num).max()
     # the solve's stack: the 8·6 flow rows, then the 5·6 hybrid rows times impact_weight
     stacked = problem.stacked(C, jacobian=True)
@@ -405,14 +401,7 @@ def test_the_analytic_jacobian_of_the_per_stance_guard_and_impact_rows_matches_f
     x_minus, x_plus = problem.guard.x_minus[1], problem.guard.x_plus[1]
     landed = impact_state(large, data, RIGHT, T_R(x_minus))[0]
     assert np.allclose(hyb.impact[1] * problem.template.x_scale, -T_R(-x_plus) - landed, atol=1e-14)
-    num = np.zeros_like(hyb.jacobian)
-    h = 1e-6
-    for k in range(C.size):
-        e = np.zeros(C.size)
-        e[k] = h
-        plus = problem.hybrid_residuals(C + e.reshape(C.shape), problem.guard).vector
-        minus = problem.hybrid_residuals(C - e.reshape(C.shape), problem.guard).vector
-        num[:, k] = (plus - minus) / (2 * h)
+    num = central_differences(lambda c: problem.hybrid_residuals(c, problem.guard).vector, C)
     assert np.abs(hyb.jacobian - num).max() <= 1e-6 * np.abs(num).max()
 
 

@@ -35,10 +35,14 @@ HINGE_LIMIT_RAD = math.pi
 before a run counts as diverged."""
 
 
-def _num(x: float) -> str:
+def exact_number(x: float) -> str:
     """A float as the shortest text that reads back to the same double, so Pinocchio and PyBullet
-    see exactly the dataclass' numbers (the linearisation test compares them to 1e-10)."""
+    see exactly the dataclass' numbers (the linearisation tests compare them to 1e-10). The
+    two-mass generator writes its numbers with it too."""
     return repr(float(x))
+
+
+_num = exact_number
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from pipeline.robots.cartpole_urdf import exact_number as _num
+
 REST_X_M = (0.5, 1.0)
 """Where masses 1 and 2 sit at rest, along world x from the wall [m] (drawing only: the springs'
 natural lengths are these spacings, so the dynamics do not depend on them)."""
@@ -85,11 +87,6 @@ TWO_MASSES: dict[str, TwoMassBody] = {
                                    k2_n_m=10.0, c1_n_s_m=0.2, c2_n_s_m=0.2, travel_limit_m=0.2,
                                    force_limit_n=20.0),
 }
-
-
-def _num(x: float) -> str:
-    """A float as the shortest text that reads back to the same double (exact masses in the file)."""
-    return repr(float(x))
 
 
 def urdf_text(b: TwoMassBody) -> str:
