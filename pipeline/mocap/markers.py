@@ -7,7 +7,8 @@ that is disconnected afterwards, and four points are read off per frame:
 - ``head_top``: the top of the head sphere of the ``neck`` link (centre (0, 0.70, 0), radius 0.41);
 - ``belly``: the ``root`` link's centre of mass (0, 0.28, 0), the pelvis;
 - ``right_toe`` / ``left_toe``: the front-bottom edge of the foot box of each ankle link
-  (box centre (0.18, −0.09, 0), size 0.708 × 0.22 × 0.36, so the edge is at (0.534, −0.20, 0)).
+  (box centre (0.18, −0.09, 0), size 0.708 × 0.22 × 0.36, so the edge is at (0.534, −0.20, 0));
+- ``right_heel`` / ``left_heel`` (``virtual_marker_set`` only): its back-bottom edge (−0.174, −0.20, 0).
 
 Offsets are in the URDF's link frames before ``globalScaling`` (the clip's ``skeleton_scale``).
 """
@@ -22,6 +23,7 @@ import pybullet_data
 
 from pipeline.errors import UnknownNameError
 from pipeline.mocap.importer import MotionClip
+from pipeline.mocap.marker_set import MarkerTrajectories
 from pipeline.mocap.motion import MARKERS
 from pipeline.sim.native_output import native_stdout_silenced
 
@@ -31,6 +33,8 @@ MARKER_LINKS: dict[str, dict[str, tuple[str, tuple[float, float, float]]]] = {
         "belly": ("root", (0.0, 0.28, 0.0)),
         "right_toe": ("right_ankle", (0.18 + 0.708 / 2, -0.09 - 0.22 / 2, 0.0)),
         "left_toe": ("left_ankle", (0.18 + 0.708 / 2, -0.09 - 0.22 / 2, 0.0)),
+        "right_heel": ("right_ankle", (0.18 - 0.708 / 2, -0.09 - 0.22 / 2, 0.0)),
+        "left_heel": ("left_ankle", (0.18 - 0.708 / 2, -0.09 - 0.22 / 2, 0.0)),
     },
 }
 """Skeleton → marker name → (link, offset in the link frame, unscaled URDF units)."""
@@ -39,6 +43,9 @@ FORWARD_AXIS_LOCAL = np.array([1.0, 0.0, 0.0])
 """The humanoid's forward direction in its root frame (the feet point along +x)."""
 MIN_TRAVEL_M = 0.05
 """Below this net root travel over the clip the heading is taken from the root's facing instead."""
+
+VIRTUAL_MARKERS = MARKERS + ("right_heel", "left_heel")
+"""The markers of ``virtual_marker_set``: the two-link model's four, then the heels."""
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -88,14 +95,14 @@ def _rotate(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
-def frame_markers(clip: MotionClip) -> MarkerTrajectory:
-    """Forward kinematics of every frame of ``clip`` to the virtual markers (see ``MarkerTrajectory``)."""
+def _forward_kinematics(clip: MotionClip, names: tuple[str, ...]) -> np.ndarray:
+    """(F, M, 3) the markers ``names`` in the file's frame [m], by PyBullet forward kinematics."""
     try:
         spec = MARKER_LINKS[clip.skeleton]
     except KeyError:
         raise UnknownNameError("marker skeleton", clip.skeleton, tuple(MARKER_LINKS)) from None
     scale = clip.skeleton_scale
-    raw = np.empty((clip.n_frames, len(MARKERS), 3))  # file frame
+    raw = np.empty((clip.n_frames, len(names), 3))  # file frame
     client = pybullet.connect(pybullet.DIRECT)
     try:
         with native_stdout_silenced():
@@ -107,8 +114,8 @@ def frame_markers(clip: MotionClip) -> MarkerTrajectory:
             info = pybullet.getJointInfo(body, j, physicsClientId=client)
             joint_of[info[1].decode()] = j
             link_of[info[12].decode()] = j
-        links = [link_of[spec[m][0]] for m in MARKERS]
-        offsets = [tuple(scale * c for c in spec[m][1]) for m in MARKERS]
+        links = [link_of[spec[m][0]] for m in names]
+        offsets = [tuple(scale * c for c in spec[m][1]) for m in names]
         joints = [joint_of[name] for name in clip.joint_names]
         for k in range(clip.n_frames):
             pybullet.resetBasePositionAndOrientation(body, clip.root_position_m[k].tolist(),
@@ -124,10 +131,31 @@ def frame_markers(clip: MotionClip) -> MarkerTrajectory:
                                                         physicsClientId=client)[0]
     finally:
         pybullet.disconnect(client)
+    return raw
+
+
+def _walk_frame(clip: MotionClip) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R (3, 3) with columns heading, left, up in the file's frame, heading, up)."""
     up = np.zeros(3)
     up[_AXES[clip.up_axis]] = 1.0
     heading = mean_heading(clip)
     left = np.cross(up, heading)
-    positions = raw @ np.stack([heading, left, up], axis=1)  # (F, 4, 3) in (forward, left, up)
+    return np.stack([heading, left, up], axis=1), heading, up
+
+
+def virtual_marker_set(clip: MotionClip, names: tuple[str, ...] = VIRTUAL_MARKERS) -> MarkerTrajectories:
+    """The clip's virtual markers as a ``MarkerTrajectories`` in the walk frame (x forward, y left,
+    z up, floor at z = 0), times at the frames' starts: the same marker layer a recorded file gives."""
+    rot, _, _ = _walk_frame(clip)
+    positions = _forward_kinematics(clip, names) @ rot
+    return MarkerTrajectories(names=tuple(names), positions_m=positions, times_s=clip.frame_t_s,
+                              frame_numbers=np.arange(clip.n_frames), source=clip.source, units="m",
+                              up_axis="z")
+
+
+def frame_markers(clip: MotionClip) -> MarkerTrajectory:
+    """Forward kinematics of every frame of ``clip`` to the virtual markers (see ``MarkerTrajectory``)."""
+    rot, heading, up = _walk_frame(clip)
+    positions = _forward_kinematics(clip, MARKERS) @ rot  # (F, 4, 3) in (forward, left, up)
     toe = positions[:, [MARKERS.index("right_toe"), MARKERS.index("left_toe")], 2]
     return MarkerTrajectory(positions_m=positions, toe_height_m=toe, heading_file=heading, up_file=up)
