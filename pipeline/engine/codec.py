@@ -10,6 +10,13 @@ rebuilds the value exactly (tuples stay tuples; numpy scalars come back as Pytho
 The content hash is the sha256 of the canonical encoding: the meta JSON, then each array in
 sorted key order as its key, dtype, shape and C-contiguous bytes. It does not depend on dict
 insertion order or on the zip container, and it changes with any dtype, shape or value.
+
+The file itself is byte-identical for equal content: members in sorted name order, each stored
+(no compression) with the fixed date ``ZIP_DATE`` and fixed attributes, so two runs that compute
+the same artefact write the same bytes. Reading never trusts the file: any failure of the zip
+reader, the ``.npy`` header parser or the JSON parser — whatever exception it raises — becomes a
+``DecodeError`` that says what was wrong, and an ``.npy`` header is checked against the member's
+size before anything is allocated.
 """
 from __future__ import annotations
 
@@ -82,50 +89,105 @@ def decode(encoded: Encoded, output_type: type) -> Any:
     """
     try:
         doc = json.loads(encoded.meta)
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise DecodeError(f"meta JSON is unreadable: {exc}") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT or "root" not in doc:
         raise DecodeError(f"meta JSON is not format {FORMAT}")
     root = doc["root"]
-    known = _reachable_dataclasses(output_type)
     if dataclasses.is_dataclass(output_type):
         tag = root.get("__dataclass__") if isinstance(root, dict) else None
         if tag != _type_name(output_type):
             raise DecodeError(f"artefact holds {tag or type(root).__name__}, "
                               f"but the stage declares {_type_name(output_type)}")
-    return _decode(root, encoded.arrays, known, "")
+    try:
+        value = _decode(root, encoded.arrays, _reachable_dataclasses(output_type), "")
+    except DecodeError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a constructor or a malformed node, whatever it raises
+        raise DecodeError(f"cannot rebuild the artefact: {type(exc).__name__}: {exc}") from None
+    if isinstance(output_type, type) and not isinstance(value, output_type):
+        raise DecodeError(f"artefact decodes as a {type(value).__qualname__}, "
+                          f"but the stage declares {_type_name(output_type)}")
+    return value
+
+
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+"""The date every zip member carries (the earliest a zip can hold), so equal content → equal bytes."""
+
+
+def _member(name: str) -> zipfile.ZipInfo:
+    info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+    info.compress_type = zipfile.ZIP_STORED
+    info.create_system = 3  # Unix, whatever the platform
+    info.external_attr = 0o644 << 16
+    return info
 
 
 def write(encoded: Encoded, file: IO[bytes]) -> None:
-    """Write the encoding as an npz (uncompressed zip of ``<key>.npy`` members and ``__meta__``)."""
+    """Write the encoding as an npz: an uncompressed zip of ``<key>.npy`` members and ``__meta__``,
+    in sorted member order with fixed dates (byte-identical for equal content)."""
+    members = {key + ".npy": key for key in encoded.arrays}
+    members[META] = None
     with zipfile.ZipFile(file, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
-        for key in sorted(encoded.arrays):
-            with zf.open(key + ".npy", "w", force_zip64=True) as member:
+        for name in sorted(members):
+            key = members[name]
+            if key is None:
+                zf.writestr(_member(name), encoded.meta.encode())
+                continue
+            with zf.open(_member(name), "w", force_zip64=True) as member:
                 np.lib.format.write_array(member, np.asanyarray(encoded.arrays[key]), allow_pickle=False)
-        zf.writestr(META, encoded.meta.encode())
 
 
 def read(file: IO[bytes] | str) -> Encoded:
-    """Read an npz written by ``write``; zip CRC errors and malformed members raise ``DecodeError``."""
+    """Read an npz written by ``write``. Any malformed content raises ``DecodeError`` with the reason
+    (a missing file raises ``FileNotFoundError``)."""
     arrays: dict[str, np.ndarray] = {}
     meta = None
     try:
         with zipfile.ZipFile(file, "r") as zf:
-            for name in zf.namelist():
-                with zf.open(name) as member:
+            for info in zf.infolist():
+                name = info.filename
+                with zf.open(info) as member:
                     if name == META:
                         meta = member.read().decode()
                     elif name.endswith(".npy"):
-                        arrays[name[:-4]] = np.lib.format.read_array(member, allow_pickle=False)
+                        arrays[name[:-4]] = _read_npy(member, info)
                     else:
                         raise DecodeError(f"unexpected member {name!r}")
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError, UnicodeDecodeError) as exc:
-        if isinstance(exc, DecodeError):
-            raise
+    except DecodeError:
+        raise
+    except FileNotFoundError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - zip, npy and text readers raise many kinds on bad bytes
         raise DecodeError(f"unreadable npz: {type(exc).__name__}: {exc}") from None
     if meta is None:
         raise DecodeError(f"no {META} member")
     return Encoded(arrays=arrays, meta=meta)
+
+
+def _read_npy(member: IO[bytes], info: zipfile.ZipInfo) -> np.ndarray:
+    """One ``.npy`` member; its header must describe exactly the bytes the member holds."""
+    version = np.lib.format.read_magic(member)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(member)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(member)
+    else:
+        raise DecodeError(f"member {info.filename!r}: .npy version {version} is not written here")
+    if dtype.hasobject:
+        raise DecodeError(f"member {info.filename!r}: dtype {dtype} holds Python objects")
+    header = member.tell()
+    count = 1
+    for n in shape:
+        count *= int(n)
+    if count * dtype.itemsize != info.file_size - header:
+        raise DecodeError(f"member {info.filename!r}: header says {shape} of {dtype} "
+                          f"({count * dtype.itemsize} bytes), the member holds {info.file_size - header}")
+    data = member.read(count * dtype.itemsize)
+    if len(data) != count * dtype.itemsize:
+        raise DecodeError(f"member {info.filename!r} is truncated")
+    array = np.frombuffer(data, dtype=dtype)
+    return (array.reshape(shape[::-1]).T if fortran else array.reshape(shape)).copy()
 
 
 # --- encoding -----------------------------------------------------------------------------------
