@@ -11,8 +11,9 @@ import pytest
 
 from pipeline.errors import UnknownNameError
 from pipeline.robots.cartpole_urdf import CART_POLES, CartPoleBody
-from pipeline.robots.registry import (ASSETS_DIR, body, generated_urdf, robot_kind, robot_kinds,
-                                      robot_names, urdf_path, write_assets)
+from pipeline.robots.registry import (ASSETS_DIR, body, description, family_names, generated_names,
+                                      generated_urdf, robot_kind, robot_kinds, robot_names, urdf_path,
+                                      write_assets)
 from pipeline.robots.tapdance_urdf import BODIES, TapDanceBody
 from pipeline.robots.two_mass_urdf import TWO_MASSES, TwoMassBody
 
@@ -32,7 +33,8 @@ PYBULLET_LINKS = ("base_x", "base_z", "leg", "head", "right_foot", "left_foot")
 
 
 def _params(paths=None) -> list:
-    return [pytest.param(path, id=path.stem) for path in (URDFS if paths is None else paths)]
+    generated = [p for p in URDFS if p.stem in generated_names()]
+    return [pytest.param(path, id=path.stem) for path in (generated if paths is None else paths)]
 
 
 @pytest.fixture(scope="module")
@@ -42,28 +44,25 @@ def bullet():
     p.disconnect(client)
 
 
-def test_every_shipped_urdf_belongs_to_a_body_and_every_body_has_one():
-    assert len(URDFS) == 7
-    assert tuple(path.stem for path in URDFS) == robot_names()
-    assert len(TAPDANCE_URDFS) == 4
-    assert tuple(path.stem for path in TAPDANCE_URDFS) == tuple(sorted(BODIES)) == robot_names("tapdance")
+def test_every_urdf_has_a_description_and_the_registry_finds_each_robot_by_it():
+    descriptions = sorted(ASSETS_DIR.glob("*.toml"))
+    assert [p.stem for p in descriptions] == [p.stem for p in URDFS] == list(robot_names())
+    for name in robot_names():
+        assert description(name).urdf == urdf_path(name) == ASSETS_DIR / f"{name}.urdf"
+
+
+def test_each_generated_robot_has_its_kind_and_its_kinds_parameters():
+    assert robot_kinds() == ("tapdance", "cartpole", "two_mass")
+    assert robot_names("tapdance") == tuple(sorted(BODIES))
     assert robot_names("cartpole") == ("cartpole_large", "cartpole_small") == tuple(sorted(CART_POLES))
     assert robot_names("two_mass") == ("two_mass_spring",) == tuple(TWO_MASSES)
-
-
-def test_the_registry_gives_each_robot_its_kind_and_its_kinds_parameters():
-    assert robot_kinds() == ("tapdance", "cartpole", "two_mass")
-    kinds = {name: robot_kind(name) for name in robot_names()}
-    assert kinds == {"cartpole_large": "cartpole", "cartpole_small": "cartpole",
-                     "human_2link": "tapdance", "tapdance_large": "tapdance",
-                     "tapdance_large_heavy": "tapdance", "tapdance_small": "tapdance",
-                     "two_mass_spring": "two_mass"}
     classes = {"tapdance": TapDanceBody, "cartpole": CartPoleBody, "two_mass": TwoMassBody}
-    for name, kind in kinds.items():
+    for name in generated_names():
+        kind = robot_kind(name)
         assert isinstance(body(name), classes[kind]) and body(name).name == name
-        assert urdf_path(name) == ASSETS_DIR / f"{name}.urdf"
+    assert family_names("legged") == tuple(sorted(BODIES))
     valid = ", ".join(robot_names())
-    for lookup in (body, robot_kind, urdf_path, generated_urdf):
+    for lookup in (urdf_path, description):
         with pytest.raises(UnknownNameError, match=f"unknown robot 'nope'; valid choices: {valid}$"):
             lookup("nope")
     with pytest.raises(UnknownNameError, match="unknown robot kind 'biped'; valid choices: "
@@ -73,9 +72,11 @@ def test_the_registry_gives_each_robot_its_kind_and_its_kinds_parameters():
 
 def test_write_assets_writes_every_generators_output(tmp_path):
     written = write_assets(tmp_path)
-    assert tuple(path.name for path in written) == tuple(f"{n}.urdf" for n in robot_names())
+    assert sorted(path.name for path in written) == sorted(
+        f"{n}{suffix}" for n in generated_names() for suffix in (".urdf", ".toml"))
     for path in written:
-        assert path.read_bytes() == (ASSETS_DIR / path.name).read_bytes()
+        assert path.read_bytes() == (ASSETS_DIR / path.name).read_bytes(), \
+            f"{path.name} is stale: regenerate with python -m pipeline.robots.registry"
 
 
 @pytest.mark.parametrize("path", _params())
