@@ -1,6 +1,6 @@
 """Claims about the robot files in assets/robots: they are their generators' output, both physics
 engines read the same masses and lengths from them, and the tap-dance bodies carry the thesis'
-tables. Each robot has a kind ("tapdance", "cartpole", "two_mass") and each kind one generator."""
+tables. Each robot has a kind ("tapdance", "cartpole", "two_mass", "biped") and each kind one generator."""
 from __future__ import annotations
 
 
@@ -10,6 +10,7 @@ import pybullet as p
 import pytest
 
 from pipeline.errors import UnknownNameError
+from pipeline.robots.biped7_urdf import BIPEDS, Biped7Body
 from pipeline.robots.cartpole_urdf import CART_POLES, CartPoleBody
 from pipeline.robots.registry import (ASSETS_DIR, body, description, family_names, generated_names,
                                       generated_urdf, robot_kind, robot_kinds, robot_names, urdf_path,
@@ -52,22 +53,24 @@ def test_every_urdf_has_a_description_and_the_registry_finds_each_robot_by_it():
 
 
 def test_each_generated_robot_has_its_kind_and_its_kinds_parameters():
-    assert robot_kinds() == ("tapdance", "cartpole", "two_mass")
+    assert robot_kinds() == ("tapdance", "cartpole", "two_mass", "biped")
     assert robot_names("tapdance") == tuple(sorted(BODIES))
     assert robot_names("cartpole") == ("cartpole_large", "cartpole_small") == tuple(sorted(CART_POLES))
     assert robot_names("two_mass") == ("two_mass_spring",) == tuple(TWO_MASSES)
-    classes = {"tapdance": TapDanceBody, "cartpole": CartPoleBody, "two_mass": TwoMassBody}
+    assert robot_names("biped") == ("biped7",) == tuple(BIPEDS)
+    classes = {"tapdance": TapDanceBody, "cartpole": CartPoleBody, "two_mass": TwoMassBody,
+               "biped": Biped7Body}
     for name in generated_names():
         kind = robot_kind(name)
         assert isinstance(body(name), classes[kind]) and body(name).name == name
-    assert family_names("legged") == tuple(sorted(BODIES))
+    assert family_names("legged") == tuple(sorted([*BODIES, "biped7"]))
     valid = ", ".join(robot_names())
     for lookup in (urdf_path, description):
         with pytest.raises(UnknownNameError, match=f"unknown robot 'nope'; valid choices: {valid}$"):
             lookup("nope")
-    with pytest.raises(UnknownNameError, match="unknown robot kind 'biped'; valid choices: "
-                                               "cartpole, tapdance, two_mass$"):
-        robot_names("biped")
+    with pytest.raises(UnknownNameError, match="unknown robot kind 'hexapod'; valid choices: "
+                                               "biped, cartpole, tapdance, two_mass$"):
+        robot_names("hexapod")
 
 
 def test_write_assets_writes_every_generators_output(tmp_path):

@@ -11,6 +11,7 @@ and lengths), which writes both files:
     "tapdance"  the planar two-link pivot bodies (``tapdance_urdf``; the human two-link model too)
     "cartpole"  the cart–inverted pendulums of thesis appendix A.1–A.5 (``cartpole_urdf``)
     "two_mass"  the two-mass spring–damper chain of appendix A.6–A.10 (``two_mass_urdf``)
+    "biped"     the planar 7-link biped of thesis §5.4 (``biped7_urdf``)
 
 ``python -m pipeline.robots.registry`` rewrites the generated files in ``assets/robots`` (run it
 after changing a body; ``tests/test_assets.py`` fails until then).
@@ -22,7 +23,8 @@ from pathlib import Path
 from typing import Callable, Union
 
 from pipeline.errors import UnknownNameError
-from pipeline.robots import cartpole_urdf, tapdance_urdf, two_mass_urdf
+from pipeline.robots import biped7_urdf, cartpole_urdf, tapdance_urdf, two_mass_urdf
+from pipeline.robots.biped7_urdf import BIPEDS, Biped7Body
 from pipeline.robots.cartpole_urdf import CART_POLES, CartPoleBody
 from pipeline.robots.description import RobotDescription, read_description
 from pipeline.robots.tapdance_urdf import BODIES, TapDanceBody
@@ -31,13 +33,14 @@ from pipeline.robots.two_mass_urdf import TWO_MASSES, TwoMassBody
 ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets" / "robots"
 ROBOTS_DIR_ENV = "PIPELINE_ROBOTS_DIR"
 
-Body = Union[TapDanceBody, CartPoleBody, TwoMassBody]
+Body = Union[TapDanceBody, CartPoleBody, TwoMassBody, Biped7Body]
 """The parameters of a generated robot (which kind: ``robot_kind``)."""
 
 _KINDS: dict[str, tuple[dict, Callable[..., str], Callable[..., str]]] = {
     "tapdance": (BODIES, tapdance_urdf.urdf_text, tapdance_urdf.description_text),
     "cartpole": (CART_POLES, cartpole_urdf.urdf_text, cartpole_urdf.description_text),
     "two_mass": (TWO_MASSES, two_mass_urdf.urdf_text, two_mass_urdf.description_text),
+    "biped": (BIPEDS, biped7_urdf.urdf_text, biped7_urdf.description_text),
 }
 """kind → (its bodies by name, its URDF generator, its description generator)."""
 
@@ -69,7 +72,7 @@ def _described() -> dict[str, Path]:
 
 
 def robot_kinds() -> tuple[str, ...]:
-    """The kinds of generated robot this project ships: "tapdance", "cartpole", "two_mass"."""
+    """The kinds of generated robot this project ships: "tapdance", "cartpole", "two_mass", "biped"."""
     return tuple(_KINDS)
 
 
