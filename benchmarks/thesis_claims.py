@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from pipeline.engine.runner import reports_root, run
+from pipeline.experiment import load_experiment
 from pipeline.report.claims import compare_small_and_large, motion_figures, single_robot_claims
 
 METHODS = ("sqp", "thesis-ch4", "thesis-ch5", "thesis-ch6")
@@ -47,7 +48,7 @@ def main() -> None:
     for method in METHODS:
         trajs = {}
         for robot in ("small", "large-heavy"):
-            result = run(experiment(robot, method), until=until)
+            result = run(load_experiment(experiment(robot, method)), until=until)
             traj = result.output("optimise").optimised
             trajs[robot] = traj
             f = motion_figures(traj)

@@ -1,5 +1,9 @@
 """The ``pipeline`` command: run, status, clean, list.
 
+The command is the application: it loads an experiment with its stage chain (the registry
+``stages.PIPELINES``, through ``pipeline.experiment``) and hands both to the engine, which knows
+no stages of its own.
+
 Every ``PipelineError`` ends the command with its message in red on stderr and exit code 2
 (a ``StageFailure``: exit code 1, after the runner has printed its details); never a traceback.
 """
@@ -46,18 +50,22 @@ def run_command(
 ) -> None:
     """Bring an experiment's artefacts up to date, recomputing only stale stages."""
     from pipeline.engine import runner
+    from pipeline.experiment import load_experiment
 
     with _reported():
-        runner.run(experiment, until=until, force=tuple(force), console=console)
+        exp = load_experiment(experiment)
+        runner.run(exp, until=until, force=tuple(force), stages=exp.stages, console=console)
 
 
 @app.command("status")
 def status_command(experiment: str = typer.Argument(..., help="experiment name or path")) -> None:
     """Each stage: fresh or stale, and why."""
     from pipeline.engine import runner
+    from pipeline.experiment import load_experiment
 
     with _reported():
-        statuses = runner.status(experiment)
+        exp = load_experiment(experiment)
+        statuses = runner.status(exp, exp.stages)
     table = Table(title=f"status of {experiment}", header_style="bold")
     table.add_column("stage")
     table.add_column("state")
@@ -72,22 +80,25 @@ def status_command(experiment: str = typer.Argument(..., help="experiment name o
 
 @app.command("clean")
 def clean_command(everything: bool = typer.Option(False, "--all", help="wipe the whole cache")) -> None:
-    """Remove leftovers of interrupted writes and unreferenced artefacts (``--all``: everything)."""
+    """Remove leftovers of interrupted writes and unreferenced artefacts (``--all``: everything).
+    Waits for running runs of the same cache to finish first."""
+    from pipeline.engine import runner
     from pipeline.engine.store import ArtefactStore
 
     with _reported():
         store = ArtefactStore()
-        report = store.clean(everything=everything)
+        report = store.clean(everything=everything,
+                             waiting=lambda: console.print("waiting for running pipeline runs to finish…"))
+        report_temps = runner.clean_reports(store=store)
     console.print(f"removed {report.temp_files} temp files, {report.objects} artefacts, "
                   f"{report.index_entries} index entries ({report.bytes_freed / 1e6:.1f} MB) "
-                  f"from {store.root}", highlight=False)
+                  f"from {store.root}; {report_temps} report temp files", highlight=False)
 
 
 @app.command("list")
 def list_command() -> None:
     """The experiments (with descriptions) and the stages."""
-    from pipeline.engine import runner
-    from pipeline.experiment import list_experiments, load_experiment
+    from pipeline.experiment import list_experiments, load_experiment, pipeline_names, registry
 
     with _reported():
         exps = Table(title="experiments", header_style="bold")
@@ -103,12 +114,12 @@ def list_command() -> None:
                 desc, chain = f"[red]invalid: {escape(str(exc))}[/]", "?"
             exps.add_row(name, chain, desc)
         console.print(exps)
-        for chain in runner.pipeline_names():
+        for chain in pipeline_names():
             st = Table(title=f"pipeline {chain}: stages, in order", header_style="bold")
             st.add_column("stage")
             st.add_column("version")
             st.add_column("inputs")
-            for s in runner.registry(chain):
+            for s in registry(chain):
                 st.add_row(s.name + (" (sink)" if s.sink else ""), str(s.version), ", ".join(s.inputs) or "—")
             console.print(st)
 

@@ -7,22 +7,51 @@ arrays are replaced, not concatenated) and one table per stage of its pipeline (
 ``[optimise.solver]`` for nested params).
 A missing table means that stage's defaults. Every key is checked against the params dataclass's
 field annotations; errors name the file, the table and the key.
+
+The stage chains are the application's registry, ``stages.PIPELINES`` (``pipelines()``), read
+here lazily so that ``stages`` may import this module; the engine never reads it: a loaded
+``Experiment`` carries its stages, and the caller hands them to the runner.
 """
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import tomllib
 import types
 import typing
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 from pipeline.engine.stage import Stage
-from pipeline.errors import ParamError, UnknownNameError
+from pipeline.errors import ParamError, PipelineError, UnknownNameError
 
 TOP_LEVEL_KEYS = ("description", "extends", "pipeline")
 DEFAULT_PIPELINE = "tapdance"
+REGISTRY_MODULE = "stages"
+"""The module whose ``PIPELINES`` (chain name → stages) is the application's registry."""
+
+
+def pipelines() -> Mapping[str, tuple[Stage, ...]]:
+    """The application's stage chains, ``stages.PIPELINES``."""
+    try:
+        return importlib.import_module(REGISTRY_MODULE).PIPELINES
+    except (ImportError, AttributeError) as exc:
+        raise PipelineError(f"the stage registry {REGISTRY_MODULE}.PIPELINES cannot be loaded: {exc}") from None
+
+
+def registry(pipeline: str | None = None) -> tuple[Stage, ...]:
+    """The stages of chain ``pipeline`` (default ``DEFAULT_PIPELINE``)."""
+    table = pipelines()
+    name = DEFAULT_PIPELINE if pipeline is None else pipeline
+    if name not in table:
+        raise UnknownNameError("pipeline", name, list(table))
+    return tuple(table[name])
+
+
+def pipeline_names() -> tuple[str, ...]:
+    """The names of the stage chains experiments can choose (``pipeline = "…"``)."""
+    return tuple(pipelines())
 
 
 def experiments_dir() -> Path:
@@ -41,6 +70,7 @@ class Experiment:
         params: stage name → that stage's validated params instance (defaults where no table).
         extends: the chain of experiments it inherits from, nearest first.
         pipeline: the name of the stage chain that runs it (``stages.PIPELINES``).
+        stages: the stages that validated the params and run it (what the runner is handed).
     """
 
     name: str
@@ -49,6 +79,7 @@ class Experiment:
     params: dict
     extends: tuple = ()
     pipeline: str = DEFAULT_PIPELINE
+    stages: tuple = field(default=(), repr=False, compare=False)
 
 
 def list_experiments(directory: Path | None = None) -> tuple[str, ...]:
@@ -61,7 +92,7 @@ def load_experiment(name_or_path: str | Path, stages: Sequence[Stage] | None = N
                     directory: Path | None = None) -> Experiment:
     """Load and validate an experiment by name (in ``directory``) or by path to a ``.toml`` file.
 
-    Without ``stages`` the experiment's own ``pipeline`` key picks them (``runner.registry``).
+    Without ``stages`` the experiment's own ``pipeline`` key picks them (``registry``).
     Raises ``UnknownNameError`` for an unknown experiment (listing the available ones) and
     ``ParamError`` naming file, table and key for anything that does not fit the stages' params
     (an unknown pipeline included).
@@ -78,7 +109,7 @@ def load_experiment(name_or_path: str | Path, stages: Sequence[Stage] | None = N
         table = merged.get(stage.name, {})
         params[stage.name] = _build(stage.params, table, path, stage.name, chain)
     return Experiment(name=path.stem, description=description, path=path, params=params,
-                      extends=tuple(p.stem for p in chain[1:]), pipeline=pipeline)
+                      extends=tuple(p.stem for p in chain[1:]), pipeline=pipeline, stages=stages)
 
 
 def pipeline_of(path: Path) -> str:
@@ -108,8 +139,6 @@ def pipeline_of(path: Path) -> str:
 
 
 def _default_stages(pipeline: str, path: Path) -> tuple[Stage, ...]:
-    from pipeline.engine.runner import pipeline_names, registry
-
     try:
         return registry(pipeline)
     except UnknownNameError:

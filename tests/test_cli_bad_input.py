@@ -40,10 +40,11 @@ def pipeline(env: dict, *args: str) -> subprocess.CompletedProcess:
 
 
 def cache_snapshot(env: dict) -> dict[str, str]:
-    """Every file under the cache root → its sha256."""
+    """Every file of the cache's content (objects and index) → its sha256. The empty lock files
+    under ``locks/`` are coordination, not content, and are left out."""
     root = Path(env["PIPELINE_CACHE_DIR"])
     return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+            for p in sorted(root.rglob("*")) if p.is_file() and p.relative_to(root).parts[0] != "locks"}
 
 
 @pytest.fixture(scope="module")

@@ -202,9 +202,10 @@ def test_a_corrupted_artefact_is_detected_reported_and_recomputed(cache):
     path.write_bytes(bytes(data))
 
     exp = experiment(**{"import": ImportParams(n=1000)})
-    assert reasons(exp)["optimise"] == ("artefact corrupt",)
+    why = f"artefact corrupt: artefact {artefact[:12]} is unreadable: BadZipFile: Bad CRC-32 for file 'x.npy'"
+    assert reasons(exp)["optimise"] == (why,)
     counts, text, result = go(exp)
-    assert f"artefact {artefact[:12]} for stage optimise is corrupt: dropped, recomputing" in text
+    assert f"warning: stage optimise: {why}: dropped, recomputing" in text
     assert counts == {"import": 0, "optimise": 1, "clip": 0, "report": 0}
     assert result.artefacts["optimise"] == artefact  # recomputed to the same content
     cache.verify(artefact)
@@ -334,7 +335,7 @@ def test_clean_removes_unreferenced_objects_and_all_wipes(cache):
     assert (report.temp_files, report.objects, report.index_entries) == (0, 1, 0)
     assert not cache.has_object(orphan) and len(cache.entries()) == 4
     report = cache.clean(everything=True)
-    assert report.objects == 4 and not cache.root.exists()
+    assert report.objects == 4 and not cache.objects.exists() and not cache.index.exists()
     assert go(experiment())[0] == ALL
 
 
@@ -346,7 +347,7 @@ def test_cli_exit_codes_and_messages(cache, tmp_path, monkeypatch):
     (tmp_path / "exps").mkdir()
     (tmp_path / "exps" / "toy.toml").write_text('description = "a toy"\n[optimise]\nfail = "stage-failure"\n')
     monkeypatch.setattr(experiment_module, "experiments_dir", lambda: tmp_path / "exps")
-    monkeypatch.setattr(runner, "registry", lambda pipeline=None: TOY)
+    monkeypatch.setattr(experiment_module, "pipelines", lambda: {"tapdance": TOY})
     cli_runner = CliRunner()
 
     r = cli_runner.invoke(cli.app, ["run", "nope"])

@@ -172,11 +172,10 @@ def test_a_path_loads_directly(tmp_path):
 
 def test_the_pipeline_key_picks_the_stage_chain_and_is_inherited(tmp_path, monkeypatch):
     """``pipeline = "…"`` chooses which stages validate and run the file; a child inherits it."""
-    from pipeline.engine import runner
+    from pipeline import experiment
 
     chains = {"tapdance": STAGES, "other": STAGES[:1]}
-    monkeypatch.setattr(runner, "registry", lambda pipeline=None: chains[pipeline or "tapdance"])
-    monkeypatch.setattr(runner, "pipeline_names", lambda: tuple(chains))
+    monkeypatch.setattr(experiment, "pipelines", lambda: chains)
     _write(tmp_path, "base", 'pipeline = "other"\n[import]\nsamples = 4\n')
     _write(tmp_path, "child", 'extends = "base"\n[import]\nsamples = 5\n')
     child = load_experiment("child", directory=tmp_path)
@@ -190,7 +189,7 @@ def test_the_pipeline_key_picks_the_stage_chain_and_is_inherited(tmp_path, monke
 
 
 def test_an_unknown_pipeline_names_the_file_and_lists_the_chains(tmp_path):
-    from pipeline.engine.runner import pipeline_names
+    from pipeline.experiment import pipeline_names
 
     path = _write(tmp_path, "bad", 'pipeline = "tap-dance"\n')
     with pytest.raises(ParamError) as info:

@@ -16,6 +16,7 @@ from scipy.integrate import solve_ivp
 
 from pipeline.engine.runner import run
 from pipeline.errors import ParamError, StageFailure
+from pipeline.experiment import load_experiment
 from pipeline.field.attractor import AttractorField
 from pipeline.field.polynomial import monomial_exponents
 from pipeline.linear.cycle import linear_cycle
@@ -120,7 +121,7 @@ def test_oscillation_figures_count_cycles_and_measure_the_distance_to_the_orbit_
 def test_the_quick_experiment_runs_end_to_end_and_passes_its_validation(tmp_path, monkeypatch):
     monkeypatch.setenv("PIPELINE_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setenv("PIPELINE_REPORTS_DIR", str(tmp_path / "reports"))
-    result = run("pendulum-small-to-large-quick")
+    result = run(load_experiment("pendulum-small-to-large-quick"))
     assert len(result.recomputed) == 6
     out = tmp_path / "reports" / "pendulum-small-to-large-quick"
     doc = json.loads((out / "validation.json").read_text())
@@ -134,7 +135,7 @@ def test_the_quick_experiment_runs_end_to_end_and_passes_its_validation(tmp_path
     for name in ("report.md", "validation.xml", "run.rrd", "figures/fig3_3_source_motion.png",
                  "figures/fig3_4_target_motion.png"):
         assert (out / name).stat().st_size > 0, name
-    assert run("pendulum-small-to-large-quick").recomputed == ()
+    assert run(load_experiment("pendulum-small-to-large-quick")).recomputed == ()
     rerun = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
     if rerun:  # the recording is valid and holds the documented entities
         rrd = str(out / "run.rrd")

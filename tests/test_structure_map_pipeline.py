@@ -22,8 +22,8 @@ def result(tmp_path_factory):
     mp.setenv("PIPELINE_CACHE_DIR", str(root / "cache"))
     mp.setenv("PIPELINE_REPORTS_DIR", str(root / "reports"))
     try:
-        first = run(EXPERIMENT)
-        again = run(EXPERIMENT)
+        first = run(load_experiment(EXPERIMENT))
+        again = run(load_experiment(EXPERIMENT))
         doc = json.loads((root / "reports" / EXPERIMENT / "validation.json").read_text())
         report = (root / "reports" / EXPERIMENT / "report.md").read_text()
         yield first, again, doc, report, root / "reports" / EXPERIMENT

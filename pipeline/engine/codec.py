@@ -159,7 +159,7 @@ def read(file: IO[bytes] | str) -> Encoded:
     except FileNotFoundError:
         raise
     except Exception as exc:  # noqa: BLE001 - zip, npy and text readers raise many kinds on bad bytes
-        raise DecodeError(f"unreadable npz: {type(exc).__name__}: {exc}") from None
+        raise DecodeError(f"{type(exc).__name__}: {exc}") from None
     if meta is None:
         raise DecodeError(f"no {META} member")
     return Encoded(arrays=arrays, meta=meta)

@@ -1,6 +1,13 @@
-"""What a stage is: a plain function from typed inputs and frozen, validated params to a typed output."""
+"""What a stage is: a plain function from typed inputs and frozen, validated params to a typed output.
+
+The engine knows stages only through this type: whoever runs it (the ``pipeline`` command, a test)
+hands it the list.
+"""
 from __future__ import annotations
 
+import functools
+import inspect
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, ContextManager, Mapping, Protocol
@@ -17,7 +24,9 @@ class StageContext(Protocol):
     """What the engine gives a running stage. The stage does no caching, printing or timing itself."""
 
     experiment: str
-    report_dir: Path  # reports/<experiment>/, created by the engine; only sink stages write here
+    report_dir: Path  # reports/<experiment>/, created by the engine; only sink stages write here.
+    # A sink writes each file atomically through a temp file whose name starts with "." (the
+    # engine removes such leftovers of a killed run before the next sink run, and ``clean`` does).
 
     def progress(self, description: str, total: int | None) -> ContextManager[Progress]:
         """A progress bar for a long loop (optimiser iterations, rollouts, simulation)."""
@@ -45,6 +54,11 @@ class Stage:
         files: ``files(params) -> {name: path}`` — data files the stage reads besides its inputs
             (a robot's URDF, a motion clip); their content hashes are part of the cache key, so
             editing one reruns the stage ("file <name> changed").
+        input_types: (input name, type ``run`` expects) pairs, when known (``from_function`` fills
+            them from the annotations); the engine checks each against the upstream stage's output.
+
+    The source code of the stage (``pipeline.engine.source``) is part of its cache key too:
+    ``version`` is a label for humans, not the only guard against stale results.
     """
 
     name: str
@@ -55,6 +69,35 @@ class Stage:
     run: Callable[[Any, Mapping[str, Any], StageContext], Any]
     sink: bool = False
     files: Callable[[Any], Mapping[str, Path]] | None = None
+    input_types: tuple = ()
+
+    @classmethod
+    def from_function(cls, function: Callable, *, name: str, version: int, params: type, output: type,
+                      sink: bool = False, files: Callable[[Any], Mapping[str, Path]] | None = None) -> "Stage":
+        """A stage whose inputs are the keyword-only parameters of ``function(params, ctx, *, …)``.
+
+        Each keyword-only parameter names an upstream stage (a trailing ``_`` is dropped, so
+        ``import_`` takes stage ``import``) and its annotation is the type it expects::
+
+            def run(params: ReduceParams, ctx: StageContext, *, import_: HumanMotion) -> MotionBasis:
+        """
+        signature = inspect.signature(function)
+        plain = [p for p in signature.parameters.values() if p.kind is not inspect.Parameter.KEYWORD_ONLY]
+        if len(plain) != 2 or any(p.kind not in (inspect.Parameter.POSITIONAL_ONLY,
+                                                 inspect.Parameter.POSITIONAL_OR_KEYWORD) for p in plain):
+            raise TypeError(f"stage {name}: {function.__qualname__} must take (params, ctx, *, <inputs>), "
+                            f"not {signature}")
+        hints = typing.get_type_hints(function)
+        keyword = [p.name for p in signature.parameters.values() if p.kind is inspect.Parameter.KEYWORD_ONLY]
+        names = {p: p[:-1] if p.endswith("_") else p for p in keyword}
+
+        @functools.wraps(function)
+        def run(stage_params: Any, inputs: Mapping[str, Any], ctx: StageContext) -> Any:
+            return function(stage_params, ctx, **{p: inputs[n] for p, n in names.items()})
+
+        return cls(name=name, version=version, params=params, inputs=tuple(names.values()), output=output,
+                   run=run, sink=sink, files=files,
+                   input_types=tuple((n, hints.get(p, Any)) for p, n in names.items()))
 
 
 @dataclass(frozen=True)

@@ -4,9 +4,11 @@ earlier run left behind, and return the manifest of every file (name → sha256)
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 from typing import Callable, Sequence
 
+from pipeline.engine.atomic import fsync_file, replace
 from pipeline.engine.hashing import file_sha256
 from pipeline.engine.stage import FileManifest
 from pipeline.report.criteria import Criterion, all_gating_passed
@@ -30,8 +32,9 @@ def log_verdict(stage: str, criteria: Sequence[Criterion], log: Callable[[str], 
 def publish(out: Path, experiment: str, created: str, criteria: Sequence[Criterion],
             figure_list: Sequence[tuple[str, str]], key_figures: dict,
             write_recording: Callable[[Path], object], write_markdown: Callable[[Path], object]) -> FileManifest:
-    """Write validation.json/.xml, run.rrd (through a temp file) and report.md into ``out``; remove
-    PNGs in ``out/figures`` that are not in ``figure_list``; return the manifest."""
+    """Write validation.json/.xml, run.rrd (through a temp file of its own) and report.md into
+    ``out``; remove PNGs in ``out/figures`` that are not in ``figure_list``; return the manifest.
+    Every file is written atomically through a temp name starting with ``.``."""
     out = Path(out)
     produced = {name for name, _ in figure_list}
     for stale in (out / FIGURES_DIR).glob("*.png"):
@@ -39,9 +42,22 @@ def publish(out: Path, experiment: str, created: str, criteria: Sequence[Criteri
             stale.unlink()
     write_validation_json(out / "validation.json", experiment, criteria, key_figures, created)
     write_validation_xml(out / "validation.xml", experiment, criteria)
-    tmp = out / ".run.rrd.tmp"
-    write_recording(tmp)
-    os.replace(tmp, out / "run.rrd")
+    write_recording_atomically(out / "run.rrd", write_recording)
     write_markdown(out / "report.md")
     names = list(REPORT_FILES) + [f"{FIGURES_DIR}/{name}" for name, _ in figure_list]
     return FileManifest(files={name: file_sha256(out / name) for name in names})
+
+
+def write_recording_atomically(path: Path, write_recording: Callable[[Path], object]) -> None:
+    """Let ``write_recording`` write a unique temp file ``.<name>.<random>.tmp`` beside ``path``,
+    fsync it and rename it onto ``path`` (two writers never share a temp name)."""
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = Path(name)
+    os.close(fd)
+    try:
+        write_recording(tmp)
+        tmp.chmod(0o644)
+        fsync_file(tmp)
+        replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

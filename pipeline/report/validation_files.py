@@ -67,8 +67,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import xml.etree.ElementTree as ET
 from datetime import datetime, timezone
 from pathlib import Path
@@ -76,6 +74,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from pipeline.engine.atomic import write_bytes_atomically
 from pipeline.field.attractor import FieldOutput
 from pipeline.mocap.motion import HumanMotion
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
@@ -189,17 +188,8 @@ def validation_document(experiment: str, criteria: Sequence[Criterion], figures:
 
 
 def atomic_write(path: Path, data: bytes) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)  # mkstemp makes it owner-only; reports are for everyone to read
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``data`` to ``path`` atomically through a temp file ``.<name>.<random>.tmp`` beside it."""
+    write_bytes_atomically(Path(path), data)
 
 
 def write_validation_json(path: Path, experiment: str, criteria: Sequence[Criterion], figures: dict,
