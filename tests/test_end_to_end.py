@@ -176,12 +176,13 @@ def test_the_junit_file_has_one_testcase_per_criterion(report_dir, validation):
     cases = root.findall("./testsuite/testcase")
     assert [c.get("name") for c in cases] == [c["id"] for c in criteria]
     assert int(root.get("tests")) == len(criteria)
-    assert int(root.get("failures")) == sum(not c["passed"] for c in criteria)
+    assert int(root.get("failures")) == sum(c["gating"] and not c["passed"] for c in criteria)
     for case, c in zip(cases, criteria):
         failure = case.find("failure")
-        assert (failure is None) == c["passed"], c["id"]
+        assert (failure is None) == (c["passed"] or not c["gating"]), c["id"]
         if failure is not None:
-            assert failure.get("type") == ("gating" if c["gating"] else "informational")
+            assert failure.get("type") == "gating"
+        assert (case.find("skipped") is not None) == (not c["passed"] and not c["gating"]), c["id"]
         assert case.get("classname") == f"{EXPERIMENT}.{c['group']}"
     suites = {s.get("name"): s for s in root.findall("testsuite")}
     assert set(suites) == {c["group"] for c in criteria}

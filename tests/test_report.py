@@ -317,7 +317,7 @@ def test_junit_has_one_testcase_per_criterion_and_one_suite_per_group(failing_re
     for s in suites:
         members = [e for e in doc["criteria"] if e["group"] == s.get("name")]
         assert int(s.get("tests")) == len(s.findall("testcase")) == len(members)
-        assert int(s.get("failures")) == sum(not e["passed"] for e in members)
+        assert int(s.get("failures")) == sum(e["gating"] and not e["passed"] for e in members)
 
 
 def test_every_figure_exists_with_its_thesis_numbered_caption_in_the_report(passing_report):

@@ -55,13 +55,17 @@
 ``wall_time_s`` is the last entry of ``history["time_s"]`` when that series is non-decreasing
 (cumulative time), else its sum (per-iteration times).
 
-``validation.xml`` — JUnit XML: a ``<testsuites name=experiment tests failures>`` root, one
-``<testsuite name=group tests failures errors="0" skipped="0">`` per group (with a property
-``gating`` = "true"/"false"), one ``<testcase classname="<experiment>.<group>" name=id>`` per
-criterion holding a ``<system-out>`` line "description: value unit comparison threshold". A
-criterion that failed has a ``<failure message=... type="gating"|"informational">`` child;
-informational failures are reported too (the baseline is expected to fail) but ``type`` tells
-them apart.
+``validation.xml`` — JUnit XML, read by CI test reporters the way they read a test run: a
+``<testsuites name=experiment tests failures errors="0" skipped>`` root, one ``<testsuite
+name=group tests failures errors="0" skipped>`` per group (with a property ``gating`` =
+"true"/"false"), one ``<testcase classname="<experiment>.<group>" name=id>`` per criterion holding
+a ``<system-out>`` line "description: value unit comparison threshold". Only a gating criterion
+that failed has a ``<failure message=... type="gating">`` child, so ``failures`` counts the failed
+gating criteria and a run whose gating criteria all pass is green in any reporter. An
+informational criterion (the baseline, the hybrid-model check) that is not met is
+``<skipped message="informational, not gating: ...">``: the unoptimised baseline failing is the
+expected control result, not a failed test; one that is met passes, its figure in
+``<system-out>``.
 """
 from __future__ import annotations
 
@@ -245,20 +249,24 @@ def junit_tree(experiment: str, criteria: Sequence[Criterion]) -> ET.ElementTree
     groups: dict[str, list[Criterion]] = {}
     for c in criteria:
         groups.setdefault(c.group, []).append(c)
-    root = ET.Element("testsuites", name=experiment, tests=str(len(criteria)),
-                      failures=str(sum(not c.passed for c in criteria)), errors="0")
+
+    def counts(members: Sequence[Criterion]) -> dict[str, str]:
+        return {"tests": str(len(members)), "failures": str(sum(c.gating and not c.passed for c in members)),
+                "errors": "0", "skipped": str(sum(not c.gating and not c.passed for c in members))}
+
+    root = ET.Element("testsuites", name=experiment, **counts(criteria))
     for group, members in groups.items():
-        suite = ET.SubElement(root, "testsuite", name=group, tests=str(len(members)),
-                              failures=str(sum(not c.passed for c in members)), errors="0", skipped="0")
+        suite = ET.SubElement(root, "testsuite", name=group, **counts(members))
         props = ET.SubElement(suite, "properties")
         ET.SubElement(props, "property", name="gating",
                       value="true" if all(c.gating for c in members) else "false")
         for c in members:
             case = ET.SubElement(suite, "testcase", classname=f"{experiment}.{group}", name=c.id, time="0")
-            if not c.passed:
-                fail = ET.SubElement(case, "failure", message=failure_message(c),
-                                     type="gating" if c.gating else "informational")
+            if not c.passed and c.gating:
+                fail = ET.SubElement(case, "failure", message=failure_message(c), type="gating")
                 fail.text = c.description
+            elif not c.passed:
+                ET.SubElement(case, "skipped", message=f"informational, not gating: {failure_message(c)}")
             out = ET.SubElement(case, "system-out")
             out.text = f"{c.description}: {format_number(c.value, c.unit)} {format_threshold(c)}"
     ET.indent(root)
