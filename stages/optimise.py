@@ -1,6 +1,7 @@
 """Stage ``optimise``: the human cycle → a hybrid periodic orbit the robot can perform (SQP)."""
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -118,6 +119,7 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
     baseline = orbit.human_baseline(problem)
     settings = params.method_settings()
     total = getattr(settings, "max_iterations", None) or getattr(settings, "iterations", None)
+    started = time.perf_counter()
     with ctx.progress(f"{params.method} {robot.name}, {problem.grid.knots} knots", total=total) as bar:
         def progress(it):
             if it.iteration > 0:
@@ -125,7 +127,7 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
         result = methods.solve(params.method, problem, human, settings, progress)
     c = result.checks
     ctx.log(f"optimise ({params.method}): {'converged' if result.converged else 'NOT converged'} in {result.iterations} "
-            f"iterations ({result.history['time_s'][-1]:.2f} s), EoM residual {c['eom_residual_max']:.1e}, "
+            f"iterations ({time.perf_counter() - started:.2f} s), EoM residual {c['eom_residual_max']:.1e}, "
             f"periodicity {c['periodicity_error']:.1e}, |τ| ≤ {c['max_abs_torque_nm']:.3f} N·m, "
             f"min λn {c['min_normal_force_n']:.2f} N, friction ratio {c['max_friction_ratio']:.3f}, "
             f"tracking RMS θ1 {np.degrees(c['tracking_rms_rad'][0]):.2f}°, θ2 {np.degrees(c['tracking_rms_rad'][1]):.2f}°; "

@@ -1,7 +1,7 @@
 """A nonlinear program with a quadratic cost, linear constraints and nonlinear equalities.
 
     minimise ½ xᵀ H x + gᵀ x
-    subject to  A x = b,   l ≤ C x ≤ u,   c(x) = 0
+    subject to  A x = b,   l ≤ C x ≤ u,   c(x) = 0,   l_d ≤ d(x) ≤ u_d
 
 This is the form every transcription in ``pipeline.optimise`` builds and every SQP solves. Row
 labels name each constraint ("eom[k=12,tilt]"), so a failure can say which ones are violated.
@@ -27,6 +27,8 @@ class NonlinearProgram:
         constraints: x ↦ (c (n_nl,), Jc (n_nl, n) CSC) — the nonlinear equalities and their Jacobian.
         nl_labels: n_nl names.
         variable_scale: (n,) typical magnitude of each variable (for step-size tests).
+        inequalities: x ↦ (d (n_d,), Jd (n_d, n) CSC) — nonlinear inequalities, or None;
+            bounds ``d_lower``, ``d_upper`` (n_d,) and names ``nl_ineq_labels``.
     """
 
     x0: np.ndarray
@@ -42,6 +44,10 @@ class NonlinearProgram:
     constraints: Callable[[np.ndarray], tuple[np.ndarray, sp.csc_matrix]]
     nl_labels: tuple
     variable_scale: np.ndarray
+    inequalities: Callable[[np.ndarray], tuple[np.ndarray, sp.csc_matrix]] | None = None
+    d_lower: np.ndarray | None = None
+    d_upper: np.ndarray | None = None
+    nl_ineq_labels: tuple = ()
 
     @property
     def n(self) -> int:
@@ -51,11 +57,17 @@ class NonlinearProgram:
         return float(0.5 * x @ (self.H @ x) + self.g @ x)
 
     def violations(self, x: np.ndarray) -> dict[str, np.ndarray]:
-        """Absolute violation of each constraint group at x: "nonlinear", "linear", "inequality"."""
+        """Absolute violation of each constraint group at x: "nonlinear", "linear", "inequality",
+        "nonlinear_inequality"."""
         c, _ = self.constraints(x)
         cx = self.C @ x
-        return {"nonlinear": np.abs(c), "linear": np.abs(self.A @ x - self.b),
-                "inequality": np.maximum(0.0, np.maximum(cx - self.u, self.l - cx))}
+        out = {"nonlinear": np.abs(c), "linear": np.abs(self.A @ x - self.b),
+               "inequality": np.maximum(0.0, np.maximum(cx - self.u, self.l - cx)),
+               "nonlinear_inequality": np.zeros(0)}
+        if self.inequalities is not None:
+            d, _ = self.inequalities(x)
+            out["nonlinear_inequality"] = np.maximum(0.0, np.maximum(d - self.d_upper, self.d_lower - d))
+        return out
 
     def max_violation(self, x: np.ndarray) -> float:
         return max(float(np.max(v)) if v.size else 0.0 for v in self.violations(x).values())
@@ -63,8 +75,10 @@ class NonlinearProgram:
     def worst_constraints(self, x: np.ndarray, count: int = 8) -> list[tuple[str, float]]:
         """The ``count`` most violated constraints at x, by name."""
         out = []
+        violations = self.violations(x)
         for group, labels in (("nonlinear", self.nl_labels), ("linear", self.eq_labels),
-                              ("inequality", self.ineq_labels)):
-            v = self.violations(x)[group]
+                              ("inequality", self.ineq_labels),
+                              ("nonlinear_inequality", self.nl_ineq_labels)):
+            v = violations[group]
             out += [(labels[i], float(v[i])) for i in np.argsort(-v)[:count] if v[i] > 0]
         return sorted(out, key=lambda p: -p[1])[:count]

@@ -1,7 +1,7 @@
 """A robot motion over one hybrid periodic cycle: the artefact every optimiser produces."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -40,7 +40,13 @@ class RobotTrajectory:
             state, after the impact map), "stance_foot_drift_m", "swing_clearance_min_m",
             "min_normal_force_n", "max_friction_ratio", "max_abs_torque_nm",
             "switch_time_error_s" (max |robot − human| switch instant), "joint_limit_violation_rad",
-            "min_impact_normal_impulse_ns", "tracking_rms_rad" (θ1, θ2 vs human, list of 2).
+            "min_impact_normal_impulse_ns", "tracking_rms_rad" (θ1, θ2 vs human, list of 2);
+            on the core also "contact_drift_velocity_m_s", "loop_error_m", "velocity_correction_max".
+        motor_torque_nm: (K, nu) every motor's torque [N·m] (core; empty for the thesis methods).
+        contact_forces_n: (K, C, 2) world (x, z) floor force on each contact point [N] (core).
+        contact_names: (C,) the contact points, as in the robot's description.
+        travel_m: the base's forward travel over the cycle [m] (0 for a motion in place).
+        mode_names: (P,) the contact mode of each phase.
     """
 
     robot: str
@@ -69,6 +75,11 @@ class RobotTrajectory:
     iterations: int
     history: dict
     checks: dict
+    motor_torque_nm: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    contact_forces_n: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    contact_names: tuple = ()
+    travel_m: float = 0.0
+    mode_names: tuple = ()
 
 
 @dataclass(frozen=True)
