@@ -45,6 +45,12 @@ class ReportParams:
         max_rate_hz: max sample rate of the series in ``run.rrd`` [Hz].
         claim_switch_tolerance_s: how close the robot's own θ1 zero crossings must come to the
             human's switch instants for the thesis' fig. 5.1 claim to count as confirmed [s].
+        min_survival_fraction: smallest share of the random starts (hybrid model and PyBullet) that
+            must complete ``min_cycles`` (0.95: 95 of 100, 19 of 20).
+        min_push_ns: smallest horizontal impulse on the leg [N·s] that must be recovered at mid
+            stance, outward and inward.
+        robustness_gating: whether the robustness criteria decide the run (false only where the
+            counts are too small to judge a basin, as in the quick test experiment).
     The robot is drawn in ``run.rrd`` with the lengths of the robot the motion was made for.
     """
 
@@ -62,6 +68,9 @@ class ReportParams:
     period_tolerance_fraction: float = 0.05
     max_rate_hz: float = 200.0
     claim_switch_tolerance_s: float = 1e-3
+    min_survival_fraction: float = 0.95
+    min_push_ns: float = 0.2
+    robustness_gating: bool = True
 
     def __post_init__(self) -> None:
         def bad(key: str, why: str) -> ParamError:
@@ -69,7 +78,8 @@ class ReportParams:
 
         for key in ("eom_residual_max", "torque_limit_nm", "switch_time_tolerance_s",
                     "periodicity_tolerance", "stance_drift_tolerance_m", "orbit_rms_max_fraction",
-                    "period_tolerance_fraction", "max_rate_hz", "claim_switch_tolerance_s"):
+                    "period_tolerance_fraction", "max_rate_hz", "claim_switch_tolerance_s",
+                    "min_survival_fraction", "min_push_ns"):
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise bad(key, "must be a positive finite number")
@@ -90,6 +100,8 @@ class ReportParams:
                 raise bad(key, "must be an integer ≥ 0")
         if self.min_cycles < 1:
             raise bad("min_cycles", "must be at least 1")
+        if not isinstance(self.robustness_gating, bool):
+            raise bad("robustness_gating", "must be true or false")
 
 
 def _geometry(robot_name: str) -> RobotGeometry:

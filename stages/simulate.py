@@ -1,9 +1,15 @@
-"""Stage ``simulate``: each fitted field u = h(x) drives the robot in PyBullet from several starts.
+"""Stage ``simulate``: each fitted field u = h(x) drives the robot in PyBullet from several starts,
+and the optimised field's robustness is measured.
 
-For the optimised field and the baseline (unoptimised human data) field alike, the robot starts
-from the reference start and from perturbed starts (``pipeline.sim.starts``) and runs for a fixed
-number of reference periods; each run records whether it kept stepping, its step period and its
-distance to the reference orbit (``pipeline.sim.bullet``).
+The optimised field runs from the reference start and from ``pybullet_starts`` random starts in
+PyBullet and from ``hybrid_starts`` random starts on the Pinocchio hybrid model (uniform in the
+box x_ref[0] ± ``perturbation_fraction`` × amplitude, drawn from ``seed``), plus the box's 16
+corners on both; it is pushed, run with masses and friction off, and mapped on basin slices
+(``pipeline.sim.robustness``). The baseline (unoptimised human data) field runs from the reference
+start and ``perturbations`` corner starts in PyBullet. Each run records whether it kept stepping,
+its step period and its distance to the reference orbit. The trials run in parallel
+(``pipeline.sim.sweep``; the backend is chosen by environment variables, not here, since it does
+not change the results).
 """
 from __future__ import annotations
 
@@ -20,8 +26,10 @@ from pipeline.field.attractor import AttractorField, FieldOutput
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
 from pipeline.robots.registry import robot_names, urdf_path
 from pipeline.sim.bullet import BulletSettings, simulate_pybullet
+from pipeline.sim.robustness import RobustnessPlan, measure
 from pipeline.sim.rollout import Rollout, SimulationOutput
 from pipeline.sim.starts import CORNERS, initial_states
+from pipeline.sim.sweep import backend_from_environment
 
 CONTROLLERS = (("optimised", "optimised"), ("baseline", "human-unoptimised"))
 """(field of FieldOutput / OptimiseOutput, the name its rollouts carry)."""
@@ -33,9 +41,23 @@ class SimulateParams:
 
     Attributes:
         cycles: simulated duration in reference periods (34 → about 43 s for a 1.27 s cycle; the count needs ≥ 30 complete cycles).
-        perturbations: perturbed starts per controller besides the reference start (0 … 16).
-        perturbation_fraction: each coordinate's offset, as a fraction of its amplitude.
-        seed: chooses the perturbations' sign patterns.
+        perturbations: the baseline controller's perturbed starts (box corners chosen by ``seed``,
+            0 … 16).
+        perturbation_fraction: half-width of the box of perturbed starts, as a fraction of each
+            coordinate's amplitude (random starts uniform in it; corners on it).
+        seed: the random starts' seed (and the baseline's corner choice).
+        hybrid_starts: random starts of the optimised field on the Pinocchio hybrid model.
+        pybullet_starts: random starts of the optimised field in PyBullet (the first of them in
+            the hybrid sweep too: the same states).
+        corners: also run the box's 16 corners on both models.
+        hybrid_substeps: RK4 steps per control period on the hybrid model (3 → about 2 ms).
+        push_phases: phases of the pushes, fractions of the cycle after a left → right switch
+            (0.25, 0.75: mid right and mid left stance).
+        push_max_ns, push_iterations: bisection of the impulse on [0, push_max_ns] N·s.
+        push_after_switch: cycles run before the push; push_recovery_cycles: cycles after it.
+        mass_fraction, friction_fraction: the model errors (masses ±, friction ±).
+        map_points: grid points per axis of each basin slice (0: no slices); map_fraction: the
+            slices' half-width / amplitude; map_cycles: periods each grid start is run for.
         substeps: physics steps per control period (6 → about 1 ms steps).
         solver_iterations: PyBullet constraint-solver iterations per step.
         tilt_limit_rad: |θ1| beyond which the body counts as fallen [rad].
@@ -46,6 +68,20 @@ class SimulateParams:
     perturbations: int = 5
     perturbation_fraction: float = 0.10
     seed: int = 0
+    hybrid_starts: int = 100
+    pybullet_starts: int = 20
+    corners: bool = True
+    hybrid_substeps: int = 3
+    push_phases: tuple = (0.1, 0.25, 0.4, 0.75)
+    push_max_ns: float = 0.5
+    push_iterations: int = 6
+    push_after_switch: int = 3
+    push_recovery_cycles: int = 10
+    mass_fraction: float = 0.10
+    friction_fraction: float = 0.30
+    map_points: int = 21
+    map_fraction: float = 0.3
+    map_cycles: int = 10
     substeps: int = 6
     solver_iterations: int = 100
     tilt_limit_rad: float = 0.35
@@ -63,6 +99,27 @@ class SimulateParams:
              f"an integer in [0, {CORNERS}] (the distinct sign patterns)"),
             ("perturbation_fraction", 0.0 < self.perturbation_fraction <= 1.0, "in (0, 1]"),
             ("seed", integer(self.seed) and self.seed >= 0, "an integer ≥ 0"),
+            ("hybrid_starts", integer(self.hybrid_starts) and self.hybrid_starts >= 0, "an integer ≥ 0"),
+            ("pybullet_starts", integer(self.pybullet_starts) and self.pybullet_starts >= 0,
+             "an integer ≥ 0"),
+            ("corners", isinstance(self.corners, bool), "true or false"),
+            ("hybrid_substeps", integer(self.hybrid_substeps) and self.hybrid_substeps >= 1,
+             "an integer ≥ 1"),
+            ("push_phases", all(isinstance(v, (int, float)) and 0.0 <= v < 1.0 for v in self.push_phases),
+             "a list of cycle fractions in [0, 1)"),
+            ("push_max_ns", self.push_max_ns > 0.0 and math.isfinite(self.push_max_ns), "> 0 N·s"),
+            ("push_iterations", integer(self.push_iterations) and self.push_iterations >= 0,
+             "an integer ≥ 0"),
+            ("push_after_switch", integer(self.push_after_switch) and self.push_after_switch >= 1,
+             "an integer ≥ 1"),
+            ("push_recovery_cycles", integer(self.push_recovery_cycles) and self.push_recovery_cycles >= 1,
+             "an integer ≥ 1"),
+            ("mass_fraction", 0.0 <= self.mass_fraction < 1.0, "in [0, 1)"),
+            ("friction_fraction", 0.0 <= self.friction_fraction < 1.0, "in [0, 1)"),
+            ("map_points", integer(self.map_points) and (self.map_points == 0 or self.map_points >= 2),
+             "0 or an integer ≥ 2"),
+            ("map_fraction", 0.0 < self.map_fraction <= 2.0, "in (0, 2]"),
+            ("map_cycles", integer(self.map_cycles) and self.map_cycles >= 2, "an integer ≥ 2"),
             ("substeps", integer(self.substeps) and self.substeps >= 1, "an integer ≥ 1"),
             ("solver_iterations", integer(self.solver_iterations) and self.solver_iterations >= 1,
              "an integer ≥ 1"),
@@ -95,12 +152,40 @@ def _describe(r: Rollout) -> str:
             f"orbit RMS {rms} of amplitude, {end}")
 
 
+def robustness_plan(params: SimulateParams, trajectory: RobotTrajectory,
+                    field: AttractorField) -> RobustnessPlan:
+    """The robustness trials of the optimised field, from the ``[simulate]`` table."""
+    control_period = float(trajectory.period_s) / field.reference_x.shape[0]
+    return RobustnessPlan(
+        seed=params.seed, fraction=params.perturbation_fraction, hybrid_starts=params.hybrid_starts,
+        pybullet_starts=params.pybullet_starts, corners=params.corners, cycles=params.cycles,
+        hybrid_step_s=control_period / params.hybrid_substeps, control_period_s=control_period,
+        push_phases=tuple(float(v) for v in params.push_phases), push_max_ns=params.push_max_ns,
+        push_iterations=params.push_iterations, push_after_switch=params.push_after_switch,
+        push_recovery_cycles=params.push_recovery_cycles, mass_fraction=params.mass_fraction,
+        friction_fraction=params.friction_fraction, map_points=params.map_points,
+        map_fraction=params.map_fraction, map_cycles=params.map_cycles)
+
+
 def run(params: SimulateParams, inputs: Mapping[str, Any], ctx: StageContext) -> SimulationOutput:
     motions: OptimiseOutput = inputs["optimise"]
     fields: FieldOutput = inputs["fit_field"]
     rollouts: dict[str, tuple[Rollout, ...]] = {}
     settings: dict[str, Any] = {"engine": "pybullet", **dataclasses.asdict(params)}
-    for key, name in CONTROLLERS:
+    settings["push_phases"] = list(params.push_phases)
+    backend = backend_from_environment()
+    trajectory, field = motions.optimised, fields.optimised
+    scenario = bullet_settings(params, trajectory, field)
+    settings["optimised"] = dataclasses.asdict(scenario)
+    plan = robustness_plan(params, trajectory, field)
+    with ctx.progress(f"robustness of the optimised field, {trajectory.robot} ({backend.kind}, "
+                      f"{backend.processes} workers)", total=None):
+        robustness, logged = measure(trajectory.robot, field, field.reference_x,
+                                     float(trajectory.period_s), scenario, plan, backend, ctx.log)
+    for r in logged:
+        ctx.log(_describe(r))
+    rollouts["optimised"] = tuple(logged)
+    for key, name in CONTROLLERS[1:]:
         trajectory: RobotTrajectory = getattr(motions, key)
         field: AttractorField = getattr(fields, key)
         scenario = bullet_settings(params, trajectory, field)
@@ -118,7 +203,8 @@ def run(params: SimulateParams, inputs: Mapping[str, Any], ctx: StageContext) ->
                 ctx.log(_describe(r))
         rollouts[key] = tuple(runs)
     return SimulationOutput(optimised=rollouts["optimised"], baseline=rollouts["baseline"],
-                            reference_period_s=float(motions.optimised.period_s), settings=settings)
+                            reference_period_s=float(motions.optimised.period_s), settings=settings,
+                            robustness=robustness)
 
 
 def data_files(params: SimulateParams) -> dict:
@@ -127,5 +213,5 @@ def data_files(params: SimulateParams) -> dict:
     return {f"robot {name}": urdf_path(name) for name in robot_names("tapdance")}
 
 
-STAGE = Stage(name="simulate", version=1, params=SimulateParams, inputs=("optimise", "fit_field"),
+STAGE = Stage(name="simulate", version=2, params=SimulateParams, inputs=("optimise", "fit_field"),
               output=SimulationOutput, run=run, files=data_files)

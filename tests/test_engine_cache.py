@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 from rich.console import Console
 
-from pipeline.engine import hashing, runner
+from pipeline.engine import hashing, runner, source
 from pipeline.engine.stage import FileManifest, Stage
 from pipeline.engine.store import ArtefactStore
-from pipeline.errors import StageFailure, UnknownNameError
+from pipeline.errors import PipelineError, StageFailure, UnknownNameError
 from pipeline.experiment import Experiment
 
 CALLS: Counter = Counter()
@@ -377,3 +377,55 @@ def test_editing_a_declared_data_file_reruns_that_stage_and_says_which_file(cach
     assert reasons(experiment(), stages)["import"] == ("file robot changed",)
     counts, text, _ = go(experiment(), stages)
     assert counts["import"] == 1 and "running: file robot changed" in text
+
+
+def test_the_engine_imports_no_stages_and_runs_whatever_stages_it_is_handed():
+    code = ("import sys; import pipeline.engine.runner, pipeline.engine.store, pipeline.experiment; "
+            "print(sorted(m for m in sys.modules if m == 'stages' or m.startswith('stages.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stderr
+    with pytest.raises(TypeError, match=r"load_experiment\('toy'\)"):
+        runner.run("toy", stages=TOY)
+
+
+@dataclass(frozen=True)
+class Doubled:
+    y: np.ndarray
+
+
+def run_double(params: ClipParams, ctx, *, import_: Series, optimise: Series) -> Doubled:
+    """A stage whose inputs come from its signature: ``import_`` takes stage ``import``."""
+    CALLS["double"] += 1
+    return Doubled(np.concatenate([import_.x, optimise.x]))
+
+
+def test_a_stage_built_from_its_run_function_takes_its_inputs_from_the_signature(cache):
+    double = Stage.from_function(run_double, name="double", version=1, params=ClipParams, output=Doubled)
+    assert double.inputs == ("import", "optimise")
+    assert dict(double.input_types) == {"import": Series, "optimise": Series}
+    counts, _, result = go(experiment(), TOY[:2] + (double,))
+    assert counts == {"import": 1, "optimise": 1, "double": 1}
+    assert np.array_equal(result.output("double").y, np.concatenate([np.arange(8.0), np.arange(8.0) * 2]))
+    mistyped = Stage.from_function(run_double, name="double", version=1, params=ClipParams, output=Doubled)
+    report_first = (TOY[0], dataclasses.replace(TOY[1], output=FileManifest), mistyped)
+    with pytest.raises(PipelineError, match="takes input 'optimise' as a Series, but stage 'optimise' "
+                                            "outputs a FileManifest"):
+        go(experiment(), report_first)
+
+
+def test_editing_the_source_a_stage_runs_reruns_it_without_a_version_bump(cache, tmp_path, monkeypatch):
+    module = tmp_path / "toy_code_stage.py"
+    module.write_text("import numpy as np\n\ndef run(params, inputs, ctx):\n"
+                      "    return inputs['import'].__class__(inputs['import'].x + 1.0, 'edited')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import importlib
+
+    mod = importlib.import_module("toy_code_stage")
+    stages = (TOY[0], Stage("plus", 1, ClipParams, ("import",), Series, mod.run))
+    go(experiment(), stages)
+    assert reasons(experiment(), stages)["plus"] == ()
+    module.write_text(module.read_text() + "# a comment is a change too\n")
+    source._single.cache_clear()  # the engine hashes sources once per process
+    assert reasons(experiment(), stages) == {"import": (), "plus": ("code changed (toy_code_stage.py)",)}
+    _, text, result = go(experiment(), stages)
+    assert result.recomputed == ("plus",) and "▶ plus    running: code changed (toy_code_stage.py)" in text

@@ -226,7 +226,8 @@ class _Field:
         self.reference_x = x_ref
 
     def __call__(self, x):
-        return head_pd(x)
+        x = np.asarray(x)
+        return -2.0 * x[..., 1] - 0.1 * x[..., 3]   # head_pd, for one state or many
 
 
 class _Ctx:
@@ -254,16 +255,31 @@ def test_the_stage_runs_every_start_for_both_controllers():
               "fit_field": SimpleNamespace(optimised=_Field(synthetic_cycle()),
                                            baseline=_Field(synthetic_cycle()))}
     ctx = _Ctx()
-    out = simulate.run(simulate.SimulateParams(cycles=2, perturbations=1), inputs, ctx)
-    assert [r.label for r in out.optimised] == ["reference", "perturbed-1"]
+    params = simulate.SimulateParams(cycles=2, perturbations=1, hybrid_starts=3, pybullet_starts=2,
+                                     corners=False, push_phases=(0.25,), push_iterations=0,
+                                     push_after_switch=1, push_recovery_cycles=1, map_points=2,
+                                     map_cycles=2)
+    out = simulate.run(params, inputs, ctx)
+    assert [r.label for r in out.optimised] == ["reference", "random-1", "random-2"]
+    assert [r.label for r in out.baseline] == ["reference", "perturbed-1"]
     assert {r.controller for r in out.optimised} == {"optimised"}
     assert {r.controller for r in out.baseline} == {"human-unoptimised"}
     assert {r.engine for r in out.optimised + out.baseline} == {"pybullet"}
+    rb = out.robustness
+    assert [o.label for o in rb.hybrid_random] == ["random-1", "random-2", "random-3"]
+    assert {o.engine for o in rb.hybrid_random} == {"pinocchio-hybrid"}
+    # the first PyBullet random starts are the hybrid sweep's first ones: the same states
+    assert np.array_equal(rb.pybullet_random[1].x0, rb.hybrid_random[1].x0)
+    assert np.array_equal(rb.pybullet_random[0].x0, out.optimised[1].x0)
+    assert rb.hybrid_corners == () and rb.pybullet_corners == ()
+    assert [(p.direction, p.phase) for p in rb.pushes] == [(1, 0.25), (-1, 0.25)]
+    assert len(rb.model_errors) == 6 and [m.survived.shape for m in rb.basin_maps] == [(2, 2), (2, 2)]
+    assert rb.plan["seed"] == params.seed and rb.plan["hybrid_starts"] == 3
     assert out.reference_period_s == period
     assert out.settings["optimised"]["control_period_s"] == period / 200
     assert out.settings["optimised"]["duration_s"] == 2 * period
     assert out.settings["optimised"]["log_every"] == 5          # 1.06 ms steps → 189 Hz ≤ 200 Hz
-    assert [total for _, total in ctx.bars] == [2, 2] and ctx.advances == 4
-    assert len(ctx.lines) == 4 and all("cycles" in line for line in ctx.lines)
+    assert [total for _, total in ctx.bars] == [None, 2] and ctx.advances == 2
+    assert sum("cycles" in line for line in ctx.lines) == 5    # one line per logged run
     assert np.all(np.diff(out.optimised[0].t_s) > 0.0)
     assert out.optimised[0].t_s[-1] == pytest.approx(2 * period, abs=2 * period / 200)

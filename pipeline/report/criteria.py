@@ -41,7 +41,8 @@ GROUP_MOTION = "optimised motion"
 GROUP_PYBULLET = "pybullet"
 GROUP_BASELINE = "baseline"
 GROUP_HYBRID = "pinocchio hybrid closed loop"
-GROUPS = (GROUP_MOTION, GROUP_PYBULLET, GROUP_BASELINE, GROUP_HYBRID)
+GROUP_ROBUSTNESS = "robustness"
+GROUPS = (GROUP_MOTION, GROUP_PYBULLET, GROUP_BASELINE, GROUP_HYBRID, GROUP_ROBUSTNESS)
 
 
 @dataclass(frozen=True)
@@ -269,6 +270,12 @@ def evaluate(params: Any, human: HumanMotion | None, optimise_output: OptimiseOu
                                 "baseline.pybullet.", False, "PyBullet, unoptimised-data controller")
     if field_output is not None:
         out += hybrid_criteria(params, field_output.hybrid_check, period)
+    robustness = getattr(simulation_output, "robustness", None)
+    if robustness is not None:
+        from pipeline.report.robustness_criteria import robustness_criteria  # imports this module
+        # the random starts' share replaces the count over the few logged perturbed starts
+        out = [c for c in out if c.id != "pybullet.perturbed_survivors"]
+        out += robustness_criteria(params, robustness)
     return out
 
 

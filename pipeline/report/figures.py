@@ -353,6 +353,8 @@ def all_figures(human: HumanMotion | None, basis: MotionBasis | None, optimise_o
     out += fig_orbit(optimise_output, simulation_output, out_dir)
     out += fig_baseline(simulation_output, out_dir)
     out += fig_svd(basis, out_dir)
+    from pipeline.report.basin_figure import fig_basin_map  # it imports this module's helpers
+    out += fig_basin_map(simulation_output, out_dir)
     return out
 
 
@@ -374,6 +376,10 @@ FIGURES_FOR_CRITERION = {
     "orbit_rms_fraction": (FIG_ORBIT,),
     "step_period": (FIG_BASELINE,),
     "cycles": (),
+    "random_survival": ("basin_map.png",),
+    "corner_survival": ("basin_map.png",),
+    "0_2": ("basin_map.png",),
+    "1_3": ("basin_map.png",),
 }
 """Last dotted part of a criterion id → the figures that show it."""
 

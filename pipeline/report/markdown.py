@@ -12,6 +12,7 @@ from typing import Any, Sequence
 from pipeline.report.claims import ClaimVerdict
 from pipeline.report.criteria import Criterion, all_gating_passed
 from pipeline.report.figures import figures_for
+from pipeline.report.robustness_markdown import robustness_section
 from pipeline.report.validation_files import atomic_write, format_number, format_threshold
 
 FIGURES_DIR = "figures"
@@ -202,6 +203,8 @@ def render_report(experiment: str, created: str, criteria: Sequence[Criterion],
                         f"Experiment `{experiment}`, written {created}.", criteria, figure_list)
     lines += ["## Key numbers", ""] + key_numbers(figures)
     lines += ["", "## Baseline vs optimised", "", baseline_paragraph(criteria, figures)]
+    lines += ["", "## Robustness", ""] + robustness_section(criteria, {n for n, _ in figure_list},
+                                                           FIGURES_DIR)
     lines += ["", "## Thesis claims", ""] + claims_section(claims)
     lines += ["", "## What did not reach its number", ""]
     lines += failed_section(criteria, {n for n, _ in figure_list})

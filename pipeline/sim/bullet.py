@@ -14,6 +14,11 @@ damping D2 (from the URDF) is applied explicitly as −D2·θ̇2 each physics st
 own joint and link damping are zeroed (its default link damping of 0.04 would add losses the
 model does not have).
 
+Robustness trials (``pipeline.sim.disturbances``) may scale the leg's and head's masses and
+inertias and the friction coefficient (``ModelScale``), and push the leg's centre of mass
+horizontally (``Push``: a force of impulse / step over one physics step, at its world position),
+the push timed from the stance switches the run itself detects.
+
 A run stops as fallen when a robot link other than the two feet touches the floor, when
 |θ1| > ``tilt_limit_rad``, or when the state or the controller's torque is not finite; the
 reason says which.
@@ -31,6 +36,7 @@ import pybullet_data
 from pipeline.robots import stance
 from pipeline.robots.model import LEFT, RIGHT, load_robot
 from pipeline.robots.registry import urdf_path
+from pipeline.sim.disturbances import ModelScale, Push
 from pipeline.sim.metrics import cycles_and_period, orbit_rms_fraction, rising_crossings
 from pipeline.sim.native_output import native_stdout_silenced
 from pipeline.sim.timing import SampledTiming
@@ -40,6 +46,7 @@ ENGINE = "pybullet"
 JOINTS = (0, 1, 2, 3)
 """slide_x, slide_z, tilt (θ1), head_joint (θ2): the URDF's movable joints, in q order."""
 TILT, HEAD = 2, 3
+LEG_LINK, HEAD_LINK = 2, 3
 RIGHT_FOOT_LINK, LEFT_FOOT_LINK = 4, 5
 LINK_NAMES = {-1: "world", 0: "base_x", 1: "base_z", 2: "leg", 3: "head", 4: "right_foot",
               5: "left_foot"}
@@ -106,8 +113,10 @@ def initial_side(x0: np.ndarray) -> int:
     return RIGHT if x0[2] >= 0.0 else LEFT
 
 
-def _build_world(client: int, robot_name: str, settings: BulletSettings) -> tuple[int, int]:
-    """Reset the world; load the plane and the robot with the settings' physics. (robot, plane) ids."""
+def _build_world(client: int, robot_name: str, settings: BulletSettings,
+                 scale: ModelScale | None = None) -> tuple[int, int]:
+    """Reset the world; load the plane and the robot with the settings' physics, masses and
+    friction scaled by ``scale``. (robot, plane) ids."""
     p.resetSimulation(physicsClientId=client)
     p.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
     p.setPhysicsEngineParameter(fixedTimeStep=settings.physics_step_s,
@@ -119,12 +128,20 @@ def _build_world(client: int, robot_name: str, settings: BulletSettings) -> tupl
     with native_stdout_silenced():
         body = p.loadURDF(str(urdf_path(robot_name)), useFixedBase=True,
                           flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
-    contact = dict(lateralFriction=settings.friction_mu, restitution=settings.restitution,
+    scale = scale or ModelScale()
+    contact = dict(lateralFriction=settings.friction_mu * scale.friction,
+                   restitution=settings.restitution,
                    rollingFriction=0.0, spinningFriction=0.0, physicsClientId=client)
     p.changeDynamics(plane, -1, **contact)
     for link in range(-1, p.getNumJoints(body, physicsClientId=client)):
         p.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
                          **contact)
+    for link, factor in ((LEG_LINK, scale.leg_mass), (HEAD_LINK, scale.head_mass)):
+        if factor != 1.0:
+            info = p.getDynamicsInfo(body, link, physicsClientId=client)
+            p.changeDynamics(body, link, mass=info[0] * factor,
+                             localInertiaDiagonal=[i * factor for i in info[2]],
+                             physicsClientId=client)
     for j in JOINTS:
         p.setJointMotorControl2(body, j, p.VELOCITY_CONTROL, force=0.0, physicsClientId=client)
     return body, plane
@@ -151,7 +168,9 @@ def stance_switches(t: np.ndarray, theta1: np.ndarray, deadband_rad: float) -> n
 
 def simulate_pybullet(robot_name: str, controller: Callable[[np.ndarray], float], x0: np.ndarray,
                       settings: BulletSettings, *, label: str, controller_name: str,
-                      x_ref: np.ndarray, progress: Callable[[float], None] | None = None) -> Rollout:
+                      x_ref: np.ndarray, progress: Callable[[float], None] | None = None,
+                      scale: ModelScale | None = None, push: Push | None = None,
+                      events: dict | None = None) -> Rollout:
     """Run u = clip(h(x), ±τ_max) from x0 in PyBullet; returns the logged ``Rollout``.
 
     Args:
@@ -163,6 +182,9 @@ def simulate_pybullet(robot_name: str, controller: Callable[[np.ndarray], float]
         label, controller_name: copied into the rollout.
         x_ref: (M, 4) the reference cycle, for the orbit distance.
         progress: called with the simulated time [s] every 1000 physics steps.
+        scale: masses and friction of this run (default: the URDF's and the settings').
+        push: an impulse on the leg's centre of mass, timed from the run's own switches.
+        events: when given, receives "push_time_s" [s] (NaN when the push never came).
 
     Logged samples are every ``log_every`` physics steps (state at the start of the step, the torque
     applied over it); a fall's state is logged too, as the last sample.
@@ -183,10 +205,11 @@ def simulate_pybullet(robot_name: str, controller: Callable[[np.ndarray], float]
 
     client = p.connect(p.DIRECT)
     try:
-        body, plane = _build_world(client, robot_name, settings)
+        body, plane = _build_world(client, robot_name, settings, scale)
         for j in JOINTS:
             p.resetJointState(body, j, float(q0[j]), float(v0[j]), physicsClientId=client)
         u = 0.0
+        band, switches, push_at, pushed_at = 0, 0, math.inf, float("nan")
         for n in range(n_steps):
             (th1, th1d, _, _), (th2, th2d, _, _) = p.getJointStates(body, (TILT, HEAD),
                                                                       physicsClientId=client)
@@ -225,12 +248,27 @@ def simulate_pybullet(robot_name: str, controller: Callable[[np.ndarray], float]
             p.setJointMotorControlArray(body, JOINTS, p.TORQUE_CONTROL,
                                         forces=(0.0, 0.0, 0.0, u - head_damping * th2d),
                                         physicsClientId=client)
+            if push is not None and math.isnan(pushed_at):
+                now = 1 if th1 > settings.switch_deadband_rad else (
+                    -1 if th1 < -settings.switch_deadband_rad else 0)
+                if now and band < 0 < now:
+                    switches += 1
+                    if switches == push.after_switch:
+                        push_at = n * dt + push.phase * push.period_s
+                band = now or band
+                if n * dt >= push_at:
+                    com = p.getLinkState(body, LEG_LINK, physicsClientId=client)[0]
+                    p.applyExternalForce(body, LEG_LINK, (push.impulse_ns / dt, 0.0, 0.0), com,
+                                         p.WORLD_FRAME, physicsClientId=client)
+                    pushed_at = n * dt
             p.stepSimulation(physicsClientId=client)
             if progress is not None and n % 1000 == 0:
                 progress(n * dt)
     finally:
         p.disconnect(physicsClientId=client)
 
+    if events is not None:
+        events["push_time_s"] = pushed_at
     t_arr, x_arr = ts[:logged], xs[:logged]
     sw = stance_switches(t_arr, x_arr[:, 0], settings.switch_deadband_rad)
     cycles, period = cycles_and_period(sw)

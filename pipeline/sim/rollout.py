@@ -46,9 +46,13 @@ class Rollout:
 
 @dataclass(frozen=True)
 class SimulationOutput:
-    """Every PyBullet run of the simulate stage: the optimised controller and the baseline's."""
+    """Every run of the simulate stage: the optimised controller's logged PyBullet runs (the
+    reference start and the first random starts), the baseline's, and the optimised controller's
+    robustness (``pipeline.sim.robustness.Robustness``: every random start, corner, push, model
+    error and basin slice; None when not measured)."""
 
     optimised: tuple  # tuple[Rollout, ...], reference start first
     baseline: tuple   # tuple[Rollout, ...], the unoptimised-human-data controller
     reference_period_s: float
     settings: dict
+    robustness: object = None

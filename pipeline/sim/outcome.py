@@ -1,0 +1,55 @@
+"""What one closed-loop trial of a sweep keeps: whether it fell, when and why, its cycles, its step
+period and its distance to the reference orbit — the figures, not the logged path."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    """One trial of a sweep.
+
+    Fields:
+        label: the trial's name ("random-17", "corner-3", "push +0.20 N·s at 0.50"…).
+        engine: "pinocchio-hybrid" or "pybullet".
+        x0: (4,) initial state [rad, rad, rad/s, rad/s].
+        fell: whether a fall was detected; fall_time_s: when [s] (NaN if none); fall_reason: text.
+        cycles: complete cycles (left → right switches after the first) before the end or the fall.
+        period_s: mean cycle duration over the later half of the cycles [s] (NaN when < 2).
+        orbit_rms_fraction: steady RMS distance to the reference orbit / amplitude, mean of θ1 and
+            θ2 (NaN for a fall), as ``metrics.orbit_rms_fraction``.
+        duration_s: simulated time [s].
+        switch_times_s: (S,) times of the left → right switches [s].
+        x_end: (4,) the state at the end of the run or at the fall.
+    """
+
+    label: str
+    engine: str
+    x0: np.ndarray
+    fell: bool
+    fall_time_s: float
+    fall_reason: str
+    cycles: int
+    period_s: float
+    orbit_rms_fraction: float
+    duration_s: float
+    switch_times_s: np.ndarray
+    x_end: np.ndarray
+
+    def survived(self, min_cycles: int) -> bool:
+        """No fall and at least ``min_cycles`` complete cycles."""
+        return (not self.fell) and self.cycles >= min_cycles
+
+
+def from_rollout(rollout, duration_s: float) -> TrialOutcome:
+    """The outcome of a logged ``Rollout`` (its figures, without the path)."""
+    return TrialOutcome(label=rollout.label, engine=rollout.engine, x0=np.asarray(rollout.x0, float),
+                        fell=bool(rollout.fell), fall_time_s=float(rollout.fall_time_s),
+                        fall_reason=str(rollout.fall_reason), cycles=int(rollout.cycles),
+                        period_s=float(rollout.period_s),
+                        orbit_rms_fraction=float(rollout.orbit_rms_fraction),
+                        duration_s=float(duration_s),
+                        switch_times_s=np.asarray(rollout.switch_times_s, dtype=float),
+                        x_end=np.asarray(rollout.x[-1] if len(rollout.x) else rollout.x0, dtype=float))
