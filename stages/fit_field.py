@@ -11,7 +11,8 @@ from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError
 from pipeline.field.attractor import FieldOutput
 from pipeline.field.build import FieldSettings
-from pipeline.field.selection import select_field
+from pipeline.field.selection import BasinTrials, select_field
+from pipeline.sim.sweep import backend_from_environment
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.robots.model import load_robot
 
@@ -37,6 +38,13 @@ class FitFieldParams:
             the hybrid model (tilt past 0.35 rad at 0.49 s) while PyBullet kept all 5 of its own,
             so the extra trials did not discriminate and their tie-break picked a field whose
             PyBullet period was 7.7 % long (1.365 s) against 1.0 % for the reference-only choice.
+        js, input_ridges, spreads: further candidate horizons j, input ridges ε and spreads (empty:
+            the single ``j``, ``input_ridge``, ``spread``); every combination with the degrees and
+            gain weights is fitted and tried.
+        basin_starts, basin_seed, basin_fraction, basin_cycles: rank the candidates by their basin
+            on the hybrid model first — the share of ``basin_starts`` random starts (uniform in
+            ±``basin_fraction`` of each amplitude, from ``basin_seed``, not the simulate stage's
+            seed) and the 16 box corners that run ``basin_cycles`` cycles without a fall (0: off).
     """
 
     # the field settings' defaults live in FieldSettings, in one place
@@ -55,6 +63,13 @@ class FitFieldParams:
     selection_perturbed_starts: int = 0
     selection_seed: int = 1
     hybrid_substeps: int = 6
+    js: tuple = ()
+    input_ridges: tuple = ()
+    spreads: tuple = ()
+    basin_starts: int = 0
+    basin_seed: int = 2
+    basin_fraction: float = 0.1
+    basin_cycles: int = 10
 
     def __post_init__(self) -> None:
         rules = [
@@ -72,6 +87,15 @@ class FitFieldParams:
             ("selection_cycles", self.selection_cycles >= 1, "≥ 1"),
             ("selection_perturbed_starts", 0 <= self.selection_perturbed_starts <= 15, "in 0..15"),
             ("hybrid_substeps", self.hybrid_substeps >= 1, "≥ 1"),
+            ("js", all(isinstance(v, int) and v >= 1 for v in self.js), "a list of integers ≥ 1"),
+            ("input_ridges", all(isinstance(v, (int, float)) and v > 0 for v in self.input_ridges),
+             "a list of numbers > 0"),
+            ("spreads", all(isinstance(v, (int, float)) and 0 < v <= 1 for v in self.spreads),
+             "a list of numbers in (0, 1]"),
+            ("basin_starts", isinstance(self.basin_starts, int) and self.basin_starts >= 0, "an integer ≥ 0"),
+            ("basin_fraction", 0.0 < self.basin_fraction <= 1.0, "in (0, 1]"),
+            ("basin_cycles", isinstance(self.basin_cycles, int) and self.basin_cycles >= 2,
+             "an integer ≥ 2"),
         ]
         for key, ok, rule in rules:
             if not ok:
@@ -88,13 +112,19 @@ def run(params: FitFieldParams, inputs: Mapping[str, Any], ctx: StageContext) ->
     robot = load_robot(out.optimised.robot)
     base = params.field_settings()
     fitted, checks = {}, []
-    n_trials = len(params.degrees) * len(params.gradient_weights)
+    n_trials = (len(params.degrees) * len(params.gradient_weights) * max(1, len(params.js))
+                * max(1, len(params.input_ridges)) * max(1, len(params.spreads)))
+    basin = BasinTrials(basin_starts=params.basin_starts, basin_seed=params.basin_seed,
+                        basin_fraction=params.basin_fraction, basin_cycles=params.basin_cycles,
+                        backend=backend_from_environment())
     for name, traj in (("optimised", out.optimised), ("baseline", out.baseline)):
         with ctx.progress(f"field ({name}): fit + hybrid trial per candidate", total=n_trials) as bar:
             def on_trial(t, bar=bar, name=name):
                 s = t.summary()
                 bar.advance(1, degree=t.degree, fell=s["fell"])
-                ctx.log(f"fit_field {name}: degree {t.degree}, gradient weight {t.gradient_weight}: "
+                ctx.log(f"fit_field {name}: degree {t.degree}, gradient weight {t.gradient_weight}, "
+                        f"j {s['j']}, input ridge {s['input_ridge']:g}, spread {s['spread']:g}: basin "
+                        f"share {s['basin_share']:.3f}, "
                         f"{'fell at %.2f s' % s['survived_s'] if s['fell'] else 'no fall'} "
                         f"({s['starts_fallen']} of {s['starts']} starts fell), "
                         f"period {s['period_s']:.3f} s (reference {traj.period_s:.3f} s), orbit RMS "
@@ -104,17 +134,26 @@ def run(params: FitFieldParams, inputs: Mapping[str, Any], ctx: StageContext) ->
                                         params.hybrid_substeps, name,
                                         perturbed_starts=params.selection_perturbed_starts,
                                         fraction=params.spread, seed=params.selection_seed,
-                                        on_trial=on_trial)
+                                        on_trial=on_trial, js=tuple(params.js),
+                                        input_ridges=tuple(params.input_ridges),
+                                        spreads=tuple(params.spreads),
+                                        basin=basin if name == "optimised" else BasinTrials())
         settings = dict(best.field.settings)
         settings["selection"] = [t.summary() for t in trials]
-        settings["selected"] = {"degree": best.degree, "gradient_weight": best.gradient_weight}
+        settings["selected"] = {"degree": best.degree, "gradient_weight": best.gradient_weight,
+                                "j": best.field.settings["j"],
+                                "input_ridge": best.field.settings["input_ridge"],
+                                "spread": best.field.settings["spread"],
+                                "basin_share": best.basin_share}
         fitted[name] = replace(best.field, settings=settings)
         checks.extend(best.rollouts)
         ctx.log(f"fit_field {name}: selected degree {best.degree}, gradient weight "
-                f"{best.gradient_weight} ({best.field.n_pairs} pairs)")
+                f"{best.gradient_weight}, j {best.field.settings['j']}, input ridge "
+                f"{best.field.settings['input_ridge']:g}, spread {best.field.settings['spread']:g}, "
+                f"basin share {best.basin_share:.3f} ({best.field.n_pairs} pairs)")
     return FieldOutput(optimised=fitted["optimised"], baseline=fitted["baseline"],
                        hybrid_check=tuple(checks))
 
 
-STAGE = Stage(name="fit_field", version=3, params=FitFieldParams, inputs=("optimise",),
+STAGE = Stage(name="fit_field", version=4, params=FitFieldParams, inputs=("optimise",),
               output=FieldOutput, run=run)

@@ -357,3 +357,47 @@ def test_orbit_rms_fraction_of_a_uniformly_scaled_copy_is_the_growth_over_root_t
     the θ1 error is g·A1·cos φ, RMS g·A1/√2, and likewise for θ2: the fraction is g/√2."""
     ref = _ellipse()
     assert orbit_rms_fraction((1 + growth) * ref, ref) == pytest.approx(growth / np.sqrt(2), rel=1e-9)
+
+
+# --- choosing the field by its basin ------------------------------------------------------------
+
+def test_field_selection_ranks_candidates_by_basin_share_before_the_reference_trial(monkeypatch):
+    """Candidates differing in j: the one with the larger basin wins even though another has a
+    better reference-start score; every combination of the candidate lists is fitted."""
+    from types import SimpleNamespace
+
+    from pipeline.field import selection
+    from pipeline.field.build import FieldSettings
+
+    fitted = []
+
+    def fake_fit(robot, traj, settings):
+        fitted.append((settings.degree, settings.j, settings.input_ridge))
+        field = SimpleNamespace(settings={"j": settings.j, "input_ridge": settings.input_ridge,
+                                          "spread": settings.spread}, reference_x=np.zeros((200, 4)))
+        return field, SimpleNamespace(size=200, x_ref=np.zeros((200, 4)))
+
+    shares = {40: 0.2, 60: 0.5, 80: 0.7}
+    scores = {40: 0.01, 60: 0.02, 80: 0.5}
+    monkeypatch.setattr(selection, "fit_field", fake_fit)
+    walking = SimpleNamespace(fell=False, period_s=1.2666)
+    monkeypatch.setattr(selection, "simulate_hybrid", lambda *a, **k: walking)
+    monkeypatch.setattr(selection, "score", lambda rolls, period, duration: scores[fitted[-1][1]])
+    monkeypatch.setattr(selection, "basin_share", lambda robot, field, period, trials: shares[field.settings["j"]])
+    traj = SimpleNamespace(period_s=1.2666)
+    best, trials = selection.select_field(None, traj, FieldSettings(), (4, 5), (1.0,), 2, 3, "t",
+                                          perturbed_starts=0, js=(40, 60, 80), input_ridges=(10.0,),
+                                          basin=selection.BasinTrials(basin_starts=5))
+    assert len(trials) == 6 and sorted(fitted) == sorted((d, j, 10.0) for d in (4, 5) for j in (40, 60, 80))
+    assert best.field.settings["j"] == 80 and best.basin_share == 0.7
+    # without basin trials the reference-start score decides
+    best, _ = selection.select_field(None, traj, FieldSettings(), (4,), (1.0,), 2, 3, "t",
+                                     perturbed_starts=0, js=(40, 60, 80))
+    assert best.field.settings["j"] == 40
+    # a larger basin around a gait 10 % slower does not count: j = 80 loses to j = 60
+    monkeypatch.setattr(selection, "simulate_hybrid", lambda *a, **k: SimpleNamespace(
+        fell=False, period_s=1.2666 * (1.1 if fitted[-1][1] == 80 else 1.0)))
+    best, _ = selection.select_field(None, traj, FieldSettings(), (4,), (1.0,), 2, 3, "t",
+                                     perturbed_starts=0, js=(40, 60, 80),
+                                     basin=selection.BasinTrials(basin_starts=5))
+    assert best.field.settings["j"] == 60
