@@ -53,7 +53,8 @@
                      "orbit_rms_fraction": number | null, "duration_s": number | null}
 
 ``wall_time_s`` is the last entry of ``history["time_s"]`` when that series is non-decreasing
-(cumulative time), else its sum (per-iteration times).
+(cumulative time), else its sum (per-iteration times), and null when the history holds no
+``time_s`` (wall-clock times are kept out of cached artefacts; the run log has the stage times).
 
 ``validation.xml`` — JUnit XML, read by CI test reporters the way they read a test run: a
 ``<testsuites name=experiment tests failures errors="0" skipped>`` root, one ``<testsuite
