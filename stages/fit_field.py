@@ -112,12 +112,23 @@ def run(params: FitFieldParams, inputs: Mapping[str, Any], ctx: StageContext) ->
     robot = load_robot(out.optimised.robot)
     base = params.field_settings()
     fitted, checks = {}, []
-    n_trials = (len(params.degrees) * len(params.gradient_weights) * max(1, len(params.js))
-                * max(1, len(params.input_ridges)) * max(1, len(params.spreads)))
+    n_grid = len(params.degrees) * len(params.gradient_weights)
+    n_designed = (n_grid * max(1, len(params.js)) * max(1, len(params.input_ridges))
+                  * max(1, len(params.spreads)))
     basin = BasinTrials(basin_starts=params.basin_starts, basin_seed=params.basin_seed,
                         basin_fraction=params.basin_fraction, basin_cycles=params.basin_cycles,
                         backend=backend_from_environment())
+
+    def designed(name: str) -> dict:
+        """The basin-designed candidates are the optimised field's; the baseline (a
+        counter-example that falls from every start) keeps the degree × gain-weight grid."""
+        if name != "optimised":
+            return {}
+        return {"js": tuple(params.js), "input_ridges": tuple(params.input_ridges),
+                "spreads": tuple(params.spreads), "basin": basin}
+
     for name, traj in (("optimised", out.optimised), ("baseline", out.baseline)):
+        n_trials = n_designed if name == "optimised" else n_grid
         with ctx.progress(f"field ({name}): fit + hybrid trial per candidate", total=n_trials) as bar:
             def on_trial(t, bar=bar, name=name):
                 s = t.summary()
@@ -134,10 +145,7 @@ def run(params: FitFieldParams, inputs: Mapping[str, Any], ctx: StageContext) ->
                                         params.hybrid_substeps, name,
                                         perturbed_starts=params.selection_perturbed_starts,
                                         fraction=params.spread, seed=params.selection_seed,
-                                        on_trial=on_trial, js=tuple(params.js),
-                                        input_ridges=tuple(params.input_ridges),
-                                        spreads=tuple(params.spreads),
-                                        basin=basin if name == "optimised" else BasinTrials())
+                                        on_trial=on_trial, **designed(name))
         settings = dict(best.field.settings)
         settings["selection"] = [t.summary() for t in trials]
         settings["selected"] = {"degree": best.degree, "gradient_weight": best.gradient_weight,
