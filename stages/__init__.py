@@ -1,9 +1,9 @@
 """The pipeline's stages, one module each, and the stage chains (pipelines) experiments run.
 
-    tapdance:    import → reduce → optimise → fit_field → simulate → report
+    tapdance:    import → reduce → contact_schedule → optimise → fit_field → simulate → report
     linear-map:  linear_models → regulated_motion → fit_smooth_field → map_linear
                  → simulate_linear_map → report_linear_map
-    tapdance-map: import → reduce → optimise → fit_field → map_structure
+    tapdance-map: import → reduce → contact_schedule → optimise → fit_field → map_structure
                  → simulate_structure_map → report_structure_map
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
@@ -12,17 +12,17 @@ params in experiment files), version, params dataclass, inputs, output type and 
 A stage shared by two chains is the same object, so its cached artefacts serve both.
 """
 from pipeline.experiment import DEFAULT_PIPELINE
-from stages import (fit_field, fit_smooth_field, import_motion, linear_models, map_linear, map_structure,
-                    optimise, reduce, regulated_motion, report, report_linear_map, report_structure_map,
+from stages import (contact_schedule, fit_field, fit_smooth_field, import_motion, linear_models, map_linear,
+                    map_structure, optimise, reduce, regulated_motion, report, report_linear_map, report_structure_map,
                     simulate, simulate_linear_map, simulate_structure_map)
 
-TAPDANCE = (import_motion.STAGE, reduce.STAGE, optimise.STAGE, fit_field.STAGE, simulate.STAGE,
+TAPDANCE = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, simulate.STAGE,
             report.STAGE)
 
 LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAGE, map_linear.STAGE,
               simulate_linear_map.STAGE, report_linear_map.STAGE)
 
-TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, optimise.STAGE, fit_field.STAGE, map_structure.STAGE,
+TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, map_structure.STAGE,
                 simulate_structure_map.STAGE, report_structure_map.STAGE)
 
 PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP}

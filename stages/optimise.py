@@ -1,4 +1,8 @@
-"""Stage ``optimise``: the human cycle → a hybrid periodic orbit the robot can perform (SQP)."""
+"""Stage ``optimise``: the human cycle → a hybrid periodic orbit the robot can perform.
+
+"sqp" runs on the core (``pipeline.optimise.hybrid_orbit``: any robot description, the contact
+schedule from stage ``contact_schedule``); the thesis' methods (``thesis-ch4/5/6``) keep their own
+two-link formulation (``pipeline.optimise.orbit``) and report the residuals they leave."""
 from __future__ import annotations
 
 import time
@@ -7,10 +11,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from pipeline.contact.schedule import ContactSchedule
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError, UnknownNameError
 from pipeline.mocap.motion import HumanMotion
-from pipeline.optimise import methods, orbit
+from pipeline.optimise import hybrid_orbit, methods, orbit
 from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.qp import QpSettings
 from pipeline.optimise.sqp import SqpSettings
@@ -18,9 +23,11 @@ from pipeline.optimise.thesis_ch4 import Ch4Params
 from pipeline.optimise.thesis_ch5 import Ch5Params
 from pipeline.optimise.thesis_ch6 import Ch6Params
 from pipeline.optimise.trajectory import OptimiseOutput
+from pipeline.optimise.transcription import TranscriptionLimits, TranscriptionWeights
 from pipeline.reduce.basis import MotionBasis
 from pipeline.robots.model import load_robot
-from pipeline.robots.registry import robot_names, urdf_path
+from pipeline.robots.multibody import load_multibody
+from pipeline.robots.registry import description_path, family_names, urdf_path
 
 METHODS = methods.names()
 
@@ -45,6 +52,10 @@ class OptimiseParams:
             polynomial field can reproduce (at 0 the optimal torque changes sign many times a cycle).
         use_reduced_coordinates: keep the angles in the ``reduce`` stage's subspace (needs
             ``[reduce] variables = "angles"``).
+        tracking_weights: one weight per motion coordinate of the robot (its description's
+            ``[motion] joints``); empty: (weight_theta1, weight_theta2).
+        free_period: each contact phase's duration is a decision variable (sqp only) inside
+            ``period_bounds`` × the human's, so the robot finds its own period (thesis §5.5).
         max_iterations, constraint_tolerance, step_tolerance: SQP settings (see ``SqpSettings``).
         qp_eps_abs: ProxQP absolute tolerance.
     """
@@ -60,6 +71,9 @@ class OptimiseParams:
     weight_effort: float = 0.1
     weight_torque_rate: float = 10.0
     use_reduced_coordinates: bool = False
+    tracking_weights: tuple = ()
+    free_period: bool = False
+    period_bounds: tuple = (0.7, 1.3)
     max_iterations: int = 30
     constraint_tolerance: float = 1e-8
     step_tolerance: float = 1e-4
@@ -71,14 +85,27 @@ class OptimiseParams:
     def method_settings(self) -> Any:
         """What ``methods.solve`` takes for this method."""
         if self.method == "sqp":
+            # ProxQP's μ held at 1e-8 on the core's QPs (tap dancer, N = 200): at the two-link
+            # formulation's 1e-5 ProxQP crawled (26 000 iterations, no convergence); at 1e-9 a QP
+            # took 0.1–5 s; at 1e-8, 2–7 iterations and about 70 ms
             return SqpSettings(max_iterations=self.max_iterations,
                                constraint_tolerance=self.constraint_tolerance,
-                               step_tolerance=self.step_tolerance, qp=QpSettings(eps_abs=self.qp_eps_abs))
+                               step_tolerance=self.step_tolerance,
+                               qp=QpSettings(eps_abs=self.qp_eps_abs, mu_eq=1e-8, mu_in=1e-8))
         return getattr(self, self.method.replace("-", "_"))
 
     def __post_init__(self) -> None:
-        if self.robot not in robot_names("tapdance"):
-            raise UnknownNameError("robot", self.robot, robot_names("tapdance"))
+        legged = family_names("legged")
+        if self.robot not in legged:
+            raise UnknownNameError("robot", self.robot, legged)
+        object.__setattr__(self, "tracking_weights", tuple(float(w) for w in self.tracking_weights))
+        object.__setattr__(self, "period_bounds", tuple(float(b) for b in self.period_bounds))
+        if len(self.period_bounds) != 2 or not 0.0 < self.period_bounds[0] <= 1.0 <= self.period_bounds[1]:
+            raise ParamError(f"[optimise] period_bounds = {list(self.period_bounds)}: must be [low ≤ 1, high ≥ 1], low > 0")
+        if any(w < 0.0 for w in self.tracking_weights):
+            raise ParamError(f"[optimise] tracking_weights = {list(self.tracking_weights)}: must be ≥ 0")
+        if self.free_period and self.method != "sqp":
+            raise ParamError("[optimise] free_period needs method = \"sqp\"")
         if self.method not in METHODS:
             raise UnknownNameError("optimise method", self.method, METHODS)
         checks = [
@@ -100,9 +127,67 @@ class OptimiseParams:
                 raise ParamError(f"[optimise] {key} = {getattr(self, key)!r}: must be {rule}")
 
 
+def _core(params: OptimiseParams, human: HumanMotion, basis: MotionBasis, schedule: ContactSchedule,
+          ctx: StageContext) -> OptimiseOutput:
+    """The SQP on the core."""
+    robot = load_multibody(params.robot)
+    for mode in schedule.modes:
+        for contact in mode.contacts:
+            if contact not in robot.description.contact_names:
+                raise ParamError(f"[contact_schedule] names contact point {contact!r}, which robot "
+                                 f"{robot.name} does not have; its contact points: "
+                                 f"{', '.join(robot.description.contact_names)}")
+    n_motion = len(robot.motion_index)
+    if n_motion != human.theta_rad.shape[1]:
+        raise ParamError(f"[optimise] robot {robot.name} has {n_motion} motion joints "
+                         f"({', '.join(robot.description.motion_joints)}); the motion has "
+                         f"{human.theta_rad.shape[1]} coordinates")
+    weights = params.tracking_weights or (params.weight_theta1, params.weight_theta2)[:n_motion]
+    if len(weights) != n_motion:
+        raise ParamError(f"[optimise] tracking_weights: {len(weights)} weights for {n_motion} motion joints")
+    limits = TranscriptionLimits(
+        min_normal_force_n=params.min_normal_force_n, friction_mu=params.friction_mu,
+        torque_limit_nm=(np.full(robot.nu, params.torque_limit_nm) if params.torque_limit_nm
+                         else robot.torque_limit), period_bounds=params.period_bounds)
+    subspace = None
+    if params.use_reduced_coordinates:
+        if basis.variables != ("theta1", "theta2"):
+            raise ParamError("[optimise] use_reduced_coordinates needs [reduce] variables = \"angles\"")
+        subspace = (basis.basis, basis.mean)
+    reference = hybrid_orbit.MotionReference(evaluate=human.evaluate, period_s=human.period_s,
+                                             switch_times_s=human.switch_times_s)
+    problem, ref_d, ref_dd = hybrid_orbit.build_problem(
+        robot, schedule, reference,
+        TranscriptionWeights(tracking=tuple(weights), effort=params.weight_effort,
+                             torque_rate=params.weight_torque_rate),
+        limits, samples=params.samples_per_cycle or int(human.t_s.shape[0]),
+        free_period=params.free_period, subspace=subspace)
+    settings = params.method_settings()
+    with ctx.progress(f"sqp {robot.name}, {problem.grid.knots} knots", total=settings.max_iterations) as bar:
+        def progress(it):
+            if it.iteration > 0:
+                bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4f}")
+        out = hybrid_orbit.solve(problem, ref_d, ref_dd, human.switch_times_s, settings, progress)
+    result, baseline = out.optimised, out.baseline
+    c = result.checks
+    period = (f", period {result.period_s:.3f} s against the human's {human.period_s:.3f} s"
+              if params.free_period else "")
+    ctx.log(f"optimise (sqp, core): {'converged' if result.converged else 'NOT converged'} in "
+            f"{result.iterations} iterations ({out.wall_time_s[-1]:.2f} s), EoM residual "
+            f"{c['eom_residual_max']:.1e}, periodicity {c['periodicity_error']:.1e}, |τ| ≤ "
+            f"{c['max_abs_torque_nm']:.3f} N·m, min λn {c['min_normal_force_n']:.2f} N, friction ratio "
+            f"{c['max_friction_ratio']:.3f}, velocity correction {c['velocity_correction_max']:.1e}, "
+            f"tracking RMS " + ", ".join(f"{j} {np.degrees(v):.2f}°" for j, v in
+                                         zip(robot.description.motion_joints, c['tracking_rms_rad']))
+            + f"{period}; baseline EoM residual {baseline.checks['eom_residual_max']:.2f}")
+    return OptimiseOutput(optimised=result, baseline=baseline)
+
+
 def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
     human: HumanMotion = inputs["import"]
     basis: MotionBasis = inputs["reduce"]
+    if params.method == "sqp":
+        return _core(params, human, basis, inputs["contact_schedule"], ctx)
     robot = load_robot(params.robot)
     limits = OrbitLimits(torque_limit_nm=params.torque_limit_nm or robot.torque_limit_nm,
                          min_normal_force_n=params.min_normal_force_n,
@@ -118,7 +203,7 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
                           subspace=subspace)
     baseline = orbit.human_baseline(problem)
     settings = params.method_settings()
-    total = getattr(settings, "max_iterations", None) or getattr(settings, "iterations", None)
+    total = getattr(settings, "iterations", None)
     started = time.perf_counter()
     with ctx.progress(f"{params.method} {robot.name}, {problem.grid.knots} knots", total=total) as bar:
         def progress(it):
@@ -136,9 +221,11 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
 
 
 def data_files(params: OptimiseParams) -> dict:
-    """The robot's URDF: editing it reruns the stage."""
-    return {f"robot {params.robot}": urdf_path(params.robot)}
+    """The robot's URDF and description: editing either reruns the stage."""
+    return {f"robot {params.robot}": urdf_path(params.robot),
+            f"robot {params.robot} description": description_path(params.robot)}
 
 
-STAGE = Stage(name="optimise", version=3, params=OptimiseParams, inputs=("import", "reduce"),
+STAGE = Stage(name="optimise", version=4, params=OptimiseParams,
+              inputs=("import", "reduce", "contact_schedule"),
               output=OptimiseOutput, run=run, files=data_files)

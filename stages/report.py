@@ -16,7 +16,7 @@ from pipeline.engine.stage import FileManifest, Stage, StageContext
 from pipeline.errors import ParamError
 from pipeline.report.criteria import evaluate
 from pipeline.report.figures import all_figures
-from pipeline.robots.registry import body
+from pipeline.robots.model import LEFT, RIGHT, load_robot
 from pipeline.report.claims import single_robot_claims
 from pipeline.report.markdown import FIGURES_DIR, write_report
 from pipeline.report.recording import RobotGeometry, write_recording
@@ -51,6 +51,9 @@ class ReportParams:
             stance, outward and inward.
         robustness_gating: whether the robustness criteria decide the run (false only where the
             counts are too small to judge a basin, as in the quick test experiment).
+        max_tracking_rms_deg: (θ1, θ2) largest RMS of robot − human angle over the cycle [deg].
+        min_stance_agreement: smallest fraction of the human's frames where θ1's sign names the
+            weight-bearing foot (the import's stance rule; its own refusal bound is [import]'s).
     The robot is drawn in ``run.rrd`` with the lengths of the robot the motion was made for.
     """
 
@@ -71,6 +74,8 @@ class ReportParams:
     min_survival_fraction: float = 0.95
     min_push_ns: float = 0.2
     robustness_gating: bool = True
+    max_tracking_rms_deg: tuple[float, float] = (3.0, 8.0)
+    min_stance_agreement: float = 0.7
 
     def __post_init__(self) -> None:
         def bad(key: str, why: str) -> ParamError:
@@ -102,13 +107,24 @@ class ReportParams:
             raise bad("min_cycles", "must be at least 1")
         if not isinstance(self.robustness_gating, bool):
             raise bad("robustness_gating", "must be true or false")
+        if len(self.max_tracking_rms_deg) != 2 or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+                for v in self.max_tracking_rms_deg):
+            raise bad("max_tracking_rms_deg", "must be two positive numbers [deg] (θ1, θ2)")
+        a = self.min_stance_agreement
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 <= a <= 1.0:
+            raise bad("min_stance_agreement", "must be a fraction in [0, 1]")
 
 
 def _geometry(robot_name: str) -> RobotGeometry:
-    """The drawing geometry of the robot the motion was made for (its ``TapDanceBody``)."""
-    b = body(robot_name)
-    return RobotGeometry(foot_spacing_m=b.foot_spacing_m, leg_length_m=b.leg_length_m,
-                         head_com_m=b.head_com_m)
+    """The drawing geometry of the robot the motion was made for, read off its model: feet
+    spacing, feet midpoint → head joint, head joint → head centre of mass [m]."""
+    robot = load_robot(robot_name)
+    head = robot.model.getJointId("head_joint")
+    spacing = float(abs(robot.foot_local[RIGHT][0] - robot.foot_local[LEFT][0]))
+    return RobotGeometry(foot_spacing_m=spacing,
+                         leg_length_m=float(robot.model.jointPlacements[head].translation[2]),
+                         head_com_m=float(robot.model.inertias[head].lever[2]))
 
 
 def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> FileManifest:

@@ -15,7 +15,7 @@ import pytest
 
 from pipeline.experiment import list_experiments
 from pipeline.mocap.deepmimic import COLUMNS, locate_clip
-from pipeline.robots.registry import robot_names
+from pipeline.robots.registry import family_names
 from stages.import_motion import REPO_ROOT
 
 GOOD_EXPERIMENT = "tapdance-small-quick"
@@ -117,7 +117,7 @@ def _nan(doc: dict) -> str:
 def _non_unit(doc: dict) -> str:
     frames = [list(f) for f in doc["Frames"]]
     col = COLUMNS.index("left_ankle.qw")
-    frames[3][col:col + 4] = [1.01 * v for v in frames[3][col:col + 4]]
+    frames[3][col:col + 4] = [1.2 * v for v in frames[3][col:col + 4]]  # beyond the default 0.1 bound
     return _frames_text(frames)
 
 
@@ -126,7 +126,7 @@ BAD_CLIPS = {
     "truncated": (_truncated, 10, "root.y", "not valid JSON"),
     "wrong-width": (_narrow, 5, "Frames", "wrong frame width: expected 44 numbers, got 43"),
     "nan": (_nan, 7, "right_hip.qx", "non-finite value nan"),
-    "non-unit-quaternion": (_non_unit, 3, "left_ankle", "quaternion of joint left_ankle is not unit: norm 1.010000"),
+    "non-unit-quaternion": (_non_unit, 3, "left_ankle", "quaternion of joint left_ankle is not unit: norm 1.20000"),
 }
 
 
@@ -167,8 +167,8 @@ def test_an_unknown_robot_lists_the_valid_ones(env, clips, cached_good_import):
     exp = experiment_file(clips, "bad-robot", '[optimise]\nrobot = "nope"\n')
     proc = pipeline(env, "run", str(exp))
     assert proc.returncode == 2
-    assert f"unknown robot 'nope'; valid choices: {', '.join(robot_names('tapdance'))}" in proc.stderr, proc.stderr
-    assert robot_names("tapdance") == ("human_2link", "tapdance_large", "tapdance_large_heavy", "tapdance_small")
+    assert f"unknown robot 'nope'; valid choices: {', '.join(family_names('legged'))}" in proc.stderr, proc.stderr
+    assert "tapdance_small" in family_names("legged") and "cartpole_small" not in family_names("legged")
     assert "Traceback" not in proc.stderr + proc.stdout
     assert cache_snapshot(env) == cached_good_import
 

@@ -21,7 +21,7 @@ from pipeline.experiment import load_experiment
 
 pytestmark = pytest.mark.slow
 EXPERIMENT = "tapdance-small-quick"
-STAGES = ("import", "reduce", "optimise", "fit_field", "simulate")
+STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_field", "simulate")
 
 
 @pytest.fixture(scope="module")

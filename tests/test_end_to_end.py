@@ -24,8 +24,8 @@ from pipeline.experiment import experiments_dir, load_experiment
 pytestmark = pytest.mark.slow
 
 EXPERIMENT = "tapdance-small-quick"
-STAGES = ("import", "reduce", "optimise", "fit_field", "simulate", "report")
-UPSTREAM_OF_SIMULATE = ("import", "reduce", "optimise", "fit_field")
+STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_field", "simulate", "report")
+UPSTREAM_OF_SIMULATE = ("import", "reduce", "contact_schedule", "optimise", "fit_field")
 PARAMS = load_experiment(EXPERIMENT).params
 CYCLES = PARAMS["simulate"].cycles
 
@@ -215,7 +215,7 @@ def test_forcing_simulate_reruns_only_it_and_an_identical_result_keeps_the_repor
     assert forced.returncode == 0
     assert forced.running() == {"simulate": "forced"}
     assert forced.cached() == set(UPSTREAM_OF_SIMULATE) | {"report"}
-    assert "recomputed 1 of 6 stages" in forced.stdout
+    assert "recomputed 1 of 7 stages" in forced.stdout
     # PyBullet runs are deterministic: the same artefact, no new index entry
     assert runs["index_after_force"] == runs["index_before_force"]
 

@@ -34,13 +34,13 @@ def result(tmp_path_factory):
 def test_the_experiment_chooses_the_tapdance_map_chain():
     exp = load_experiment(EXPERIMENT)
     assert exp.pipeline == "tapdance-map"
-    assert list(exp.params) == ["import", "reduce", "optimise", "fit_field", "map_structure",
+    assert list(exp.params) == ["import", "reduce", "contact_schedule", "optimise", "fit_field", "map_structure",
                                 "simulate_structure_map", "report_structure_map"]
 
 
 def test_it_runs_end_to_end_passes_its_gating_criteria_and_is_cached_after(result):
     first, again, doc, _, out = result
-    assert len(first.recomputed) == 7 and again.recomputed == ()
+    assert len(first.recomputed) == 8 and again.recomputed == ()
     failed = [c["id"] for c in doc["criteria"] if c["gating"] and not c["passed"]]
     assert doc["passed"] and not failed, failed
     for name in ("run.rrd", "validation.xml", "figures/fig3_8_source_motion.png", "figures/fig3_9_target_motion.png"):

@@ -42,8 +42,9 @@ class ContactMode:
 class ContactSchedule:
     """A periodic sequence of contact modes.
 
+    The modes name contact points; the optimiser checks them against its robot's description.
+
     Attributes:
-        robot: the robot whose contact points the modes name.
         period_s: cycle duration [s].
         t0_s: time of the first mode's start in the source motion's clock [s] (the cycle origin).
         modes: the modes in order; mode p starts at ``start_s[p]`` after t0 and the last one ends
@@ -54,7 +55,6 @@ class ContactSchedule:
         source: how the schedule was made (for the report).
     """
 
-    robot: str
     period_s: float
     t0_s: float
     modes: tuple[ContactMode, ...]

@@ -156,9 +156,8 @@ def pack(problem: HybridProblem, layout: Layout, m: KnotMotion) -> np.ndarray:
         after = problem.terms[(s + 1) % g.phases]
         _, Lam = impact_map(problem.robot, m.q[pre], m.v[pre], after, problem.frame_ids)
         x[layout.Lam[s]:layout.Lam[s] + len(after.holds)] = Lam
-    if layout.d >= 0:
-        bx = problem.robot.base_index[0]
-        x[layout.d] = m.q[int(g.start[0]), bx] - m.q[int(g.end[-1]), bx]
+    bx = problem.robot.base_index[0]
+    x[layout.d] = m.q[int(g.start[0]), bx] - m.q[int(g.end[-1]), bx]
     if layout.T >= 0:
         x[layout.T:layout.T + g.phases] = g.dt * g.intervals
     return x
@@ -183,7 +182,7 @@ def unpack(problem: HybridProblem, layout: Layout, x: np.ndarray) -> tuple[KnotM
         "gamma_max": float(max((np.max(np.abs(v_)) for v_ in gam if v_.size), default=0.0)),
         "impulses": [np.array(x[layout.Lam[s]:layout.Lam[s] + len(problem.terms[(s + 1) % g.phases].holds)])
                      for s in range(g.phases)],
-        "travel_m": float(x[layout.d]) if layout.d >= 0 else 0.0,
+        "travel_m": float(x[layout.d]),
         "durations_s": durations,
     }
     return KnotMotion(q=q, v=v, a=a, u=u, lam=lam), extra
@@ -227,7 +226,7 @@ def decode(problem: HybridProblem, m: KnotMotion, extra: dict, *, human_switch_t
                 impulses[s, 0 if h.axis == 0 else 1] += extra["impulses"][s][i]
     from pipeline.optimise.motion_checks import eom_residual
     return RobotTrajectory(
-        robot=robot.name, method=method, period_s=period, t_s=t, phase=stance,
+        robot=robot.name, method=method, period_s=period, t_s=g.t0_s + t, phase=stance,
         phase_start=g.start.copy(), phase_end=g.end.copy(),
         switch_times_s=np.asarray(human_switch_times_s, dtype=float),
         q=m.q.copy(), v=m.v.copy(), a=m.a.copy(), theta_rad=m.q[:, motion].copy(),

@@ -3,12 +3,16 @@
 Decision variables, knot by knot (knot k in phase p, mode m = the schedule's mode p):
 
     q_k (nq) [m, rad], v_k (nv) [m/s, rad/s], a_k (nv) [m/s², rad/s²], u_k (nu) [N·m],
-    λ_k (the mode's force variables, [N]), γ_k (one per hold of the mode, from a phase's third
-    knot on)
+    λ_k (the mode's force variables, [N]), γ_k (one per hold of the mode, not at a phase's first
+    knot)
 
 then, per switch s (end of phase s → start of the next), the touchdown impulses Λ_s (one per
-hold of the mode after the switch) [N·s]; the stride length d [m] when the schedule travels
-forward; each phase's duration T_p [s] when ``free_period`` is on.
+hold of the mode after the switch) [N·s]; the base's x travel over the cycle d [m] (the motion is
+periodic modulo that translation; d ≥ 0 when the schedule travels forward — for a motion in
+place, fixing d = 0 would repeat what the holds already imply for bodies such as the tap dancer,
+whose feet are level on one link, and make every QP's equality rows rank-deficient, with
+right-hand sides that disagree by round-off: measured, ProxQP then stalls at a primal residual
+of 1.5e-9); each phase's duration T_p [s] when ``free_period`` is on.
 
 Constraints (all hard):
 - full equations of motion at every knot, base rows included (``pipeline.dynamics.eom``):
@@ -20,9 +24,10 @@ Constraints (all hard):
   v_k = v_{k−1} + Δt (a_{k−1} + a_k)/2,
   where the γ terms are velocity-correction multipliers that keep the position and velocity
   holds consistent with the integration (after Posa, Kuindersma & Tedrake, ICRA 2016); they are
-  O(Δt³) and reported. The first interval of a phase has none: there the holds at its second knot
-  fix the components of the first knot's acceleration that the equations of motion leave free
-  (with γ there too, those would be free directions of every QP);
+  O(Δt³) and reported. At each phase's first knot the holds are also held at acceleration level
+  (J a + J̇ v = 0), which fixes the components of that acceleration the equations of motion
+  leave free (without those rows they are free directions of every QP; fixing them instead by
+  dropping γ from the first interval made the QPs ill-conditioned: singular values of O(Δt²));
 - at each switch: positions continuous (the last switch closes the cycle, base x shifted by d),
   an inelastic impact M(q)(v⁺ − v⁻) = Σ_h J_h(q)ᵀ Λ_h over the holds after it, with J v⁺ = 0
   (the new phase's velocity holds), normal impulses ≥ 0 and in the cone, points that leave the
@@ -42,6 +47,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 import scipy.sparse as sp
 
 from pipeline.contact.grid import PhaseGrid
@@ -112,9 +118,7 @@ class Layout:
         self.K, self.P = g.knots, g.phases
         self.is_start = np.zeros(self.K, dtype=bool)
         self.is_start[g.start] = True
-        self.has_gamma = np.ones(self.K, dtype=bool)
-        self.has_gamma[g.start] = False
-        self.has_gamma[g.start + 1] = False
+        self.has_gamma = ~self.is_start
         off = 0
         self.q, self.v, self.a, self.u, self.lam, self.gam = ([] for _ in range(6))
         for k in range(self.K):
@@ -131,10 +135,8 @@ class Layout:
         for s in range(self.P):
             self.Lam.append(off)
             off += len(problem.terms[(s + 1) % self.P].holds)
-        self.d = -1
-        if problem.travel == "forward":
-            self.d = off
-            off += 1
+        self.d = off    # the base's x travel over the cycle: periodic modulo translation
+        off += 1
         self.T = -1
         if problem.free_period:
             self.T = off
@@ -149,45 +151,62 @@ class Layout:
 
 
 class _Assembler:
-    """Collects (rows, cols, values) blocks; the first pass fixes the pattern, later passes only
-    fill values, summed into CSC data by a fixed 0/1 matrix (duplicates add up)."""
+    """Collects (rows, cols, values) blocks in a fixed order. ``probe`` passes record the pattern
+    and values; ``freeze`` keeps the entries that were non-zero in some probe (the structural
+    non-zeros: dense blocks carry many structural zeros, e.g. the base translation columns of
+    ∂RNEA/∂q) and builds a fixed 0/1 matrix summing them into CSC data (duplicates add up);
+    afterwards each pass only fills values."""
 
     def __init__(self):
-        self.rows: list[np.ndarray] = []
-        self.cols: list[np.ndarray] = []
+        self.rows: list[np.ndarray] | None = []
+        self.cols: list[np.ndarray] | None = []
         self.vals: list[np.ndarray] = []
+        self.probes: list[np.ndarray] = []
         self.frozen = False
-        self.sum = None
+        self.sum = self.indices = self.indptr = self.keep = None
         self.shape = None
-        self.indices = self.indptr = None
 
     def add(self, rows, cols, values) -> None:
         values = np.asarray(values, dtype=float)
-        if not self.frozen:
-            r = np.asarray(rows, dtype=np.int64)
-            c = np.asarray(cols, dtype=np.int64)
-            rr, cc = np.meshgrid(r, c, indexing="ij")
+        if not self.frozen and not self.probes:
+            rr, cc = np.meshgrid(np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64),
+                                 indexing="ij")
             self.rows.append(rr.reshape(-1))
             self.cols.append(cc.reshape(-1))
         self.vals.append(values.reshape(-1))
 
-    def matrix(self, n_rows: int, n_cols: int) -> sp.csc_matrix:
+    def _take(self) -> np.ndarray:
         vals = np.concatenate(self.vals) if self.vals else np.zeros(0)
         self.vals = []
+        return vals
+
+    def probe(self, n_rows: int, n_cols: int) -> None:
+        """End of a probe pass (the pattern is taken from the first one)."""
+        self.probes.append(self._take())
+        self.shape = (n_rows, n_cols)
+
+    def freeze(self) -> None:
+        rows = np.concatenate(self.rows) if self.rows else np.zeros(0, dtype=np.int64)
+        cols = np.concatenate(self.cols) if self.cols else np.zeros(0, dtype=np.int64)
+        self.keep = np.flatnonzero(np.any(np.array(self.probes) != 0.0, axis=0)) if self.probes[0].size \
+            else np.zeros(0, dtype=np.int64)
+        rows, cols = rows[self.keep], cols[self.keep]
+        n_rows, n_cols = self.shape
+        key = cols * n_rows + rows
+        unique, inverse = np.unique(key, return_inverse=True)
+        self.sum = sp.csr_matrix((np.ones(key.shape[0]), (inverse, np.arange(key.shape[0]))),
+                                 shape=(unique.shape[0], key.shape[0]))
+        self.indices = (unique % n_rows).astype(np.int32)
+        self.indptr = np.searchsorted(unique // n_rows, np.arange(n_cols + 1)).astype(np.int32)
+        self.rows = self.cols = None
+        self.probes = []
+        self.frozen = True
+
+    def matrix(self, n_rows: int, n_cols: int) -> sp.csc_matrix:
+        vals = self._take()
         if not self.frozen:
-            rows = np.concatenate(self.rows) if self.rows else np.zeros(0, dtype=np.int64)
-            cols = np.concatenate(self.cols) if self.cols else np.zeros(0, dtype=np.int64)
-            self.rows = self.cols = None
-            key = cols * n_rows + rows
-            unique, inverse = np.unique(key, return_inverse=True)
-            self.sum = sp.csr_matrix((np.ones(key.shape[0]), (inverse, np.arange(key.shape[0]))),
-                                     shape=(unique.shape[0], key.shape[0]))
-            self.indices = (unique % n_rows).astype(np.int32)
-            ucols = unique // n_rows
-            self.indptr = np.searchsorted(ucols, np.arange(n_cols + 1)).astype(np.int32)
-            self.shape = (n_rows, n_cols)
-            self.frozen = True
-        data = self.sum @ vals
+            raise RuntimeError("the pattern is not frozen: probe first")
+        data = self.sum @ vals[self.keep]
         return sp.csc_matrix((data, self.indices.copy(), self.indptr.copy()), shape=self.shape)
 
 
@@ -317,6 +336,20 @@ class HybridConstraints:
                 c_vals.append([Jh @ V[k]])
                 eq.add(r, cols(L.q[k], nq), (V[k] @ dJh)[None])
                 eq.add(r, cols(L.v[k], nv), Jh[None])
+            if L.is_start[k] and T.holds:
+                acc = {}
+                for h in T.holds:
+                    for pt in (h.a, h.b):
+                        if pt >= 0 and pt not in acc:
+                            acc[pt] = self._point_acceleration(Q[k], V[k], A[k], pt)
+                for h in T.holds:
+                    val, dq_, dv_, da_ = (x_[h.axis] for x_ in acc[h.a])
+                    if h.b >= 0:
+                        val, dq_, dv_, da_ = (val - acc[h.b][0][h.axis], dq_ - acc[h.b][1][h.axis],
+                                              dv_ - acc[h.b][2][h.axis], da_ - acc[h.b][3][h.axis])
+                    r = eq_row(1, f"hold_acceleration[k={k},{h.contact}.{'xyz'[h.axis]}]")
+                    c_vals.append([val])
+                    eq.add(r, cols(L.q[k], 3 * nv), np.concatenate([dq_, dv_, da_])[None])
             # integration from the previous knot
             if not L.is_start[k]:
                 dt, ddt = self._dt(x, p)
@@ -407,10 +440,35 @@ class HybridConstraints:
         c = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in c_vals])
         d = (np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in d_vals])
              if d_vals else np.zeros(0))
-        jc = eq.matrix(c.shape[0], L.n)
-        jd = ineq.matrix(d.shape[0], L.n)
         self._labelled = True
-        return c, jc, d, jd
+        if not eq.frozen:
+            eq.probe(c.shape[0], L.n)
+            ineq.probe(d.shape[0], L.n)
+            return c, None, d, None
+        return c, eq.matrix(c.shape[0], L.n), d, ineq.matrix(d.shape[0], L.n)
+
+    def freeze_pattern(self, x0: np.ndarray, probes: int = 2, seed: int = 0) -> None:
+        """Fix the Jacobians' sparsity: the entries non-zero at x0 or at ``probes`` random points
+        near it (entries zero at all of them are structural zeros)."""
+        rng = np.random.default_rng(seed)
+        self._evaluate(x0)
+        for _ in range(probes):
+            self._evaluate(x0 + rng.normal(scale=0.05, size=x0.shape) * np.maximum(np.abs(x0), 1.0))
+        self.eq.freeze()
+        self.ineq.freeze()
+
+    def _point_acceleration(self, q, v, a, point: int):
+        """Classical world acceleration (3,) of a point [m/s²] and its derivatives (3, nv) in q, v, a
+        (Pinocchio's point acceleration derivatives)."""
+        model, data = self.robot.model, self.data
+        frame = model.frames[self.problem.frame_ids[point]]
+        pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
+        _, dq, dv, da = pin.getPointClassicAccelerationDerivatives(
+            model, data, frame.parentJoint, frame.placement, pin.LOCAL_WORLD_ALIGNED)
+        pin.updateFramePlacements(model, data)
+        value = pin.getFrameClassicalAcceleration(model, data, self.problem.frame_ids[point],
+                                                  pin.LOCAL_WORLD_ALIGNED).linear
+        return np.array(value), np.array(dq), np.array(dv), np.array(da)
 
     def _point_name(self, c: int) -> str:
         contacts = self.robot.description.contact_names
@@ -513,6 +571,8 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
         for r in range(Tn.impulse_rows.shape[0]):
             ineq([(L.Lam[s] + j, Tn.impulse_rows[r, j]) for j in range(len(Tn.holds)) if Tn.impulse_rows[r, j]],
                  Tn.impulse_lo[r], Tn.impulse_hi[r], f"{Tn.impulse_row_labels[r]}[switch={s}]")
+    if problem.travel == "forward":
+        ineq([(L.d, 1.0)], 0.0, INF, "travel_forward")
     if L.T >= 0:
         lo_f, hi_f = problem.limits.period_bounds
         durations = g.dt * g.intervals
@@ -521,6 +581,7 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
     C = sp.csc_matrix((iv, (ir, ic)), shape=(len(lo), L.n))
 
     cons = HybridConstraints(problem, L)
+    cons.freeze_pattern(np.asarray(x0, dtype=float))
     c0, _, d0, _ = cons.evaluate(np.asarray(x0, dtype=float))
     scale = np.ones(L.n)
     for k in range(K):
@@ -530,8 +591,7 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
         scale[L.lam[k]:L.lam[k] + problem.terms[g.phase[k]].n_lambda] = 10.0
         if L.gam[k] >= 0:
             scale[L.gam[k]:L.gam[k] + len(problem.terms[g.phase[k]].holds)] = 1.0
-    if L.d >= 0:
-        scale[L.d] = 0.1
+    scale[L.d] = 0.1
     if L.T >= 0:
         scale[L.T:L.T + L.P] = 0.1
     nlp = NonlinearProgram(

@@ -7,7 +7,7 @@ from functools import lru_cache
 import numpy as np
 import pinocchio as pin
 
-from pipeline.robots.registry import body, urdf_path
+from pipeline.robots.registry import body, description, generated_names, urdf_path
 from pipeline.robots.tapdance_urdf import TapDanceBody
 
 RIGHT, LEFT = +1, -1
@@ -22,7 +22,8 @@ class RobotModel:
     Minimal coordinates in stance: θ = (θ1, θ2). The input is the head torque τ [N·m].
 
     Attributes:
-        name: robot name; params: its physical parameters.
+        name: robot name; params: its physical parameters (generated bodies; None for a robot
+            added by its files).
         model: the Pinocchio model (do not mutate); nq = nv = 4.
         foot_frame: {RIGHT: frame id, LEFT: frame id} of the contact points.
         foot_local: {RIGHT: (2,), LEFT: (2,)} contact point in the leg frame (x, z) [m].
@@ -32,7 +33,7 @@ class RobotModel:
     """
 
     name: str
-    params: TapDanceBody
+    params: TapDanceBody | None
     model: pin.Model
     foot_frame: dict
     foot_local: dict
@@ -44,9 +45,12 @@ class RobotModel:
     def nv(self) -> int:
         return self.model.nv
 
+    torque_limit: float = 1.5
+
     @property
     def torque_limit_nm(self) -> float:
-        return float(self.params.torque_limit_nm)
+        """The head motor's |τ| limit [N·m], from the robot's description."""
+        return float(self.torque_limit)
 
     def new_data(self) -> pin.Data:
         return self.model.createData()
@@ -54,8 +58,10 @@ class RobotModel:
 
 @lru_cache(maxsize=None)
 def load_robot(name: str) -> RobotModel:
-    """Load robot ``name`` from ``assets/robots/<name>.urdf`` (cached per process)."""
-    params = body(name)
+    """Load robot ``name`` (a two-link planar body with the joints and foot frames below) from its
+    URDF and description (cached per process)."""
+    params = body(name) if name in generated_names() else None
+    motors = description(name).motors
     model = pin.buildModelFromUrdf(str(urdf_path(name)))
     expected = ["universe", "slide_x", "slide_z", "tilt", "head_joint"]
     if list(model.names) != expected:
@@ -72,7 +78,10 @@ def load_robot(name: str) -> RobotModel:
     del leg
     actuation = np.zeros(model.nv)
     actuation[3] = 1.0
+    if len(motors) != 1 or motors[0].joint != "head_joint":
+        raise ValueError(f"{urdf_path(name).name}: a two-link body has one motor, at head_joint")
     return RobotModel(name=name, params=params, model=model, foot_frame=frames, foot_local=local,
+                      torque_limit=motors[0].torque_limit_nm,
                       actuation=actuation, damping=np.array(model.damping, dtype=float),
                       head_limits_rad=(float(model.lowerPositionLimit[3]),
                                        float(model.upperPositionLimit[3])))
