@@ -40,7 +40,8 @@ Cost (dimensionless): (1/K) Σ_k [Σ_j w_j ((q_kj − r_kj)/A_j)² + w_u Σ (u_k
 
 The constraint Jacobians are exact (Pinocchio RNEA derivatives, frame Jacobians and their
 derivatives from ``point_kinematics``); their sparsity pattern is built once and each evaluation
-fills its values in place (``_Assembler``).
+fills its values in place (``_Assembler``), every row family evaluated for a whole phase at once
+(no per-knot Python objects: 4 ms for the tap dancer at N = 200, of which Pinocchio 3 ms).
 """
 from __future__ import annotations
 
@@ -167,12 +168,13 @@ class _Assembler:
         self.shape = None
 
     def add(self, rows, cols, values) -> None:
+        """A batch of n dense blocks: rows (n, r), cols (n, c), values (n, r, c)."""
         values = np.asarray(values, dtype=float)
         if not self.frozen and not self.probes:
-            rr, cc = np.meshgrid(np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64),
-                                 indexing="ij")
-            self.rows.append(rr.reshape(-1))
-            self.cols.append(cc.reshape(-1))
+            rr = np.asarray(rows, dtype=np.int64)[:, :, None]
+            cc = np.asarray(cols, dtype=np.int64)[:, None, :]
+            self.rows.append(np.broadcast_to(rr, values.shape).reshape(-1))
+            self.cols.append(np.broadcast_to(cc, values.shape).reshape(-1))
         self.vals.append(values.reshape(-1))
 
     def _take(self) -> np.ndarray:
@@ -210,16 +212,32 @@ class _Assembler:
         return sp.csc_matrix((data, self.indices.copy(), self.indptr.copy()), shape=self.shape)
 
 
-def _hold_rows(kin_p, kin_J, kin_dJ, k: int, h) -> tuple[float, np.ndarray, np.ndarray]:
-    """Position, Jacobian row (nv,) and its q-derivative (nv, nv) of hold h at knot k."""
-    p = kin_p[k, h.a, h.axis]
-    J = kin_J[k, h.a, h.axis]
-    dJ = kin_dJ[k, h.a, h.axis]
-    if h.b >= 0:
-        p = p - kin_p[k, h.b, h.axis]
-        J = J - kin_J[k, h.b, h.axis]
-        dJ = dJ - kin_dJ[k, h.b, h.axis]
-    return p, J, dJ
+class _Rows:
+    """Row counters of the equalities and inequalities during one evaluation, and (on the first)
+    their labels and bounds. ``eq(n, r, name)`` gives (n, r) row indices; ``name(i, j)`` labels row
+    j of block i."""
+
+    def __init__(self, owner: "HybridConstraints", label: bool):
+        self.owner, self.label = owner, label
+        self.n_eq = self.n_in = 0
+        self.c: list[np.ndarray] = []
+        self.d: list[np.ndarray] = []
+
+    def eq(self, n: int, r: int, name) -> np.ndarray:
+        out = self.n_eq + np.arange(n * r).reshape(n, r)
+        self.n_eq += n * r
+        if self.label:
+            self.owner.eq_labels.extend(name(i, j) for i in range(n) for j in range(r))
+        return out
+
+    def ineq(self, n: int, name: str | None, lo: float, hi: float, names=None) -> np.ndarray:
+        out = self.n_in + np.arange(n).reshape(n, 1)
+        self.n_in += n
+        if self.label:
+            self.owner.ineq_labels.extend([name] * n if names is None else [names(i) for i in range(n)])
+            self.owner.ineq_lower.extend([lo] * n)
+            self.owner.ineq_upper.extend([hi] * n)
+        return out
 
 
 class HybridConstraints:
@@ -257,6 +275,8 @@ class HybridConstraints:
         return out
 
     def _evaluate(self, x: np.ndarray):
+        """c, Jc, d, Jd at x. Batched: one Pinocchio pass per knot (kinematics, RNEA
+        derivatives), then every row family is evaluated for all knots of a phase at once."""
         P, L, robot, g = self.problem, self.L, self.robot, self.problem.grid
         nq, nv, nu, K = L.nq, L.nv, L.nu, L.K
         Q = x[L.q[:, None] + np.arange(nq)]
@@ -267,179 +287,171 @@ class HybridConstraints:
         kp, kJ, kdJ = kin.p, kin.J, kin.dJ
         rn = rnea_batch(robot, self.data, Q, V, A)
         D = robot.damping
-        c_vals: list[float] = []
-        d_vals: list[float] = []
+        rows = _Rows(self, not self._labelled)
         eq, ineq = self.eq, self.ineq
-        label = not self._labelled
-        eqr = [0]
-        inr = [0]
         I_q = np.eye(nq)
-
-        def eq_row(count: int, name: str | None = None):
-            r = np.arange(eqr[0], eqr[0] + count)
-            eqr[0] += count
-            if label and name is not None:
-                self.eq_labels.extend([name] if count == 1 else [f"{name}[{i}]" for i in range(count)])
-            return r
-
-        def in_row(name: str, lo: float, hi: float):
-            r = np.arange(inr[0], inr[0] + 1)
-            inr[0] += 1
-            if label:
-                self.ineq_labels.append(name)
-                self.ineq_lower.append(lo)
-                self.ineq_upper.append(hi)
-            return r
-
-        cols = lambda start, size: np.arange(start, start + size)  # noqa: E731
+        span = lambda starts, size: np.asarray(starts)[:, None] + np.arange(size)  # noqa: E731
         names = robot.joint_names
-        for k in range(K):
-            p = int(g.phase[k])
+        holds_cache: dict = {}
+
+        def hold(h):
+            key = (h.a, h.b, h.axis)
+            if key not in holds_cache:
+                p_, J_, dJ_ = kp[:, h.a, h.axis], kJ[:, h.a, h.axis], kdJ[:, h.a, h.axis]
+                if h.b >= 0:
+                    p_, J_, dJ_ = (p_ - kp[:, h.b, h.axis], J_ - kJ[:, h.b, h.axis],
+                                   dJ_ - kdJ[:, h.b, h.axis])
+                holds_cache[key] = (p_, J_, dJ_)
+            return holds_cache[key]
+
+        for p in range(L.P):
             T = P.terms[p]
-            lam = x[L.lam[k]:L.lam[k] + T.n_lambda]
+            ks = np.arange(int(g.start[p]), int(g.end[p]) + 1)
+            n = ks.shape[0]
+            nl, nh = T.n_lambda, len(T.holds)
+            lam = x[span(L.lam[ks], nl)] if nl else np.zeros((n, 0))
             # equations of motion
-            r = eq_row(nv)
-            if label:
-                self.eq_labels.extend(f"eom[k={k},{names[i]}]" for i in range(nv))
-            e = rn.tau[k] + D * V[k] - robot.S @ U[k]
-            dq = rn.dq[k].copy()
-            dlam = np.zeros((nv, T.n_lambda))
+            e = rn.tau[ks] + D * V[ks] - U[ks] @ robot.S.T
+            dq = rn.dq[ks].copy()
+            dlam = np.zeros((n, nv, nl))
             for f in T.forces:
-                phi = float(f.coef @ lam)
-                Jf = kJ[k, f.point, f.axis]
-                e = e - Jf * phi
-                dq -= phi * kdJ[k, f.point, f.axis]
-                dlam -= np.outer(Jf, f.coef)
-            c_vals.append(e)
-            eq.add(r, cols(L.q[k], 3 * nv + nu),
-                   np.hstack([dq, rn.dv[k] + np.diag(D), rn.M[k], -robot.S]))
-            if T.n_lambda:
-                eq.add(r, cols(L.lam[k], T.n_lambda), dlam)
-            # holds: position, then velocity
+                phi = lam @ f.coef
+                Jf = kJ[ks, f.point, f.axis]
+                e -= Jf * phi[:, None]
+                dq -= phi[:, None, None] * kdJ[ks, f.point, f.axis]
+                dlam -= Jf[:, :, None] * f.coef[None, None, :]
+            r = rows.eq(n, nv, lambda i, j: f"eom[k={ks[i]},{names[j]}]")
+            rows.c.append(e)
+            block = np.concatenate([dq, rn.dv[ks] + np.diag(D), rn.M[ks],
+                                    np.broadcast_to(-robot.S, (n, nv, nu))], axis=2)
+            eq.add(r, span(L.q[ks], 3 * nv + nu), block)
+            if nl:
+                eq.add(r, span(L.lam[ks], nl), dlam)
+            # holds at position level (stick: p_k = p_{k−1} from the second knot on)
             for h in T.holds:
-                ph, Jh, _ = _hold_rows(kp, kJ, kdJ, k, h)
+                ph, Jh, _ = hold(h)
+                tag = f"{h.contact}.{'xyz'[h.axis]}"
                 if h.rule == "stick":
-                    if L.is_start[k]:
-                        continue
-                    pp, Jp, _ = _hold_rows(kp, kJ, kdJ, k - 1, h)
-                    r = eq_row(1, f"hold[k={k},{h.contact}.{'xyz'[h.axis]},stick]")
-                    c_vals.append([ph - pp])
-                    eq.add(r, cols(L.q[k], nq), Jh[None])
-                    eq.add(r, cols(L.q[k - 1], nq), -Jp[None])
+                    kk = ks[1:]
+                    r = rows.eq(kk.shape[0], 1, lambda i, j: f"hold[k={kk[i]},{tag},stick]")
+                    rows.c.append((ph[kk] - ph[kk - 1])[:, None])
+                    eq.add(r, span(L.q[kk], nq), Jh[kk][:, None, :])
+                    eq.add(r, span(L.q[kk - 1], nq), -Jh[kk - 1][:, None, :])
                 else:
-                    r = eq_row(1, f"hold[k={k},{h.contact}.{'xyz'[h.axis]},{h.rule}]")
-                    c_vals.append([ph])
-                    eq.add(r, cols(L.q[k], nq), Jh[None])
+                    r = rows.eq(n, 1, lambda i, j: f"hold[k={ks[i]},{tag},{h.rule}]")
+                    rows.c.append(ph[ks][:, None])
+                    eq.add(r, span(L.q[ks], nq), Jh[ks][:, None, :])
+            # ... and at velocity level
             for h in T.holds:
-                _, Jh, dJh = _hold_rows(kp, kJ, kdJ, k, h)
-                r = eq_row(1, f"hold_velocity[k={k},{h.contact}.{'xyz'[h.axis]}]")
-                c_vals.append([Jh @ V[k]])
-                eq.add(r, cols(L.q[k], nq), (V[k] @ dJh)[None])
-                eq.add(r, cols(L.v[k], nv), Jh[None])
-            if L.is_start[k] and T.holds:
-                acc = {}
-                for h in T.holds:
-                    for pt in (h.a, h.b):
-                        if pt >= 0 and pt not in acc:
-                            acc[pt] = self._point_acceleration(Q[k], V[k], A[k], pt)
-                for h in T.holds:
-                    val, dq_, dv_, da_ = (x_[h.axis] for x_ in acc[h.a])
-                    if h.b >= 0:
-                        val, dq_, dv_, da_ = (val - acc[h.b][0][h.axis], dq_ - acc[h.b][1][h.axis],
-                                              dv_ - acc[h.b][2][h.axis], da_ - acc[h.b][3][h.axis])
-                    r = eq_row(1, f"hold_acceleration[k={k},{h.contact}.{'xyz'[h.axis]}]")
-                    c_vals.append([val])
-                    eq.add(r, cols(L.q[k], 3 * nv), np.concatenate([dq_, dv_, da_])[None])
-            # integration from the previous knot
-            if not L.is_start[k]:
-                dt, ddt = self._dt(x, p)
-                # γ is stored scaled by Δt² (the variable is γ/Δt², of the order of the held
-                # accelerations' discretisation error): unscaled, it is O(Δt³) and the QPs at
-                # N = 200 were ill-conditioned enough that ProxQP did not converge
-                gs = dt * dt
-                gam = gs * x[L.gam[k]:L.gam[k] + len(T.holds)] if L.has_gamma[k] else np.zeros(len(T.holds))
-                rq = Q[k] - Q[k - 1] - dt * V[k - 1] - dt * dt * (2 * A[k - 1] + A[k]) / 6.0
-                dqk = I_q.copy()
-                Jg = np.zeros((nq, len(T.holds)))
-                for i, h in enumerate(T.holds):
-                    _, Jh, dJh = _hold_rows(kp, kJ, kdJ, k, h)
-                    rq = rq - Jh * gam[i]
-                    dqk -= gam[i] * dJh
-                    Jg[:, i] = -gs * Jh
-                r = eq_row(nq, f"integrate_q[k={k}]")
-                c_vals.append(rq)
-                eq.add(r, cols(L.q[k - 1], nq + 2 * nv),
-                       np.hstack([-I_q, -dt * I_q, -dt * dt / 3.0 * I_q]))
-                eq.add(r, cols(L.q[k], nq), dqk)
-                eq.add(r, cols(L.a[k], nv), -dt * dt / 6.0 * I_q)
-                if len(T.holds) and L.has_gamma[k]:
-                    eq.add(r, cols(L.gam[k], len(T.holds)), Jg)
-                if L.T >= 0:
-                    dgs = 2.0 * dt * ddt   # d(Δt²)/dT_p, through the γ scaling
-                    extra = sum((-kJ[k, h.a, h.axis] + (kJ[k, h.b, h.axis] if h.b >= 0 else 0.0))
-                                * (gam[i] / gs) * dgs for i, h in enumerate(T.holds)) if L.has_gamma[k] else 0.0
-                    eq.add(r, [L.T + p], (-(V[k - 1] + dt * (2 * A[k - 1] + A[k]) / 3.0) * ddt + extra)[:, None])
-                rv = V[k] - V[k - 1] - 0.5 * dt * (A[k - 1] + A[k])
-                r = eq_row(nv, f"integrate_v[k={k}]")
-                c_vals.append(rv)
-                eq.add(r, cols(L.v[k - 1], 2 * nv), np.hstack([-I_q, -0.5 * dt * I_q]))
-                eq.add(r, cols(L.v[k], 2 * nv), np.hstack([I_q, -0.5 * dt * I_q]))
-                if L.T >= 0:
-                    eq.add(r, [L.T + p], (-0.5 * (A[k - 1] + A[k]) * ddt)[:, None])
-            # impact at the end of the phase
-            if k == g.end[p]:
-                s, post = p, int(g.start[(p + 1) % L.P])
-                Tn = P.terms[(p + 1) % L.P]
-                Lam = x[L.Lam[s]:L.Lam[s] + len(Tn.holds)]
-                w = V[post] - V[k]
-                ri = rn.M[k] @ w
-                dqi = mass_times_dq(robot, self.data, Q[k], w)
-                JL = np.zeros((nv, len(Tn.holds)))
-                for i, h in enumerate(Tn.holds):
-                    _, Jh, dJh = _hold_rows(kp, kJ, kdJ, k, h)
-                    ri = ri - Jh * Lam[i]
-                    dqi -= Lam[i] * dJh
-                    JL[:, i] = -Jh
-                r = eq_row(nv)
-                if label:
-                    self.eq_labels.extend(f"impact[switch={s},{names[i]}]" for i in range(nv))
-                c_vals.append(ri)
-                eq.add(r, cols(L.q[k], nq), dqi)
-                eq.add(r, cols(L.v[k], nv), -rn.M[k])
-                eq.add(r, cols(L.v[post], nv), rn.M[k])
-                if len(Tn.holds):
-                    eq.add(r, cols(L.Lam[s], len(Tn.holds)), JL)
-                # points that leave the floor lift off
-                for c in T.active_points:
-                    if c in Tn.active_points:
-                        continue
-                    Jz, dJz = kJ[post, c, Z], kdJ[post, c, Z]
-                    r = in_row(f"lift_off[switch={s},{self._point_name(c)}]", 0.0, INF)
-                    d_vals.append([Jz @ V[post]])
-                    ineq.add(r, cols(L.q[post], nq), (V[post] @ dJz)[None])
-                    ineq.add(r, cols(L.v[post], nv), Jz[None])
+                _, Jh, dJh = hold(h)
+                tag = f"{h.contact}.{'xyz'[h.axis]}"
+                r = rows.eq(n, 1, lambda i, j: f"hold_velocity[k={ks[i]},{tag}]")
+                rows.c.append(np.einsum("ki,ki->k", Jh[ks], V[ks])[:, None])
+                eq.add(r, span(L.q[ks], nq), np.einsum("ki,kij->kj", V[ks], dJh[ks])[:, None, :])
+                eq.add(r, span(L.v[ks], nv), Jh[ks][:, None, :])
+            # ... and at acceleration level at the phase's first knot
+            k0 = int(ks[0])
+            acc: dict = {}
+            for h in T.holds:
+                for pt in (h.a, h.b):
+                    if pt >= 0 and pt not in acc:
+                        acc[pt] = self._point_acceleration(Q[k0], V[k0], A[k0], pt)
+            for h in T.holds:
+                val, dq_, dv_, da_ = (x_[h.axis] for x_ in acc[h.a])
+                if h.b >= 0:
+                    val, dq_, dv_, da_ = (val - acc[h.b][0][h.axis], dq_ - acc[h.b][1][h.axis],
+                                          dv_ - acc[h.b][2][h.axis], da_ - acc[h.b][3][h.axis])
+                r = rows.eq(1, 1, lambda i, j: f"hold_acceleration[k={k0},{h.contact}.{'xyz'[h.axis]}]")
+                rows.c.append(np.array([[val]]))
+                eq.add(r, span([L.q[k0]], 3 * nv), np.concatenate([dq_, dv_, da_])[None, None, :])
+            # integration over the phase's intervals
+            kk = ks[1:]
+            m = kk.shape[0]
+            dt, ddt = self._dt(x, p)
+            gs = dt * dt   # γ is stored as γ/Δt² (of the order of the held accelerations' error)
+            gam = gs * x[span(L.gam[kk], nh)] if nh else np.zeros((m, 0))
+            rq = Q[kk] - Q[kk - 1] - dt * V[kk - 1] - dt * dt * (2 * A[kk - 1] + A[kk]) / 6.0
+            dqk = np.broadcast_to(I_q, (m, nq, nq)).copy()
+            Jg = np.zeros((m, nq, nh))
+            corr = np.zeros((m, nq))
+            for i, h in enumerate(T.holds):
+                _, Jh, dJh = hold(h)
+                rq -= Jh[kk] * gam[:, i:i + 1]
+                corr -= Jh[kk] * (gam[:, i:i + 1] / gs)
+                dqk -= gam[:, i, None, None] * dJh[kk]
+                Jg[:, :, i] = -gs * Jh[kk]
+            r = rows.eq(m, nq, lambda i, j: f"integrate_q[k={kk[i]}][{j}]")
+            rows.c.append(rq)
+            eq.add(r, span(L.q[kk - 1], nq + 2 * nv),
+                   np.broadcast_to(np.hstack([-I_q, -dt * I_q, -dt * dt / 3.0 * I_q]), (m, nq, nq + 2 * nv)))
+            eq.add(r, span(L.q[kk], nq), dqk)
+            eq.add(r, span(L.a[kk], nv), np.broadcast_to(-dt * dt / 6.0 * I_q, (m, nq, nv)))
+            if nh:
+                eq.add(r, span(L.gam[kk], nh), Jg)
+            if L.T >= 0:
+                dT = -(V[kk - 1] + dt * (2 * A[kk - 1] + A[kk]) / 3.0) * ddt + corr * (2.0 * dt * ddt)
+                eq.add(r, span(np.full(m, L.T + p), 1), dT[:, :, None])
+            rv = V[kk] - V[kk - 1] - 0.5 * dt * (A[kk - 1] + A[kk])
+            r = rows.eq(m, nv, lambda i, j: f"integrate_v[k={kk[i]}][{j}]")
+            rows.c.append(rv)
+            eq.add(r, span(L.v[kk - 1], 2 * nv),
+                   np.broadcast_to(np.hstack([-I_q, -0.5 * dt * I_q]), (m, nv, 2 * nv)))
+            eq.add(r, span(L.v[kk], 2 * nv), np.broadcast_to(np.hstack([I_q, -0.5 * dt * I_q]), (m, nv, 2 * nv)))
+            if L.T >= 0:
+                eq.add(r, span(np.full(m, L.T + p), 1), (-0.5 * (A[kk - 1] + A[kk]) * ddt)[:, :, None])
+            # the impact at the phase's end
+            k, s = int(ks[-1]), p
+            post = int(g.start[(p + 1) % L.P])
+            Tn = P.terms[(p + 1) % L.P]
+            Lam = x[L.Lam[s]:L.Lam[s] + len(Tn.holds)]
+            w = V[post] - V[k]
+            ri = rn.M[k] @ w
+            dqi = mass_times_dq(robot, self.data, Q[k], w)
+            JL = np.zeros((nv, len(Tn.holds)))
+            for i, h in enumerate(Tn.holds):
+                _, Jh, dJh = hold(h)
+                ri = ri - Jh[k] * Lam[i]
+                dqi -= Lam[i] * dJh[k]
+                JL[:, i] = -Jh[k]
+            r = rows.eq(1, nv, lambda i, j: f"impact[switch={s},{names[j]}]")
+            rows.c.append(ri[None])
+            eq.add(r, span([L.q[k]], nq), dqi[None])
+            eq.add(r, span([L.v[k]], nv), -rn.M[k][None])
+            eq.add(r, span([L.v[post]], nv), rn.M[k][None])
+            if len(Tn.holds):
+                eq.add(r, span([L.Lam[s]], len(Tn.holds)), JL[None])
+            # points that leave the floor lift off
+            for c in T.active_points:
+                if c in Tn.active_points:
+                    continue
+                Jz, dJz = kJ[post, c, Z], kdJ[post, c, Z]
+                r = rows.ineq(1, f"lift_off[switch={s},{self._point_name(c)}]", 0.0, INF)
+                rows.d.append(np.array([[Jz @ V[post]]]))
+                ineq.add(r, span([L.q[post]], nq), (V[post] @ dJz)[None, None])
+                ineq.add(r, span([L.v[post]], nv), Jz[None, None])
             # inactive points stay above the floor
-            prev_T = P.terms[(p - 1) % L.P]
-            next_T = P.terms[(p + 1) % L.P]
-            for c in range(len(P.frame_ids)):
-                if c >= len(robot.description.contacts) or c in T.active_points:
+            prev_T, next_T = P.terms[(p - 1) % L.P], P.terms[(p + 1) % L.P]
+            for c in range(len(robot.description.contacts)):
+                if c in T.active_points:
                     continue
-                if k == g.end[p] and c in next_T.active_points:
-                    continue
-                if L.is_start[k] and c in prev_T.active_points:
-                    continue
-                r = in_row(f"clearance[k={k},{self._point_name(c)}]", 0.0, INF)
-                d_vals.append([kp[k, c, Z]])
-                ineq.add(r, cols(L.q[k], nq), kJ[k, c, Z][None])
+                keep = np.ones(n, dtype=bool)
+                if c in next_T.active_points:
+                    keep[-1] = False
+                if c in prev_T.active_points:
+                    keep[0] = False
+                kc = ks[keep]
+                r = rows.ineq(kc.shape[0], None, 0.0, INF,
+                              lambda i: f"clearance[k={kc[i]},{self._point_name(c)}]")
+                rows.d.append(kp[kc, c, Z][:, None])
+                ineq.add(r, span(L.q[kc], nq), kJ[kc, c, Z][:, None, :])
             for c, direction, cname in T.slides:
-                Jx, dJx = kJ[k, c, 0], kdJ[k, c, 0]
-                r = in_row(f"slide_direction[k={k},{cname}]", 0.0, INF)
-                d_vals.append([direction * (Jx @ V[k])])
-                ineq.add(r, cols(L.q[k], nq), direction * (V[k] @ dJx)[None])
-                ineq.add(r, cols(L.v[k], nv), direction * Jx[None])
-        c = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in c_vals])
-        d = (np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in d_vals])
-             if d_vals else np.zeros(0))
+                Jx, dJx = kJ[ks, c, 0], kdJ[ks, c, 0]
+                r = rows.ineq(n, None, 0.0, INF, lambda i: f"slide_direction[k={ks[i]},{cname}]")
+                rows.d.append(direction * np.einsum("ki,ki->k", Jx, V[ks])[:, None])
+                ineq.add(r, span(L.q[ks], nq), direction * np.einsum("ki,kij->kj", V[ks], dJx)[:, None, :])
+                ineq.add(r, span(L.v[ks], nv), direction * Jx[:, None, :])
+        c = np.concatenate([v.reshape(-1) for v in rows.c])
+        d = np.concatenate([v.reshape(-1) for v in rows.d]) if rows.d else np.zeros(0)
         self._labelled = True
         if not eq.frozen:
             eq.probe(c.shape[0], L.n)
