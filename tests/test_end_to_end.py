@@ -136,7 +136,12 @@ def test_validation_passes_with_every_gating_criterion_met(validation):
               for c in gating if not c["passed"]]
     assert not failed, "gating criteria failed: " + "; ".join(failed)
     assert validation["passed"] is True
-    assert len(gating) >= 16
+    # 15: pybullet.perturbed_survivors is replaced by the robustness criteria, which the quick
+    # experiment reports without gating (robustness_gating = false: 12 starts cannot judge 95 %)
+    assert len(gating) >= 15
+    robust = [c for c in validation["criteria"] if c["group"] == "robustness"]
+    assert robust and not any(c["gating"] for c in robust)
+    assert "pybullet.perturbed_survivors" not in {c["id"] for c in validation["criteria"]}
     counts = validation["figures"]["criteria"]
     assert counts["gating"] == counts["gating_passed"] == len(gating)
     groups = {c["group"] for c in gating}
