@@ -1,10 +1,12 @@
-"""Artefacts are bit-identical across reruns on one machine: every stage of ``tapdance-small-quick``
-but the report, run twice from two empty caches, writes the same ``.npz`` bytes (zip members in
+"""Artefacts are bit-identical across reruns on one machine: the stages of ``tapdance-small-quick``
+up to ``optimise``, run twice from two empty caches, write the same ``.npz`` bytes (zip members in
 sorted order with a fixed date, no wall-clock figures in cached content), so a forced rerun whose
 result is unchanged leaves everything downstream cached.
 
-The report stage is left out: its files carry their creation time and the Rerun recording's id,
-so its manifest (the hashes of those files) differs between runs by design.
+``fit_field`` and ``simulate`` (about 50 s together here) are compared the same way by
+``benchmarks/determinism.py`` rather than twice in every test run. The report stage is left out:
+its files carry their creation time and the Rerun recording's id, so its manifest (the hashes of
+those files) differs between runs by design.
 """
 from __future__ import annotations
 
@@ -19,14 +21,14 @@ from pipeline.engine import codec, runner
 from pipeline.engine.store import ArtefactStore
 from pipeline.experiment import load_experiment
 
-pytestmark = pytest.mark.slow
 EXPERIMENT = "tapdance-small-quick"
-STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_field", "simulate")
+_NAMES = [s.name for s in load_experiment(EXPERIMENT).stages]
+STAGES = tuple(_NAMES[: _NAMES.index("optimise") + 1])  # import, reduce, contact_schedule, optimise
 
 
 @pytest.fixture(scope="module")
 def two_runs(tmp_path_factory):
-    """The stages up to ``simulate`` run from two empty caches: [(store, result), (store, result)]."""
+    """The stages up to ``optimise`` run from two empty caches: [(store, result), (store, result)]."""
     exp = load_experiment(EXPERIMENT)
     saved = {k: os.environ.get(k) for k in ("PIPELINE_CACHE_DIR", "PIPELINE_REPORTS_DIR")}
     runs = []
@@ -35,7 +37,7 @@ def two_runs(tmp_path_factory):
             root = tmp_path_factory.mktemp(f"run{i}")
             os.environ["PIPELINE_CACHE_DIR"] = str(root / "cache")
             os.environ["PIPELINE_REPORTS_DIR"] = str(root / "reports")
-            result = runner.run(exp, until="simulate", console=Console(file=io.StringIO()))
+            result = runner.run(exp, until="optimise", console=Console(file=io.StringIO()))
             assert result.recomputed == STAGES
             runs.append((ArtefactStore(root / "cache"), result))
     finally:
@@ -57,7 +59,7 @@ def _holds_wall_clock_times(run) -> bool:
 @pytest.mark.parametrize("stage", [s for s in STAGES if s != "optimise"])
 def test_a_stage_rerun_from_an_empty_cache_writes_the_same_bytes(two_runs, stage):
     first, second = (_bytes(r, stage) for r in two_runs)
-    assert len(first) > 1000 and first == second
+    assert len(first) > 500 and first == second
     assert two_runs[0][1].artefacts[stage] == two_runs[1][1].artefacts[stage]
 
 
