@@ -429,3 +429,20 @@ def test_editing_the_source_a_stage_runs_reruns_it_without_a_version_bump(cache,
     assert reasons(experiment(), stages) == {"import": (), "plus": ("code changed (toy_code_stage.py)",)}
     _, text, result = go(experiment(), stages)
     assert result.recomputed == ("plus",) and "▶ plus    running: code changed (toy_code_stage.py)" in text
+
+
+def test_a_sink_gets_the_earlier_stages_wall_times_which_are_not_cached_content(cache):
+    seen = []
+
+    def report(params, inputs, ctx):
+        seen.append(dict(ctx.stage_seconds))
+        return run_report(params, inputs, ctx)
+
+    stages = TOY[:3] + (dataclasses.replace(TOY[3], run=report),)
+    go(experiment(), stages)
+    go(experiment(), stages, force=("report",))
+    first, cached = seen
+    assert set(first) == set(cached) == {"import", "optimise", "clip"}
+    assert all(isinstance(t, float) and 0 <= t < 10 for t in first.values())
+    indexed = {e.stage: e.duration_s for e in cache.entries()}
+    assert cached == {n: indexed[n] for n in cached}  # a cached stage's time comes from the index

@@ -134,6 +134,7 @@ class _Assessment:
     drop_entry: bool = False
     drop_object: str | None = None
     value: Any = None
+    duration_s: float | None = None
 
 
 # --- public API ---------------------------------------------------------------------------------
@@ -186,6 +187,7 @@ def run(experiment: ExperimentLike, until: str | None = None, force: Sequence[st
 
     known: dict[str, str] = {}
     outputs: dict[str, Any] = {}
+    seconds: dict[str, float] = {}
     statuses, recomputed = [], []
     with shared(store.locks.runs(), lambda: log.line("waiting for a running `pipeline clean` to finish")):
         for stage in selected:
@@ -197,10 +199,12 @@ def run(experiment: ExperimentLike, until: str | None = None, force: Sequence[st
                 with holding(lock, lambda: log.line(f"[cyan]…[/] {name}  waiting: another run is computing it")):
                     a = _assess(stage, exp, known, store, forced)  # it may have been stored meanwhile
                     if not a.status.fresh:
-                        st, value = _compute(stage, exp, a, known, outputs, store, stages, rdir, log, name)
+                        st, value, seconds[stage.name] = _compute(stage, exp, a, known, outputs, store, stages,
+                                                                  rdir, log, name, seconds)
                         recomputed.append(stage.name)
             if a.status.fresh:
                 st, value = a.status, a.value
+                seconds[stage.name] = a.duration_s
                 log.line(f"[green]✓[/] {name}  cached (key {st.cache_key[:6]}…)")
             known[stage.name] = st.artefact
             outputs[stage.name] = value
@@ -270,8 +274,9 @@ def stage_names(stages: Sequence[Stage]) -> tuple[str, ...]:
 
 def _compute(stage: Stage, exp: ExperimentLike, a: _Assessment, known: Mapping[str, str],
              outputs: Mapping[str, Any], store: ArtefactStore, stages: Sequence[Stage], rdir: Path,
-             log: "_RunLog", name: str) -> tuple[StageStatus, Any]:
-    """Drop what is damaged, run the stage, store its output and index it (under its lock)."""
+             log: "_RunLog", name: str, seconds: Mapping[str, float]) -> tuple[StageStatus, Any, float]:
+    """Drop what is damaged, run the stage, store its output and index it (under its lock);
+    returns its status, its output and its wall time [s]."""
     st = a.status
     damaged = [r for r in st.reasons if r.startswith(("index entry", "artefact corrupt"))]
     if a.drop_entry:
@@ -289,7 +294,7 @@ def _compute(stage: Stage, exp: ExperimentLike, a: _Assessment, known: Mapping[s
     inputs = {n: outputs[n] if n in outputs else store.get(known[n], _stage(stages, n).output)
               for n in stage.inputs}
     t0 = time.perf_counter()
-    ctx = _Context(exp.name, rdir, log.console, log, stage.name)
+    ctx = _Context(exp.name, rdir, log.console, log, stage.name, dict(seconds))
     try:
         value = stage.run(params, inputs, ctx)
         _check_output(stage, value, rdir)
@@ -304,7 +309,7 @@ def _compute(stage: Stage, exp: ExperimentLike, a: _Assessment, known: Mapping[s
     store.write_entry(IndexEntry(cache_key=st.cache_key, artefact=artefact, stage=stage.name,
                                  created=utc_now(), duration_s=round(duration, 6)))
     log.line(f"  {name}  done in {_seconds(duration)} (key {st.cache_key[:6]}…)")
-    return dataclasses.replace(st, artefact=artefact), value
+    return dataclasses.replace(st, artefact=artefact), value, round(duration, 6)
 
 
 def _remove_report_leftovers(rdir: Path) -> int:
@@ -362,7 +367,8 @@ def _assess(stage: Stage, exp: ExperimentLike, known: Mapping[str, str | None], 
     if forced:
         reasons.append("forced")
     st = StageStatus(stage.name, not reasons, tuple(reasons), key, artefact)
-    return _Assessment(st, drop_entry, drop_object, value if st.fresh else None)
+    return _Assessment(st, drop_entry, drop_object, value if st.fresh else None,
+                       entry.duration_s if st.fresh else None)
 
 
 def _sanitised(last: Any) -> dict | None:
@@ -616,6 +622,7 @@ class _Context:
     _console: Console
     _log: _RunLog
     _stage: str
+    stage_seconds: dict = field(default_factory=dict)
 
     @contextmanager
     def progress(self, description: str, total: int | None) -> Iterator[_Bar]:

@@ -27,6 +27,9 @@ class StageContext(Protocol):
     report_dir: Path  # reports/<experiment>/, created by the engine; only sink stages write here.
     # A sink writes each file atomically through a temp file whose name starts with "." (the
     # engine removes such leftovers of a killed run before the next sink run, and ``clean`` does).
+    stage_seconds: Mapping[str, float | None]  # wall time [s] each earlier stage of this run took
+    # when its result was computed (from the index for a cached one; None if unknown): timings
+    # are not cached content, so a report takes them from here.
 
     def progress(self, description: str, total: int | None) -> ContextManager[Progress]:
         """A progress bar for a long loop (optimiser iterations, rollouts, simulation)."""
