@@ -22,9 +22,9 @@ def _write(tmp_path, doc, name="bad.txt") -> str:
     return str(path)
 
 
-def _read_error(path: str) -> InputError:
+def _read_error(path: str, **options) -> InputError:
     with pytest.raises(InputError) as err:
-        DeepMimicImporter().read(path)
+        DeepMimicImporter(**options).read(path)
     return err.value
 
 
@@ -122,22 +122,56 @@ def test_negative_duration_on_the_closing_frame_is_rejected(tmp_path, walk_doc):
     _assert_names(_read_error(path), path, 38, "duration")
 
 
-def test_quaternion_off_unit_by_1_percent_names_the_joint(tmp_path, walk_doc):
+def _scaled_quaternion(walk_doc, frames_and_scales) -> dict:
     bad = json.loads(json.dumps(walk_doc))
     col = COLUMNS.index("left_ankle.qw")
-    bad["Frames"][12][col:col + 4] = [1.01 * v for v in bad["Frames"][12][col:col + 4]]
-    path = _write(tmp_path, bad)
-    err = _read_error(path)
+    for frame, scale in frames_and_scales:
+        bad["Frames"][frame][col:col + 4] = [scale * v for v in bad["Frames"][frame][col:col + 4]]
+    return bad
+
+
+def test_quaternion_off_unit_beyond_the_tolerance_names_the_joint_frame_and_bound(tmp_path, walk_doc):
+    path = _write(tmp_path, _scaled_quaternion(walk_doc, [(12, 1.01)]))
+    err = _read_error(path, quat_norm_tolerance=0.005)
     _assert_names(err, path, 12, "left_ankle")
-    assert "1.010000" in str(err)
+    assert "norm 1.010000" in str(err) and "quat_norm_tolerance 0.005" in str(err)
+    # the default bound (0.1) refuses 1.2
+    err = _read_error(_write(tmp_path, _scaled_quaternion(walk_doc, [(3, 1.2)])))
+    assert err.frame == 3 and "norm 1.20000" in str(err)
 
 
-def test_quaternion_off_unit_by_half_the_tolerance_is_accepted_and_renormalised(tmp_path, walk_doc):
-    bad = json.loads(json.dumps(walk_doc))
-    col = COLUMNS.index("left_ankle.qw")
-    bad["Frames"][12][col:col + 4] = [1.0005 * v for v in bad["Frames"][12][col:col + 4]]
+def test_quaternions_within_the_tolerance_are_renormalised_with_a_count_and_the_worst(tmp_path, walk_doc):
+    bad = _scaled_quaternion(walk_doc, [(5, 0.99), (12, 1.03), (20, 1.0005)])
     clip = DeepMimicImporter().read(_write(tmp_path, bad))
-    assert abs(sum(v * v for v in clip.joint_rotations["left_ankle"][12]) - 1.0) < 1e-12
+    for k in (5, 12, 20):
+        assert abs(sum(v * v for v in clip.joint_rotations["left_ankle"][k]) - 1.0) < 1e-12
+    # 1.0005 is rounding (≤ 1e-3): renormalised silently; the two others are counted
+    assert clip.warnings == ("2 quaternions off unit norm by more than 0.001 renormalised; worst: "
+                             "frame 12 left_ankle norm 1.0300",)
+    assert DeepMimicImporter().read(locate_clip("humanoid3d_walk")).warnings == ()
+
+
+def test_bundled_clips_off_unit_norm_pass_or_fail_at_the_default_bound():
+    # jump: 31 quaternions off by up to 0.017 (frame 101 left_shoulder): renormalised with a warning
+    jump = DeepMimicImporter().read(locate_clip("humanoid3d_jump"))
+    assert jump.warnings == ("31 quaternions off unit norm by more than 0.001 renormalised; worst: "
+                             "frame 101 left_shoulder norm 0.9830",)
+    # kick: right_hip reaches a norm of 0.583 — not a rounded unit quaternion
+    with pytest.raises(InputError, match="worst in the clip 0.4166") as err:
+        DeepMimicImporter().read(locate_clip("humanoid3d_kick"))
+    assert err.value.field == "right_hip"
+
+
+def test_a_clip_of_another_skeleton_says_so_and_names_the_expected_one(tmp_path, walk_doc):
+    from pathlib import Path
+
+    import pybullet_data
+
+    laikago = Path(pybullet_data.getDataPath()) / "data" / "motions" / "laikago_walk.txt"
+    err = _read_error(str(laikago))
+    assert err.field == "Frames" and err.frame is None
+    assert "every frame has 20 numbers" in str(err) and "another skeleton" in str(err)
+    assert "humanoid/humanoid.urdf" in str(err)
 
 
 def test_three_frames_are_too_few(tmp_path, walk_doc):
@@ -166,9 +200,13 @@ def test_stage_passes_the_readers_error_on(tmp_path, walk_doc):
         import_motion(ImportParams(clip=path))
 
 
-def test_one_shot_clip_is_not_a_cycle(tmp_path, walk_doc):
+def test_a_one_shot_clip_cannot_be_taken_whole_and_has_no_complete_stride(tmp_path, walk_doc):
+    # the walk's frames as a one-shot clip: it starts in right stance and the left foot takes the
+    # weight once (frame 20), so no stride lies inside it
     path = _write(tmp_path, {"Loop": "none", "Frames": walk_doc["Frames"]})
-    with pytest.raises(InputError, match="field Loop"):
+    with pytest.raises(InputError, match="field stride: stride = 'whole' needs a clip that loops"):
+        import_motion(ImportParams(clip=path, stride="whole"))
+    with pytest.raises(InputError, match=r"no recognisable stride: the right foot takes the weight 0 time\(s\) and the left 1"):
         import_motion(ImportParams(clip=path))
 
 
@@ -177,7 +215,13 @@ def test_one_shot_clip_is_not_a_cycle(tmp_path, walk_doc):
     ({"samples_per_cycle": 200.0}, "samples_per_cycle"),
     ({"harmonics": 0}, "harmonics"),
     ({"samples_per_cycle": 40, "harmonics": 20}, "harmonics"),
-    ({"format": "c3d"}, "format"),
+    ({"format": "fbx"}, "format"),
+    ({"format": "trc"}, "markers"),
+    ({"markers": {"head_top": "HEAD"}}, "markers"),
+    ({"stride": "last"}, "stride"),
+    ({"stride": -1}, "stride"),
+    ({"quat_norm_tolerance": 0.0}, "quat_norm_tolerance"),
+    ({"min_stance_agreement": 1.5}, "min_stance_agreement"),
     ({"clip": ""}, "clip"),
     ({"human_robot": ""}, "human_robot"),
 ])

@@ -8,7 +8,8 @@ from pipeline.errors import InputError, UnknownNameError
 from pipeline.mocap.deepmimic import DeepMimicImporter, bundled_clips, locate_clip
 from pipeline.mocap.fourier import cycle_frames, fit_fourier, resample, switch_times, zero_crossings
 from pipeline.mocap.importer import IMPORTERS, MotionClip, get_importer
-from pipeline.mocap.markers import frame_markers
+from pipeline.mocap.markers import frame_markers, virtual_marker_set
+from pipeline.mocap.strides import find_strides
 from pipeline.mocap.motion import MARKERS, HumanMotion
 from pipeline.mocap.two_link import stance_agreement, two_link_angles
 from stages.import_motion import STAGE, ImportParams, import_motion, run
@@ -127,14 +128,17 @@ def test_theta1_and_theta2_are_in_counter_phase(walk):
     assert np.corrcoef(motion.frame_theta_rad.T)[0, 1] < -0.95
 
 
-def test_lower_toe_is_the_stance_foot_that_sign_theta1_gives_on_36_of_38_frames(walk):
+def test_the_weight_bearing_foot_is_the_one_sign_theta1_gives_on_36_of_38_frames(walk):
     motion, _ = walk
-    # thesis convention (right stance when θ1 > 0) holds; the two misses are the double-support
-    # frames right after each switch (frames 0 and 19), where the new stance toe is still 1.4 cm up
+    # thesis convention (right stance when θ1 > 0) holds; the two misses are the frames next to
+    # each switch (19 and 37) where the feet hand the weight over one frame apart from θ1's sign
     assert motion.stance_agreement == pytest.approx(36 / 38, abs=1e-12)
-    assert motion.stance_agreement >= 0.9
-    flipped = stance_agreement(-motion.frame_theta_rad, motion.frame_toe_height_m)
-    assert flipped == pytest.approx(2 / 38, abs=1e-12)
+    clip = DeepMimicImporter().read(locate_clip("humanoid3d_walk"))
+    feet = find_strides(virtual_marker_set(clip).frames(0, 38), cyclic=True, period_s=clip.duration_s).stance
+    np.testing.assert_array_equal(np.nonzero(feet != np.where(motion.frame_theta_rad[:, 0] >= 0, 1, -1))[0],
+                                  [19, 37])
+    assert stance_agreement(motion.frame_theta_rad, feet) == pytest.approx(36 / 38, abs=1e-12)
+    assert stance_agreement(-motion.frame_theta_rad, feet) == pytest.approx(2 / 38, abs=1e-12)
 
 
 def test_fourier_series_reproduces_the_frame_angles_within_a_degree(walk):
@@ -201,7 +205,8 @@ def test_stage_runs_logs_one_line_and_fills_every_field():
     ctx = _Ctx()
     motion = run(ImportParams(samples_per_cycle=100, harmonics=10), {}, ctx)
     assert STAGE.name == "import" and STAGE.inputs == () and STAGE.output is HumanMotion
-    assert len(ctx.lines) == 1 and "stance agreement 0.947" in ctx.lines[0]
+    assert len(ctx.lines) == 2 and "stance agreement 0.947" in ctx.lines[1]
+    assert "cycle the whole loop from frame 0 (1 strides found" in ctx.lines[0]
     assert motion.theta_rad.shape == motion.theta_dot_rad_s.shape == (100, 2)
     assert motion.stance.dtype == np.int8 and motion.stance.shape == (100,)
     assert motion.fourier_cos.shape == motion.fourier_sin.shape == (11, 2)

@@ -48,8 +48,14 @@ COLUMNS: tuple[str, ...] = _columns()
 FRAME_WIDTH = len(COLUMNS)  # 44
 MIN_FRAMES = 4
 """Fewest frames accepted: fewer cannot describe a cycle."""
-QUAT_NORM_TOL = 1e-3
-"""Largest accepted |‖q‖ − 1| of a stored quaternion (they are renormalised after the check)."""
+QUAT_ROUNDING_TOL = 1e-3
+"""|‖q‖ − 1| up to this is rounding in the file: renormalised silently."""
+DEFAULT_QUAT_NORM_TOL = 0.1
+"""Default largest accepted |‖q‖ − 1| (renormalised with a warning above ``QUAT_ROUNDING_TOL``).
+
+Linearly blended keyframes without renormalising give norms of cos(Δ/4) at the midpoint of two keys
+Δ apart: 0.9 for Δ ≈ 100°; the bundled clips are off by up to 0.034 (cartwheel), 0.097 (spin), 0.12
+(backflip), 0.19 (roll) and 0.42 (kick, a norm of 0.58, not a rounded unit quaternion)."""
 
 _QUATS: tuple[tuple[str, int], ...] = (("root", 4),) + tuple(
     (name, COLUMNS.index(f"{name}.qw")) for name, width in JOINTS if width == 4)
@@ -104,9 +110,13 @@ def _where_json_broke(text: str, pos: int) -> tuple[int | None, str | None]:
     return frame, (COLUMNS[column] if column < FRAME_WIDTH else "Frames")
 
 
-def parse_frames(doc: object, file: str) -> tuple[str, np.ndarray]:
-    """Validate a decoded clip; returns (loop mode, (F, 44) frames with unit quaternions, w first).
+def parse_frames(doc: object, file: str, quat_norm_tol: float = DEFAULT_QUAT_NORM_TOL
+                 ) -> tuple[str, np.ndarray, tuple[str, ...]]:
+    """Validate a decoded clip; returns (loop mode, (F, 44) frames with unit quaternions, w first,
+    warnings).
 
+    Quaternions whose norm is off 1 by at most ``quat_norm_tol`` are renormalised (a warning counts
+    those off by more than ``QUAT_ROUNDING_TOL`` and names the worst); beyond it ``InputError``.
     Raises ``InputError`` naming ``file``, the frame and the field of the first problem found.
     """
     if not isinstance(doc, dict):
@@ -124,6 +134,14 @@ def parse_frames(doc: object, file: str) -> tuple[str, np.ndarray]:
     if not isinstance(frames, list):
         raise InputError(f"'Frames' must be a list of frames, got {type(frames).__name__}",
                          file=file, field="Frames")
+    widths = {len(f) for f in frames if isinstance(f, list)}
+    if len(widths) == 1 and FRAME_WIDTH not in widths and all(isinstance(f, list) for f in frames):
+        width = widths.pop()
+        raise InputError(f"every frame has {width} numbers, not the {FRAME_WIDTH} of the DeepMimic "
+                         f"humanoid ({SKELETON}: duration, root position and quaternion, then "
+                         f"{len(JOINTS)} joints): this looks like a clip of another skeleton (e.g. "
+                         f"pybullet_data's laikago_walk.txt, a quadruped: duration, root position, "
+                         f"root quaternion, 12 joint angles = 20 numbers)", file=file, field="Frames")
     if len(frames) < MIN_FRAMES:
         raise InputError(f"too few frames: expected at least {MIN_FRAMES}, got {len(frames)}",
                          file=file, field="Frames")
@@ -147,15 +165,27 @@ def parse_frames(doc: object, file: str) -> tuple[str, np.ndarray]:
         if dt < 0.0 or (dt == 0.0 and k != last):
             raise InputError(f"frame duration must be positive, got {dt!r} s", file=file, frame=k,
                              field="duration")
+    worst = (0.0, None, None, 1.0)  # (|norm − 1|, owner, frame, norm)
+    off = 0
     for owner, col in _QUATS:
         norms = np.linalg.norm(out[:, col:col + 4], axis=1)
-        bad = np.nonzero(np.abs(norms - 1.0) > QUAT_NORM_TOL)[0]
+        err = np.abs(norms - 1.0)
+        bad = np.nonzero(err > quat_norm_tol)[0]
         if bad.size:
             k = int(bad[0])
             raise InputError(f"quaternion of joint {owner} is not unit: norm {norms[k]:.6f} "
-                             f"(|norm - 1| > {QUAT_NORM_TOL:g})", file=file, frame=k, field=owner)
+                             f"(off 1 by {err[k]:.4f} > quat_norm_tolerance {quat_norm_tol:g}; "
+                             f"worst in the clip {err.max():.4f})", file=file, frame=k, field=owner)
+        off += int(np.count_nonzero(err > QUAT_ROUNDING_TOL))
+        k = int(np.argmax(err))
+        if err[k] > worst[0]:
+            worst = (float(err[k]), owner, k, float(norms[k]))
         out[:, col:col + 4] /= norms[:, None]
-    return loop, out
+    warnings = ()
+    if off:
+        warnings = (f"{off} quaternions off unit norm by more than {QUAT_ROUNDING_TOL:g} renormalised; "
+                    f"worst: frame {worst[2]} {worst[1]} norm {worst[3]:.4f}",)
+    return loop, out, warnings
 
 
 def _wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
@@ -163,7 +193,13 @@ def _wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
 
 
 class DeepMimicImporter:
-    """``MotionImporter`` of the DeepMimic JSON format."""
+    """``MotionImporter`` of the DeepMimic JSON format.
+
+    ``quat_norm_tolerance``: largest accepted |‖q‖ − 1| of a stored quaternion (renormalised).
+    """
+
+    def __init__(self, quat_norm_tolerance: float = DEFAULT_QUAT_NORM_TOL) -> None:
+        self.quat_norm_tolerance = float(quat_norm_tolerance)
 
     def locate(self, name: str) -> Path:
         """Path of a bundled clip; see ``locate_clip``."""
@@ -185,7 +221,7 @@ class DeepMimicImporter:
             frame, field = _where_json_broke(text, err.pos)
             raise InputError(f"not valid JSON (truncated file?): {err.msg} at line {err.lineno} "
                              f"column {err.colno}", file=file, frame=frame, field=field) from None
-        loop, frames = parse_frames(doc, file)
+        loop, frames, warnings = parse_frames(doc, file, self.quat_norm_tolerance)
         rotations: dict[str, np.ndarray] = {}
         col = 8
         for name, width in JOINTS:
@@ -203,4 +239,5 @@ class DeepMimicImporter:
             joint_names=tuple(name for name, _ in JOINTS),
             joint_rotations=rotations,
             loop=loop,
+            warnings=warnings,
         )

@@ -144,3 +144,38 @@ def switch_times(fit: FourierFit, file: str | None = None) -> np.ndarray:
     rising = times[slopes > 0][0]
     falling = times[slopes < 0][0]
     return np.array([rising, falling])
+
+
+def _cyclic_distance(a: np.ndarray, b: float, period_s: float) -> np.ndarray:
+    return np.abs((a - b + period_s / 2.0) % period_s - period_s / 2.0)
+
+
+def switch_times_by_feet(fit: FourierFit, right_on_s: float, left_on_s: float,
+                         file: str | None = None) -> tuple[np.ndarray, int]:
+    """((2,) [left→right, right→left] switches [s], number of θ1 zero crossings in the cycle).
+
+    With exactly two crossings, one each way, they are the switches (as ``switch_times``). With
+    more (a brief sway back across zero), the rising crossing nearest to the instant the right foot
+    takes the weight (``right_on_s``, from the feet) and the falling one nearest to ``left_on_s``.
+    Raises ``InputError`` (naming ``file``) when θ1 does not both rise and fall through zero.
+    """
+    times, slopes = zero_crossings(fit, 0)
+    rising, falling = times[slopes > 0], times[slopes < 0]
+    if rising.size == 0 or falling.size == 0:
+        raise InputError(f"theta1 (the lateral lean) crosses zero {times.size} times and never "
+                         f"{'rises' if rising.size == 0 else 'falls'}: the body does not sway from foot "
+                         f"to foot, so the two-link model's stance (the sign of theta1) cannot follow it",
+                         file=file, field="theta1")
+    if times.size == 2:
+        return np.array([rising[0], falling[0]]), 2
+    period = fit.period_s
+    r = rising[np.argmin(_cyclic_distance(rising, right_on_s, period))]
+    f = falling[np.argmin(_cyclic_distance(falling, left_on_s, period))]
+    return np.array([r, f]), int(times.size)
+
+
+def stance_between(t_s: np.ndarray, switches_s: np.ndarray, period_s: float) -> np.ndarray:
+    """(N,) int8 stance at times ``t_s``: +1 (right) from the left→right switch to the right→left one."""
+    rise, fall = float(switches_s[0]), float(switches_s[1])
+    phase = np.mod(np.asarray(t_s, dtype=float) - rise, period_s)
+    return np.where(phase < np.mod(fall - rise, period_s), 1, -1).astype(np.int8)

@@ -1,7 +1,8 @@
 """The motion-capture importer interface: a format reader returns a format-neutral ``MotionClip``.
 
-Each file format (DeepMimic JSON now; BVH, C3D later) provides one ``MotionImporter``; the
-registry ``IMPORTERS`` maps a format name to a factory of it, and ``get_importer`` looks one up.
+Each joint-rotation format (DeepMimic JSON) provides one ``MotionImporter``; the registry
+``IMPORTERS`` maps a format name to a factory of it, and ``get_importer`` looks one up. Marker
+formats (TRC, C3D, BVH) read into ``MarkerTrajectories`` instead (``marker_readers.py``).
 """
 from __future__ import annotations
 
@@ -38,6 +39,7 @@ class MotionClip:
         joint_rotations: joint name → (F, 4) unit quaternion, scalar last, for a spherical joint,
             or (F, 1) angle [rad] for a revolute joint; relative to the parent link.
         loop: one of ``LOOP_MODES``.
+        warnings: what the reader repaired (e.g. renormalised quaternions: how many, the worst).
     """
 
     source: str
@@ -50,6 +52,7 @@ class MotionClip:
     joint_names: tuple[str, ...]
     joint_rotations: dict
     loop: str
+    warnings: tuple[str, ...] = ()
 
     @property
     def n_frames(self) -> int:
@@ -80,20 +83,21 @@ class MotionImporter(Protocol):
         """
 
 
-def _deepmimic() -> MotionImporter:
+def _deepmimic(**options) -> MotionImporter:
     from pipeline.mocap.deepmimic import DeepMimicImporter
 
-    return DeepMimicImporter()
+    return DeepMimicImporter(**options)
 
 
 IMPORTERS: dict[str, Callable[[], MotionImporter]] = {"deepmimic": _deepmimic}
 """Format name → factory of its importer (a factory so that a format's module loads only when used)."""
 
 
-def get_importer(fmt: str) -> MotionImporter:
-    """The importer of format ``fmt``; raises ``UnknownNameError`` listing the known formats."""
+def get_importer(fmt: str, **options) -> MotionImporter:
+    """The importer of format ``fmt`` built with ``options`` (e.g. ``quat_norm_tolerance``);
+    raises ``UnknownNameError`` listing the known formats."""
     try:
         factory = IMPORTERS[fmt]
     except KeyError:
         raise UnknownNameError("motion format", fmt, tuple(IMPORTERS)) from None
-    return factory()
+    return factory(**options)

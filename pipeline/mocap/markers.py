@@ -8,7 +8,8 @@ that is disconnected afterwards, and four points are read off per frame:
 - ``belly``: the ``root`` link's centre of mass (0, 0.28, 0), the pelvis;
 - ``right_toe`` / ``left_toe``: the front-bottom edge of the foot box of each ankle link
   (box centre (0.18, −0.09, 0), size 0.708 × 0.22 × 0.36, so the edge is at (0.534, −0.20, 0));
-- ``right_heel`` / ``left_heel`` (``virtual_marker_set`` only): its back-bottom edge (−0.174, −0.20, 0).
+- ``right_heel`` / ``left_heel`` (``virtual_marker_set`` only): its back-bottom edge (−0.174, −0.20, 0);
+- ``right_hip`` / ``left_hip`` (``virtual_marker_set`` only): the hip joints (the pelvis' sides).
 
 Offsets are in the URDF's link frames before ``globalScaling`` (the clip's ``skeleton_scale``).
 """
@@ -35,6 +36,8 @@ MARKER_LINKS: dict[str, dict[str, tuple[str, tuple[float, float, float]]]] = {
         "left_toe": ("left_ankle", (0.18 + 0.708 / 2, -0.09 - 0.22 / 2, 0.0)),
         "right_heel": ("right_ankle", (0.18 - 0.708 / 2, -0.09 - 0.22 / 2, 0.0)),
         "left_heel": ("left_ankle", (0.18 - 0.708 / 2, -0.09 - 0.22 / 2, 0.0)),
+        "right_hip": ("right_hip", (0.0, 0.0, 0.0)),
+        "left_hip": ("left_hip", (0.0, 0.0, 0.0)),
     },
 }
 """Skeleton → marker name → (link, offset in the link frame, unscaled URDF units)."""
@@ -44,8 +47,8 @@ FORWARD_AXIS_LOCAL = np.array([1.0, 0.0, 0.0])
 MIN_TRAVEL_M = 0.05
 """Below this net root travel over the clip the heading is taken from the root's facing instead."""
 
-VIRTUAL_MARKERS = MARKERS + ("right_heel", "left_heel")
-"""The markers of ``virtual_marker_set``: the two-link model's four, then the heels."""
+VIRTUAL_MARKERS = MARKERS + ("right_heel", "left_heel", "right_hip", "left_hip")
+"""The markers of ``virtual_marker_set``: the two-link model's four, the heels, the hip joints."""
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 

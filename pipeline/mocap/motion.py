@@ -31,7 +31,8 @@ class HumanMotion:
         frame_theta_rad: (F, 2) per-frame angles before resampling [rad].
         frame_markers_m: (F, 4, 3) virtual markers in a z-up world frame [m] (order: MARKERS).
         frame_toe_height_m: (F, 2) right and left toe heights above the floor [m].
-        stance_agreement: fraction of frames where the lower toe is the stance foot given by sign(θ1).
+        stance_agreement: fraction of frames where sign(θ1) names the foot that bears the weight
+            (the lower, slower one, from toe and heel heights and speeds).
         human_torque_nm: (N,) human model's waist torque from inverse dynamics [N·m].
     """
 

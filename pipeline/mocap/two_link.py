@@ -48,14 +48,13 @@ def stance_from_theta(theta1_rad: np.ndarray) -> np.ndarray:
     return np.where(np.asarray(theta1_rad) >= 0.0, 1, -1).astype(np.int8)
 
 
-def stance_agreement(theta_rad: np.ndarray, toe_height_m: np.ndarray) -> float:
-    """Fraction of frames where the lower toe is the stance foot that sign(θ1) gives.
+def stance_agreement(theta_rad: np.ndarray, stance_feet: np.ndarray) -> float:
+    """Fraction of frames where sign(θ1) names the foot that bears the weight.
 
-    ``theta_rad``: (F, 2) or (F,) θ1 [rad]; ``toe_height_m``: (F, 2) right and left toe heights [m].
-    A value near 1 confirms the thesis' convention (right stance when θ1 > 0); near 0 the opposite.
+    ``theta_rad``: (F, 2) or (F,) θ1 [rad]; ``stance_feet``: (F,) +1 right, −1 left, from the feet
+    (``pipeline.mocap.strides``: the lower, slower foot). Near 1 confirms the thesis' convention
+    (right stance when θ1 > 0); near 0 the opposite; near 0.5 θ1 does not follow the feet.
     """
     theta = np.asarray(theta_rad, dtype=float)
     theta1 = theta[:, 0] if theta.ndim == 2 else theta
-    h = np.asarray(toe_height_m, dtype=float)
-    right_lower = h[:, 0] < h[:, 1]
-    return float(np.mean(right_lower == (stance_from_theta(theta1) > 0)))
+    return float(np.mean(np.asarray(stance_feet) == stance_from_theta(theta1)))

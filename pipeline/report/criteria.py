@@ -197,10 +197,35 @@ def motion_criteria(params: Any, trajectory: RobotTrajectory, human: HumanMotion
             "|robot cycle period − human cycle period| (the period is fixed to the human's)",
             abs(float(trajectory.period_s) - float(human.period_s)),
             float(params.switch_time_tolerance_s), "<=", "s", group, gating))
+        out += tracking_criteria(params, trajectory, group, prefix, gating)
     if gating:
         out.append(criterion(f"{prefix}converged", f"the optimiser ({trajectory.method}) reached its tolerances",
                              bool(trajectory.converged), True, ">=", "", group, gating))
     return out
+
+
+def tracking_criteria(params: Any, trajectory: RobotTrajectory, group: str, prefix: str,
+                      gating: bool) -> list[Criterion]:
+    """RMS over the cycle of robot − human θ1 and θ2 [deg] ≤ ``params.max_tracking_rms_deg``."""
+    rms = trajectory.checks.get("tracking_rms_rad") if isinstance(trajectory.checks, dict) else None
+    out = []
+    for i, limit in enumerate(params.max_tracking_rms_deg):
+        try:
+            value = math.degrees(float(rms[i]))
+        except (TypeError, ValueError, IndexError):
+            value = float("nan")
+        out.append(criterion(f"{prefix}tracking_rms_theta{i + 1}",
+                             f"RMS of robot − human θ{i + 1} over the cycle (how closely the motion "
+                             f"follows the human's)", value, float(limit), "<=", "deg", group, gating))
+    return out
+
+
+def stance_agreement_criterion(params: Any, human: HumanMotion) -> Criterion:
+    """The imported cycle's stance agreement (θ1's sign names the weight-bearing foot) ≥ threshold."""
+    return criterion("human.stance_agreement",
+                     "fraction of the human's frames where θ1's sign names the foot that bears the "
+                     "weight (the two-link model's stance rule)", float(human.stance_agreement),
+                     float(params.min_stance_agreement), ">=", "", GROUP_MOTION, True)
 
 
 def closed_loop_criteria(params: Any, rollouts: Sequence[Rollout], reference_period_s: float,
@@ -262,6 +287,8 @@ def evaluate(params: Any, human: HumanMotion | None, optimise_output: OptimiseOu
     """
     period = float(simulation_output.reference_period_s)
     out = motion_criteria(params, optimise_output.optimised, human, GROUP_MOTION, "motion.", True)
+    if human is not None:
+        out.append(stance_agreement_criterion(params, human))
     out += closed_loop_criteria(params, simulation_output.optimised, period, GROUP_PYBULLET,
                                 "pybullet.", True, "PyBullet, optimised controller")
     out += motion_criteria(params, optimise_output.baseline, human, GROUP_BASELINE,

@@ -115,6 +115,25 @@ def _knot_residual(trajectory: RobotTrajectory) -> np.ndarray:
     return np.max(np.abs(r), axis=1)
 
 
+def human_over_robot_cycle(human: HumanMotion, trajectory: RobotTrajectory, derivative: int = 0,
+                           samples: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """(t (S,) [s], θ^(derivative) (S, 2)) of the human over the robot's window of knot times.
+
+    The robot's cycle runs from the left→right switch (t_s[0]) one period on; the human's series
+    is periodic, so it is evaluated on the same window and the two curves line up in time.
+    """
+    t = np.linspace(float(trajectory.t_s[0]), float(trajectory.t_s[-1]), samples)
+    return t, human.evaluate(t, derivative)
+
+
+def switch_lines_s(trajectory: RobotTrajectory) -> np.ndarray:
+    """The switch instants inside the robot's window [t_s[0], t_s[-1]] [s]."""
+    t0 = float(trajectory.t_s[0])
+    period = float(trajectory.period_s)
+    sw = t0 + np.mod(np.asarray(trajectory.switch_times_s, dtype=float) - t0, period)
+    return np.sort(np.concatenate([sw, [t0 + period]]))
+
+
 def fig_angles(human: HumanMotion | None, optimise_output: OptimiseOutput, out_dir: Path) -> list[tuple[str, str]]:
     """Fig. 5.1: human and robot θ1, θ2 over the cycle, right/left stance shaded, switch instants marked."""
     tr = optimise_output.optimised
@@ -122,11 +141,12 @@ def fig_angles(human: HumanMotion | None, optimise_output: OptimiseOutput, out_d
     for j, ax in enumerate(axes):
         _stance_bands(ax, tr, labels=(j == 0))
         if human is not None:
-            ax.plot(human.t_s, np.asarray(human.theta_rad)[:, j], "k--", lw=1.2, label="human")
+            t_h, th_h = human_over_robot_cycle(human, tr)
+            ax.plot(t_h, th_h[:, j], "k--", lw=1.2, label="human")
         else:
             ax.plot(tr.t_s, np.asarray(tr.human_theta_rad)[:, j], "k--", lw=1.2, label="human")
         ax.plot(tr.t_s, np.asarray(tr.theta_rad)[:, j], "C3", lw=1.6, label=f"robot ({tr.method})")
-        for ts in np.asarray(tr.switch_times_s, dtype=float):
+        for ts in switch_lines_s(tr):
             ax.axvline(ts, color="gray", lw=0.8, ls=":")
         ax.set_ylabel(f"θ{j + 1} [rad]")
         ax.grid(alpha=0.3)
@@ -150,8 +170,8 @@ def fig_accelerations(human: HumanMotion | None, optimise_output: OptimiseOutput
         ax = axes[j]
         _stance_bands(ax, tr)
         if human is not None:
-            ax.plot(human.t_s, np.asarray(human.theta_ddot_rad_s2)[:, j], "k--", lw=1.2,
-                    label="human data θ̈")
+            t_h, a_h = human_over_robot_cycle(human, tr, derivative=2)
+            ax.plot(t_h, a_h[:, j], "k--", lw=1.2, label="human data θ̈")
         else:
             ax.plot(base.t_s, np.asarray(base.theta_ddot_rad_s2)[:, j], "k--", lw=1.2,
                     label="human data θ̈")
