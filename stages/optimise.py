@@ -15,6 +15,7 @@ from pipeline.contact.schedule import ContactSchedule
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError, UnknownNameError
 from pipeline.mocap.motion import HumanMotion
+from pipeline.mocap.walk_cycle import RecordedCycle
 from pipeline.optimise import hybrid_orbit, methods, orbit
 from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.qp import QpSettings
@@ -127,7 +128,8 @@ class OptimiseParams:
                 raise ParamError(f"[optimise] {key} = {getattr(self, key)!r}: must be {rule}")
 
 
-def _core(params: OptimiseParams, human: HumanMotion, basis: MotionBasis, schedule: ContactSchedule,
+def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: MotionBasis | None,
+          schedule: ContactSchedule,
           ctx: StageContext) -> OptimiseOutput:
     """The SQP on the core."""
     robot = load_multibody(params.robot)
@@ -151,11 +153,13 @@ def _core(params: OptimiseParams, human: HumanMotion, basis: MotionBasis, schedu
                          else robot.torque_limit), period_bounds=params.period_bounds)
     subspace = None
     if params.use_reduced_coordinates:
-        if basis.variables != ("theta1", "theta2"):
+        if basis is None or basis.variables != ("theta1", "theta2"):
             raise ParamError("[optimise] use_reduced_coordinates needs [reduce] variables = \"angles\"")
         subspace = (basis.basis, basis.mean)
+    recorded = isinstance(human, RecordedCycle)   # a recorded stride: switches are the schedule's
+    switches = schedule.switch_times_s if recorded else human.switch_times_s
     reference = hybrid_orbit.MotionReference(evaluate=human.evaluate, period_s=human.period_s,
-                                             switch_times_s=human.switch_times_s)
+                                             switch_times_s=switches)
     problem, ref_d, ref_dd = hybrid_orbit.build_problem(
         robot, schedule, reference,
         TranscriptionWeights(tracking=tuple(weights), effort=params.weight_effort,
@@ -167,7 +171,11 @@ def _core(params: OptimiseParams, human: HumanMotion, basis: MotionBasis, schedu
         def progress(it):
             if it.iteration > 0:
                 bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4f}")
-        out = hybrid_orbit.solve(problem, ref_d, ref_dd, human.switch_times_s, settings, progress)
+        prior = None
+        if recorded and human.config_joints:   # start from its retargeting onto the robot
+            t = np.mod(problem.grid.t0_s + problem.grid.t_s, human.period_s)
+            prior = tuple(human.configuration(t, d) for d in (0, 1, 2))
+        out = hybrid_orbit.solve(problem, ref_d, ref_dd, switches, settings, progress, prior=prior)
     result, baseline = out.optimised, out.baseline
     c = result.checks
     period = (f", period {result.period_s:.3f} s against the human's {human.period_s:.3f} s"
@@ -229,3 +237,16 @@ def data_files(params: OptimiseParams) -> dict:
 STAGE = Stage(name="optimise", version=4, params=OptimiseParams,
               inputs=("import", "reduce", "contact_schedule"),
               output=OptimiseOutput, run=run, files=data_files)
+
+
+def run_recorded(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
+    """The ``biped`` chain's optimise: a recorded stride (``import_markers``) under its gait
+    schedule, on the core (sqp only)."""
+    if params.method != "sqp":
+        raise ParamError(f"[optimise] method = {params.method!r}: a recorded stride runs on the core (\"sqp\")")
+    return _core(params, inputs["import_markers"], None, inputs["gait_schedule"], ctx)
+
+
+RECORDED_STAGE = Stage(name="optimise", version=4, params=OptimiseParams,
+                       inputs=("import_markers", "gait_schedule"), output=OptimiseOutput,
+                       run=run_recorded, files=data_files)

@@ -58,10 +58,13 @@ def build_problem(robot: Multibody, schedule: ContactSchedule, reference: Motion
     return problem, ref_d, ref_dd
 
 
-def _held_state(problem: HybridProblem, ref, ref_d, ref_dd) -> tuple[np.ndarray, ...]:
+def _held_state(problem: HybridProblem, ref, ref_d, ref_dd, prior=None) -> tuple[np.ndarray, ...]:
     """(q, v, a) with the motion joints on the reference and the other coordinates solved, knot
-    by knot, so that the mode's holds are met (Gauss–Newton on positions from the previous knot;
-    velocities and accelerations by least squares on J v = 0 and J a + J̇ v = 0)."""
+    by knot, so that the mode's holds are met (Gauss–Newton on positions from the previous knot,
+    or from ``prior``'s q; velocities and accelerations by least squares on J v = 0 and
+    J a + J̇ v = 0, as corrections of ``prior``'s v and a). ``prior``: optional (q, v, a) (K, nq)
+    each, a whole-configuration guess such as a kinematic retargeting (without one, the free
+    coordinates a hold does not fix stay where the previous knot left them)."""
     robot, g = problem.robot, problem.grid
     motion = list(robot.motion_index)
     free = [i for i in range(robot.nq) if i not in motion]
@@ -74,7 +77,7 @@ def _held_state(problem: HybridProblem, ref, ref_d, ref_dd) -> tuple[np.ndarray,
     anchors: dict = {}
     for k in range(K):
         T = problem.terms[g.phase[k]]
-        qk = guess.copy()
+        qk = (prior[0][k] if prior is not None else guess).copy()
         qk[motion] = ref[k]
         if k in g.start:
             anchors = {}
@@ -99,13 +102,15 @@ def _held_state(problem: HybridProblem, ref, ref_d, ref_dd) -> tuple[np.ndarray,
                        for h in T.holds]).reshape(len(T.holds), robot.nv)
         dJh = np.array([kin.dJ[0, h.a, h.axis] - (kin.dJ[0, h.b, h.axis] if h.b >= 0 else 0.0)
                         for h in T.holds]).reshape(len(T.holds), robot.nv, robot.nv)
+        if prior is not None:
+            v[k], a[k] = prior[1][k], prior[2][k]
         v[k, motion] = ref_d[k]
         if len(T.holds):
-            v[k, free] = np.linalg.lstsq(Jh[:, free], -Jh[:, motion] @ ref_d[k], rcond=None)[0]
+            v[k, free] += np.linalg.lstsq(Jh[:, free], -Jh @ v[k], rcond=None)[0]
         a[k, motion] = ref_dd[k]
         if len(T.holds):
             jdot_v = np.einsum("hij,i,j->h", dJh, v[k], v[k])
-            a[k, free] = np.linalg.lstsq(Jh[:, free], -Jh[:, motion] @ ref_dd[k] - jdot_v, rcond=None)[0]
+            a[k, free] += np.linalg.lstsq(Jh[:, free], -Jh @ a[k] - jdot_v, rcond=None)[0]
     return q, v, a
 
 
@@ -133,9 +138,9 @@ def _inverse_dynamics(problem: HybridProblem, q, v, a) -> tuple[np.ndarray, list
     return U, lams
 
 
-def baseline(problem: HybridProblem, ref_d: np.ndarray, ref_dd: np.ndarray) -> KnotMotion:
-    """The unoptimised reference on the robot (module docstring)."""
-    q, v, a = _held_state(problem, problem.reference, ref_d, ref_dd)
+def baseline(problem: HybridProblem, ref_d: np.ndarray, ref_dd: np.ndarray, prior=None) -> KnotMotion:
+    """The unoptimised reference on the robot (module docstring; ``prior``: see ``_held_state``)."""
+    q, v, a = _held_state(problem, problem.reference, ref_d, ref_dd, prior)
     u, lams = _inverse_dynamics(problem, q, v, a)
     return KnotMotion(q=q, v=v, a=a, u=u, lam=tuple(lams))
 
@@ -213,6 +218,12 @@ def decode(problem: HybridProblem, m: KnotMotion, extra: dict, *, human_switch_t
     checks["velocity_correction_max"] = extra["gamma_max"]
     durations = np.asarray(extra["durations_s"], dtype=float)
     period = float(durations.sum())
+    checks["free_period"] = bool(problem.free_period)
+    if problem.free_period:
+        # the robot's own instants: t0 plus the found phase durations
+        starts = np.mod(g.t0_s + np.concatenate([[0.0], np.cumsum(durations)[:-1]]), period)
+        human = np.asarray(human_switch_times_s, dtype=float)
+        checks["switch_time_error_s"] = float(np.max(np.abs(((starts - human) + period / 2) % period - period / 2)))
     t = np.concatenate([np.concatenate([[0.0], np.cumsum(durations)])[p] + durations[p] / g.intervals[p]
                         * np.arange(g.intervals[p] + 1) for p in range(g.phases)])
     motion = list(robot.motion_index)
@@ -251,10 +262,11 @@ class HybridSolve:
 
 
 def solve(problem: HybridProblem, ref_d: np.ndarray, ref_dd: np.ndarray, human_switch_times_s,
-          settings: SqpSettings, callback: Callable[[SqpIteration], None] | None = None) -> HybridSolve:
-    """Solve by SQP from the baseline. Raises ``StageFailure`` when a QP fails or the result is
-    infeasible (nothing is returned, so nothing can be cached)."""
-    base = baseline(problem, ref_d, ref_dd)
+          settings: SqpSettings, callback: Callable[[SqpIteration], None] | None = None,
+          prior=None) -> HybridSolve:
+    """Solve by SQP from the baseline (``prior``: see ``_held_state``). Raises ``StageFailure``
+    when a QP fails or the result is infeasible (nothing is returned, so nothing can be cached)."""
+    base = baseline(problem, ref_d, ref_dd, prior)
     layout = Layout(problem)
     x0 = pack(problem, layout, base)
     nlp, layout = build_transcription(problem, x0)

@@ -1,0 +1,45 @@
+"""Stage ``gait_schedule``: a recorded stride's heel and toe contacts → the contact schedule.
+
+Modes from each heel's and toe's contact track (``pipeline.contact.from_gait``): e.g. right heel
++ left toe (double support after the right heel strike), right heel, right flat, right toe + left
+heel, left flat; a strike is an impact; the base travels forward.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pipeline.contact.from_gait import FLAT_STICK, gait_schedule
+from pipeline.contact.schedule import ContactSchedule
+from pipeline.engine.stage import StageContext, Stage
+from pipeline.errors import ParamError
+from pipeline.mocap.walk_cycle import RecordedCycle
+
+
+@dataclass(frozen=True)
+class GaitScheduleParams:
+    """min_mode_s: switches closer than this [s, the human's clock] are one switch;
+    flat_stick: of a flat foot, the point that sticks ("heel", "toe"; the other a roller) or "both"."""
+
+    min_mode_s: float = 0.04
+    flat_stick: str = "heel"
+
+    def __post_init__(self) -> None:
+        if not self.min_mode_s > 0:
+            raise ParamError(f"[gait_schedule] min_mode_s = {self.min_mode_s!r}: must be > 0 s")
+        if self.flat_stick not in FLAT_STICK:
+            raise ParamError(f"[gait_schedule] flat_stick = {self.flat_stick!r}: one of {', '.join(FLAT_STICK)}")
+
+
+def run(params: GaitScheduleParams, ctx: StageContext, *, import_markers: RecordedCycle) -> ContactSchedule:
+    c = import_markers
+    schedule = gait_schedule(c.frame_t_s, c.frame_contact, c.contact_points, c.period_s,
+                             params.min_mode_s * c.time_scale, params.flat_stick,
+                             f"heel and toe contacts of {c.source}")
+    ctx.log("gait_schedule: " + "; ".join(
+        f"{m.name} {d:.3f} s ({', '.join(f'{p} {k}' for p, k in zip(m.contacts, m.kinds))})"
+        for m, d in zip(schedule.modes, schedule.durations_s)))
+    return schedule
+
+
+STAGE = Stage.from_function(run, name="gait_schedule", version=1, params=GaitScheduleParams,
+                            output=ContactSchedule)

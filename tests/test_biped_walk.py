@@ -1,0 +1,80 @@
+"""Claims about the recorded walk on biped7 (stages ``import_markers`` and ``gait_schedule``, the
+``biped`` chain), on the OpenSim trial in ../shared/data/mocap:
+
+- the stride between the two right heel strikes (frames 28–141, 1.13 s) is Froude-scaled to the
+  robot's leg (0.839 m → 0.2625 m: time × 0.559, 0.632 s);
+- retargeted onto the robot's body, the points that are down stay on the floor and do not slide
+  (within 3e-5 m) while the angles move by at most 3.5° from the human's;
+- the heel and toe tracks give five modes: right heel + left toe, right heel, right flat, right
+  toe + left heel, left flat, travelling forward.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.contact.from_gait import gait_schedule
+from pipeline.experiment import load_experiment
+from stages import import_markers
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mocap" / "motion_capture_walk.trc"
+needs_data = pytest.mark.skipif(not DATA.exists(), reason="../shared/data/mocap is not on this machine")
+
+
+class _Ctx:
+    experiment, report_dir = "test", Path(".")
+
+    def log(self, message):
+        pass
+
+
+@pytest.fixture(scope="module")
+def experiment():
+    from stages import PIPELINES
+    return load_experiment("biped-walk", PIPELINES["biped"])
+
+
+@pytest.fixture(scope="module")
+def cycle(experiment):
+    return import_markers.run(experiment.params["import_markers"], {}, _Ctx())
+
+
+@needs_data
+def test_the_stride_is_froude_scaled_to_the_robots_leg(cycle):
+    assert cycle.human_period_s == pytest.approx(1.13, abs=1e-9)
+    assert cycle.human_leg_m == pytest.approx(0.839, abs=0.001)
+    assert cycle.robot_leg_m == pytest.approx(0.2625, abs=1e-4)
+    assert cycle.time_scale == pytest.approx(np.sqrt(cycle.robot_leg_m / cycle.human_leg_m), rel=1e-12)
+    assert cycle.period_s == pytest.approx(0.632, abs=0.001)
+    assert np.max(cycle.fit_rms_rad) < np.radians(0.6)          # 0.52° measured (left knee)
+    assert cycle.ik_residual_rms_m < 0.009
+
+
+@needs_data
+def test_the_retargeting_keeps_the_down_points_on_the_floor_and_the_angles_near_the_human(cycle):
+    from pipeline.dynamics.point_kinematics import PointEvaluator
+    from pipeline.robots.multibody import load_multibody
+    robot = load_multibody("biped7")
+    t = cycle.frame_t_s
+    q = cycle.configuration(t)
+    moved = np.degrees(np.abs(cycle.frame_theta_rad - cycle.frame_human_rad))
+    assert moved.max() < 3.5                                       # 3.3° measured (pitch)
+    frames = tuple(robot.contact_frame[p] for p in cycle.contact_points)
+    assert q.shape == (t.size, robot.nq)
+    p = PointEvaluator(robot, frames).evaluate(q, derivatives=False).p
+    height = np.abs(p[..., 2][cycle.frame_contact])
+    assert height.max() < 0.0085    # 8.0 mm: the 8-harmonic series of the frames (each within 3e-5 m)
+
+
+@needs_data
+def test_the_heel_and_toe_tracks_give_five_modes_travelling_forward(cycle, experiment):
+    s = experiment.params["gait_schedule"]
+    schedule = gait_schedule(cycle.frame_t_s, cycle.frame_contact, cycle.contact_points, cycle.period_s,
+                             s.min_mode_s * cycle.time_scale, s.flat_stick, "test")
+    assert [m.name for m in schedule.modes] == ["right heel + left toe", "right heel", "right flat",
+                                                "right toe + left heel", "left flat"]
+    assert schedule.modes[2].kinds == ("point", "roller") and schedule.travel == "forward"
+    np.testing.assert_allclose(schedule.durations_s, [0.101, 0.039, 0.168, 0.101, 0.224], atol=0.001)
+    assert schedule.durations_s.sum() == pytest.approx(cycle.period_s)
