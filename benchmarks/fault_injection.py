@@ -125,7 +125,9 @@ def cli_kills(work: Path, tally: Tally, random_kills: int, rng: random.Random) -
     assert rc == 0, err
     ref_store = toys.use_dirs(ref_root)
     expected = {s.stage: s.artefact for s in runner.plan(exp, until="optimise")}
-    renames = 9  # three stages × (object, entry, run record)
+    chain = [s.name for s in exp.stages]
+    chain = chain[: chain.index("optimise") + 1]
+    renames = 3 * len(chain)  # per stage: its object, its index entry, its run record
 
     def judge(root: Path, kind: str, killed_ok) -> None:
         crashed = not killed_ok
@@ -254,7 +256,7 @@ def concurrent_pairs(work: Path, reference: dict, tally: Tally, cli_pairs: int) 
         outs = [_cli_outcome(p) for p in procs]
         text = "".join(o for _, o, _ in outs)
         crashed = any(rc != 0 or "Traceback" in o + e for rc, o, e in outs)
-        duplicated = any(text.count(f"▶ {s}") > 1 for s in ("import", "reduce", "optimise"))
+        duplicated = any(text.count(f"▶ {s.name} ") > 1 for s in load_experiment(toys.QUICK).stages)
         toys.use_dirs(root)
         wrong = not all(s.fresh for s in runner.plan(load_experiment(toys.QUICK), until="optimise"))
         tally.add("two concurrent `pipeline run` commands", crashed, wrong, duplicated=int(duplicated))
