@@ -152,6 +152,7 @@ def motion_criteria(params: Any, trajectory: RobotTrajectory, human: HumanMotion
     mu = float(trajectory.friction_mu)
     limit = float(params.torque_limit_nm) + float(params.torque_slack_nm)
     what = "the unoptimised human data" if not gating else "the optimised motion"
+    free = bool(trajectory.checks.get("free_period", False))
     out = [
         criterion(f"{prefix}eom_residual_max",
                   f"max |M a + h − Sᵀτ − Jᵀλ| over the knots of {what}, recomputed independently",
@@ -171,9 +172,10 @@ def motion_criteria(params: Any, trajectory: RobotTrajectory, human: HumanMotion
                   "max |F_t| / F_n at the stance foot ≤ friction coefficient μ",
                   _check(trajectory, "max_friction_ratio"), mu, "<=", "", group, gating),
         criterion(f"{prefix}switch_time_error",
-                  "max |robot − human| stance switch instant",
+                  "max |robot − human| stance switch instant"
+                  + (" (free period: the robot chose its own phase durations; informational)" if free else ""),
                   _check(trajectory, "switch_time_error_s"), float(params.switch_time_tolerance_s),
-                  "<=", "s", group, gating),
+                  "<=", "s", group, gating and not free),
         criterion(f"{prefix}periodicity_error",
                   "max |x(T⁺) − x(0)| over the state after the impact map",
                   _check(trajectory, "periodicity_error"), float(params.periodicity_tolerance), "<=",
@@ -194,9 +196,12 @@ def motion_criteria(params: Any, trajectory: RobotTrajectory, human: HumanMotion
     if human is not None:
         out.append(criterion(
             f"{prefix}period_matches_human",
+            (f"|robot cycle period − human cycle period|: free period, the robot found "
+             f"{float(trajectory.period_s):.4f} s against the human's {float(human.period_s):.4f} s "
+             "(thesis §5.5; informational)") if free else
             "|robot cycle period − human cycle period| (the period is fixed to the human's)",
             abs(float(trajectory.period_s) - float(human.period_s)),
-            float(params.switch_time_tolerance_s), "<=", "s", group, gating))
+            float(params.switch_time_tolerance_s), "<=", "s", group, gating and not free))
         out += tracking_criteria(params, trajectory, group, prefix, gating)
     if gating:
         out.append(criterion(f"{prefix}converged", f"the optimiser ({trajectory.method}) reached its tolerances",
