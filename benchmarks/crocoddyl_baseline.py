@@ -182,10 +182,14 @@ def run_sqp(problem, settings, repeat: int, trace: bool = True, x_init=None) -> 
     t_first = {"t": None}
     excluded = {"s": 0.0}
 
+    started = {"t": 0.0}
+
     def callback(row):
         entered = time.perf_counter()
+        if row.iteration == 0:
+            started["t"] = entered
         if t_first["t"] is None and sqp_eom_max(problem, last["x"]) <= TOL and row.constraint_violation <= TOL:
-            t_first["t"] = row.time_s - excluded["s"]
+            t_first["t"] = entered - started["t"] - excluded["s"]
         excluded["s"] += time.perf_counter() - entered
 
     if trace:
