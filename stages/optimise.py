@@ -57,6 +57,9 @@ class OptimiseParams:
             ``[motion] joints``); empty: (weight_theta1, weight_theta2).
         free_period: each contact phase's duration is a decision variable (sqp only) inside
             ``period_bounds`` × the human's, so the robot finds its own period (thesis §5.5).
+        com_between, com_margin_m: two contact points (low x, high x) between which the centre
+            of mass's x must stay by ``com_margin_m`` [m] at every knot — a margin against
+            tipping over the stance foot (sqp only; empty: no such rows).
         max_iterations, constraint_tolerance, step_tolerance: SQP settings (see ``SqpSettings``).
         qp_eps_abs: ProxQP absolute tolerance.
     """
@@ -75,6 +78,8 @@ class OptimiseParams:
     tracking_weights: tuple = ()
     free_period: bool = False
     period_bounds: tuple = (0.7, 1.3)
+    com_between: tuple = ()
+    com_margin_m: float = 0.0
     max_iterations: int = 30
     constraint_tolerance: float = 1e-8
     step_tolerance: float = 1e-4
@@ -105,6 +110,12 @@ class OptimiseParams:
             raise ParamError(f"[optimise] period_bounds = {list(self.period_bounds)}: must be [low ≤ 1, high ≥ 1], low > 0")
         if any(w < 0.0 for w in self.tracking_weights):
             raise ParamError(f"[optimise] tracking_weights = {list(self.tracking_weights)}: must be ≥ 0")
+        object.__setattr__(self, "com_between", tuple(self.com_between))
+        if self.com_between and (len(self.com_between) != 2 or self.method != "sqp"):
+            raise ParamError(f"[optimise] com_between = {list(self.com_between)}: two contact points "
+                             "(low x, high x), with method = \"sqp\"")
+        if self.com_margin_m < 0.0:
+            raise ParamError(f"[optimise] com_margin_m = {self.com_margin_m}: must be ≥ 0 m")
         if self.free_period and self.method != "sqp":
             raise ParamError("[optimise] free_period needs method = \"sqp\"")
         if self.method not in METHODS:
@@ -139,6 +150,10 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
                 raise ParamError(f"[contact_schedule] names contact point {contact!r}, which robot "
                                  f"{robot.name} does not have; its contact points: "
                                  f"{', '.join(robot.description.contact_names)}")
+    for name in params.com_between:
+        if name not in robot.description.contact_names:
+            raise ParamError(f"[optimise] com_between names {name!r}, not a contact point of {robot.name}; "
+                             f"its contact points: {', '.join(robot.description.contact_names)}")
     n_motion = len(robot.motion_index)
     if n_motion != human.theta_rad.shape[1]:
         raise ParamError(f"[optimise] robot {robot.name} has {n_motion} motion joints "
@@ -165,7 +180,8 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
         TranscriptionWeights(tracking=tuple(weights), effort=params.weight_effort,
                              torque_rate=params.weight_torque_rate),
         limits, samples=params.samples_per_cycle or int(human.t_s.shape[0]),
-        free_period=params.free_period, subspace=subspace)
+        free_period=params.free_period, subspace=subspace,
+        com_between=params.com_between or None, com_margin_m=params.com_margin_m)
     settings = params.method_settings()
     with ctx.progress(f"sqp {robot.name}, {problem.grid.knots} knots", total=settings.max_iterations) as bar:
         def progress(it):

@@ -34,7 +34,7 @@ from synthetic_motion import PERIOD, SAMPLES, synthetic_human
 SETTINGS = SqpSettings(qp=QpSettings(mu_eq=1e-8, mu_in=1e-8))
 
 
-def _problem(samples: int = SAMPLES, free_period: bool = False):
+def _problem(samples: int = SAMPLES, free_period: bool = False, com_margin_m: float = 0.0):
     human = synthetic_human()
     robot = load_multibody("tapdance_small")
     schedule = two_stance_schedule(human.period_s, human.switch_times_s, ("right_foot",),
@@ -43,7 +43,9 @@ def _problem(samples: int = SAMPLES, free_period: bool = False):
     problem, rd, rdd = build_problem(robot, schedule, reference,
                                      TranscriptionWeights(tracking=(1.0, 0.05), effort=0.1, torque_rate=10.0),
                                      TranscriptionLimits(1.0, 0.8, robot.torque_limit), samples,
-                                     free_period=free_period)
+                                     free_period=free_period,
+                                     com_between=("left_foot", "right_foot") if com_margin_m else None,
+                                     com_margin_m=com_margin_m)
     return human, problem, rd, rdd
 
 
@@ -54,7 +56,7 @@ def solved():
 
 
 def test_every_constraint_jacobian_matches_central_finite_differences():
-    human, problem, rd, rdd = _problem(samples=12, free_period=True)
+    human, problem, rd, rdd = _problem(samples=12, free_period=True, com_margin_m=0.004)
     layout = Layout(problem)
     x0 = pack(problem, layout, baseline(problem, rd, rdd))
     nlp, layout = build_transcription(problem, x0)
@@ -143,3 +145,14 @@ def test_a_free_period_orbit_finds_its_own_period_inside_the_bounds():
     period = out.optimised.period_s
     assert 0.7 * PERIOD <= period <= 1.3 * PERIOD
     assert abs(period - PERIOD) > 1e-3   # the robot's own period is not the human's
+
+
+def test_a_centre_of_mass_margin_keeps_the_orbit_further_from_tipping():
+    human, problem, rd, rdd = _problem(com_margin_m=0.008)
+    out = solve(problem, rd, rdd, human.switch_times_s, SETTINGS)
+    free = solve(*_problem()[1:], human.switch_times_s, SETTINGS)
+    assert out.optimised.converged and out.optimised.checks["eom_residual_max"] < 1e-8
+    # feet ±0.025 m: the optimised orbit's centre of mass comes within 6 mm of the stance foot
+    # (tilt peak 0.106 rad); held 8 mm inside each foot, the tilt peaks lower
+    peak, peak_free = (np.max(np.abs(o.optimised.theta_rad[:, 0])) for o in (out, free))
+    assert peak < peak_free

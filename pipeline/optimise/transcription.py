@@ -33,6 +33,7 @@ Constraints (all hard):
   (the new phase's velocity holds), normal impulses ≥ 0 and in the cone, points that leave the
   floor lifting (ż⁺ ≥ 0);
 - inactive contact points above the floor (z ≥ 0); a sliding point sliding its way;
+- optionally the centre of mass's x between two contact points by a margin (against tipping);
 - force limits (normal ≥ f_min, friction cone), |u| ≤ the motors' limits, joint limits.
 
 Cost (dimensionless): (1/K) Σ_k [Σ_j w_j ((q_kj − r_kj)/A_j)² + w_u Σ (u_k/u_max)²
@@ -94,6 +95,8 @@ class HybridProblem:
         amplitude: (n_motion,) its half ranges (normalise the tracking terms).
         travel: "none" or "forward" (the schedule's); free_period: phase durations as variables.
         subspace: optional (basis (n_motion, r), mean (n_motion,)) the motion joints must stay in.
+        com_between: optional (low, high) contact points whose world x bound the centre of
+            mass's x, each by ``com_margin_m`` [m] (a margin against tipping over a foot).
     """
 
     robot: Multibody
@@ -107,6 +110,8 @@ class HybridProblem:
     travel: str = "none"
     free_period: bool = False
     subspace: tuple[np.ndarray, np.ndarray] | None = None
+    com_between: tuple[int, int] | None = None
+    com_margin_m: float = 0.0
 
 
 class Layout:
@@ -444,6 +449,14 @@ class HybridConstraints:
                               lambda i: f"clearance[k={kc[i]},{self._point_name(c)}]")
                 rows.d.append(kp[kc, c, Z][:, None])
                 ineq.add(r, span(L.q[kc], nq), kJ[kc, c, Z][:, None, :])
+            if P.com_between is not None:
+                lo_pt, hi_pt = P.com_between
+                com, Jcom = self._com(Q[ks])
+                for pt, sign, tag in ((lo_pt, 1.0, "low"), (hi_pt, -1.0, "high")):
+                    r = rows.ineq(n, None, P.com_margin_m, INF,
+                                  lambda i: f"com_margin[k={ks[i]},{tag},{self._point_name(pt)}]")
+                    rows.d.append(sign * (com[:, 0] - kp[ks, pt, 0])[:, None])
+                    ineq.add(r, span(L.q[ks], nq), sign * (Jcom[:, 0] - kJ[ks, pt, 0])[:, None, :])
             for c, direction, cname in T.slides:
                 Jx, dJx = kJ[ks, c, 0], kdJ[ks, c, 0]
                 r = rows.ineq(n, None, 0.0, INF, lambda i: f"slide_direction[k={ks[i]},{cname}]")
@@ -481,6 +494,16 @@ class HybridConstraints:
         value = pin.getFrameClassicalAcceleration(model, data, self.problem.frame_ids[point],
                                                   pin.LOCAL_WORLD_ALIGNED).linear
         return np.array(value), np.array(dq), np.array(dv), np.array(da)
+
+    def _com(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Centre of mass (n, 3) [m] and its Jacobian (n, 3, nv) at each configuration."""
+        model, data = self.robot.model, self.data
+        com = np.empty((Q.shape[0], 3))
+        J = np.empty((Q.shape[0], 3, model.nv))
+        for i, q in enumerate(Q):
+            J[i] = pin.jacobianCenterOfMass(model, data, q)
+            com[i] = data.com[0]
+        return com, J
 
     def _point_name(self, c: int) -> str:
         contacts = self.robot.description.contact_names
