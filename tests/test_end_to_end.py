@@ -110,8 +110,6 @@ def test_the_first_run_succeeds_and_computes_every_stage(runs):
     assert all(reason == "never run" for reason in first.running().values())
     assert "Traceback" not in first.stdout + first.stderr
     assert f"recomputed {len(STAGES)} of {len(STAGES)} stages" in first.stdout
-    # measured 13 s alone on 2 cores; the bound leaves room for a loaded machine
-    assert first.seconds < 60, f"the quick experiment took {first.seconds:.1f} s"
 
 
 def test_the_report_directory_holds_every_report_file(report_dir):
@@ -200,12 +198,12 @@ def test_the_junit_file_has_one_testcase_per_criterion(report_dir, validation):
         assert int(suite.get("tests")) == len(members)
 
 
-def test_a_second_run_recomputes_nothing_and_is_fast(runs):
+def test_a_second_run_recomputes_nothing(runs):
+    # (how long runs take is measured, not tested: README "Results", benchmarks/)
     second = runs["second"]
     assert second.returncode == 0
     assert "nothing to recompute" in second.stdout
     assert second.cached() == set(STAGES) and not second.running()
-    assert second.seconds < 10, f"a fully cached run took {second.seconds:.1f} s"
 
 
 def test_status_then_reports_every_stage_fresh(runs):
