@@ -146,7 +146,9 @@ def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> F
         figure_list = all_figures(human, basis, optimise_output, simulation_output, fig_dir,
                                   params.torque_limit_nm)
         bar.advance(len(figure_list))
-    figures = key_figures(human, basis, optimise_output, field_output, simulation_output, criteria)
+    seconds = getattr(ctx, "stage_seconds", {}) or {}
+    figures = key_figures(human, basis, optimise_output, field_output, simulation_output, criteria,
+                          optimise_seconds=seconds.get("optimise"))
     claims = single_robot_claims(optimise_output.optimised, params.claim_switch_tolerance_s)
     geometry = _geometry(optimise_output.optimised.robot)
     manifest = publish(

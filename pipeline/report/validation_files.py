@@ -52,9 +52,10 @@
                      "fall_reason": str, "period_s": number | null,
                      "orbit_rms_fraction": number | null, "duration_s": number | null}
 
-``wall_time_s`` is the last entry of ``history["time_s"]`` when that series is non-decreasing
-(cumulative time), else its sum (per-iteration times), and null when the history holds no
-``time_s`` (wall-clock times are kept out of cached artefacts; the run log has the stage times).
+``wall_time_s`` is the optimise stage's wall time as the engine recorded it when the stage was
+computed (wall-clock times are kept out of cached artefacts); without it, the last entry of
+``history["time_s"]`` when that series is non-decreasing (cumulative), else its sum, and null when
+the history holds no ``time_s``.
 
 ``validation.xml`` — JUnit XML, read by CI test reporters the way they read a test run: a
 ``<testsuites name=experiment tests failures errors="0" skipped>`` root, one ``<testsuite
@@ -139,8 +140,9 @@ def run_figures(r: Rollout) -> dict:
 
 def key_figures(human: HumanMotion | None, basis: MotionBasis | None, optimise_output: OptimiseOutput,
                 field_output: FieldOutput | None, simulation_output: SimulationOutput | None,
-                criteria: Sequence[Criterion]) -> dict:
-    """The ``"figures"`` object of ``validation.json`` (JSON-safe)."""
+                criteria: Sequence[Criterion], optimise_seconds: float | None = None) -> dict:
+    """The ``"figures"`` object of ``validation.json`` (JSON-safe). ``optimise_seconds``: the
+    optimise stage's wall time [s] from the engine (not cached content); else the history's."""
     opt, base = optimise_output.optimised, optimise_output.baseline
     figures: dict[str, Any] = {
         "robot": opt.robot, "method": opt.method,
@@ -149,7 +151,8 @@ def key_figures(human: HumanMotion | None, basis: MotionBasis | None, optimise_o
         "reference_period_s": simulation_output.reference_period_s if simulation_output else None,
         "knots": int(len(opt.t_s)),
         "optimiser": {"iterations": int(opt.iterations), "converged": bool(opt.converged),
-                      "wall_time_s": wall_time_s(opt.history),
+                      "wall_time_s": (float(optimise_seconds) if optimise_seconds is not None
+                                      else wall_time_s(opt.history)),
                       "final_cost": _last(opt.history, "cost"),
                       "final_constraint_violation": _last(opt.history, "constraint_violation")},
         "optimised": _motion_figures(opt),
