@@ -1,7 +1,7 @@
 """Benchmark (not a test): our SQP against Crocoddyl's box-FDDP on the same orbit problem.
 
 Builds the default conversion problem (tap-dance robot Small, the default experiment's weights, N
-samples per cycle), solves it with our SQP and with Crocoddyl (``pipeline.optimise.crocoddyl_problem``:
+samples per cycle), solves it with our SQP and with Crocoddyl (``benchmarks/crocoddyl_problem.py``:
 same grid, contact phases, impacts, tracking weights, and the floor-force, friction, clearance and
 head-range inequalities as barrier penalties; see that module for what Crocoddyl cannot pose),
 checks every solution with OUR code (``pipeline.optimise.verify.eom_residual``, the impact map, the
@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import StageFailure
-from pipeline.optimise import crocoddyl_problem as cp
+import crocoddyl_problem as cp
 from pipeline.optimise import orbit
 from pipeline.optimise.orbit_transcription import NVAR, TAU, TH, THD, THDD, LAM, OrbitLimits, OrbitWeights
 from pipeline.optimise.sqp import SqpSettings, solve_sqp

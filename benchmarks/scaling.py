@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from crocoddyl_baseline import OUT_DIR, REPO, crocoddyl_arrays, make_problem  # noqa: E402
-from pipeline.optimise import crocoddyl_problem as cp  # noqa: E402
+import crocoddyl_problem as cp  # noqa: E402
 from pipeline.optimise import orbit, qp, sqp  # noqa: E402
 
 TARGET = 1.2

@@ -66,7 +66,7 @@ Binary compatibility: the Crocoddyl 3.2.1 wheels are built against libpinocchio 
 ``check_compatible`` detects this before anything is solved. With the project's pin 4.1.0 the
 solve therefore runs in a side interpreter that has pin 4.0.0 and crocoddyl 3.2.1:
 ``run_payload`` is the whole solve as arrays in, arrays out, and ``python -m
-pipeline.optimise.crocoddyl_problem IN.npz OUT.npz`` runs it there (that side needs only numpy,
+benchmarks/crocoddyl_problem.py IN.npz OUT.npz`` runs it there (that side needs only numpy,
 pinocchio and crocoddyl, with the repository root on PYTHONPATH). The caller then checks the
 solution with its own Pinocchio.
 """
@@ -553,7 +553,8 @@ def run_in_interpreter(python: str, arrays: dict, workdir: str, repo_root: str,
         np.savez(src, **arrays)
         env = dict(os.environ)
         env["PYTHONPATH"] = repo_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        proc = subprocess.run([python, "-m", "pipeline.optimise.crocoddyl_problem", src, dst],
+        script = os.path.join(repo_root, "benchmarks", "crocoddyl_problem.py")
+        proc = subprocess.run([python, script, src, dst],
                               cwd=repo_root, env=env, capture_output=True, text=True, timeout=timeout_s)
         if proc.returncode != 0:
             raise CrocoddylUnavailable(f"the Crocoddyl solve in {python} failed (exit {proc.returncode}): "
@@ -563,9 +564,9 @@ def run_in_interpreter(python: str, arrays: dict, workdir: str, repo_root: str,
 
 
 def main(argv: list[str]) -> int:
-    """``python -m pipeline.optimise.crocoddyl_problem IN.npz OUT.npz``."""
+    """``python -m benchmarks/crocoddyl_problem.py IN.npz OUT.npz``."""
     if len(argv) != 2:
-        print("usage: python -m pipeline.optimise.crocoddyl_problem IN.npz OUT.npz", file=sys.stderr)
+        print("usage: python benchmarks/crocoddyl_problem.py IN.npz OUT.npz", file=sys.stderr)
         return 2
     with np.load(argv[0]) as z:
         arrays = {k: z[k] for k in z.files}
