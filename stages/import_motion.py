@@ -29,7 +29,7 @@ from pipeline.mocap.strides import (DEFAULT_MIN_PHASE_S, FOOT_MARKERS, STRIDE_CH
                                     closing_gap_m, find_strides, heading_yaw_rad)
 from pipeline.mocap.two_link import stance_agreement, two_link_angles
 from pipeline.mocap.walk_frame import to_walk_frame
-from pipeline.robots.human import human_waist_torque
+from pipeline.mocap.human_torque import human_waist_torque
 from pipeline.robots.registry import urdf_path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]

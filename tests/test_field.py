@@ -11,7 +11,7 @@ from scipy.optimize import brentq
 
 from pipeline.field.attractor import AttractorField
 from pipeline.field.linearise import LinearisedCycle, linearise_cycle
-from pipeline.field.polynomial import monomial_exponents, ridge_fit
+from pipeline.polynomials import monomial_exponents, ridge_fit
 from pipeline.field.pullback import pullback, pullback_law, stack
 from pipeline.optimise import orbit
 from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights

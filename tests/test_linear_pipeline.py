@@ -18,7 +18,7 @@ from pipeline.engine.runner import run
 from pipeline.errors import ParamError, StageFailure
 from pipeline.experiment import load_experiment
 from pipeline.field.attractor import AttractorField
-from pipeline.field.polynomial import monomial_exponents
+from pipeline.polynomials import monomial_exponents
 from pipeline.linear.cycle import linear_cycle
 from pipeline.linear.discretise import zero_order_hold
 from pipeline.linear.lqr import discrete_lqr

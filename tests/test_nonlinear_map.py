@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from pipeline.errors import MappingError
-from pipeline.field.polynomial import monomial_exponents
+from pipeline.polynomials import monomial_exponents
 from pipeline.mapping.impact_matching import guard_points, impact_state, pre_impact_states
 from pipeline.mapping.nonlinear_map import (StructureMapSettings, build_structure_problem,
                                             representative_points, solve_structure_map)

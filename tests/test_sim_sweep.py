@@ -12,7 +12,7 @@ import pytest
 
 from pipeline.errors import ParamError
 from pipeline.field.attractor import AttractorField
-from pipeline.field.polynomial import monomial_exponents
+from pipeline.polynomials import monomial_exponents
 from pipeline.robots.model import LEFT, RIGHT, load_robot
 from pipeline.sim import flow, pushes
 from pipeline.sim.basin_map import basin_map

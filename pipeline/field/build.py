@@ -21,7 +21,7 @@ import numpy as np
 
 from pipeline.field.attractor import AttractorField
 from pipeline.field.linearise import LinearisedCycle, linearise_cycle
-from pipeline.field.polynomial import monomial_exponents, ridge_fit
+from pipeline.polynomials import monomial_exponents, ridge_fit
 from pipeline.field.pullback import pullback_law, stack
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.robots.model import RobotModel

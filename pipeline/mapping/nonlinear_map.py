@@ -113,7 +113,7 @@ class StructureMapSettings:
         initial_damping: λ₀ of (JᵀJ + λ diag(JᵀJ)) δ = −Jᵀ r, relative to the diagonal.
         inverse_degree: polynomial degree of T⁻¹.
         inverse_points: points whose pairs (T(x), x) fit T⁻¹ (at least its monomial count).
-        inverse_ridge: Tikhonov weight of that fit (``pipeline.field.polynomial.ridge_fit``).
+        inverse_ridge: Tikhonov weight of that fit (``pipeline.polynomials.ridge_fit``).
         match_impacts: whether the guard and impact rows (module docstring) join eqs. 3.30–3.31 in
             the solve; either way their residuals are reported.
         impact_weight: the factor on every guard and impact row (each already a dimensionless

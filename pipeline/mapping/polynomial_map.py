@@ -1,7 +1,7 @@
 """A polynomial map of a state space into another, y = Θᵀ φ(x) (thesis eq. 3.32), and its fit.
 
 φ(x) holds every monomial of the normalised state z = (x − x_mean) / x_scale up to ``degree``
-(the same features as the attractor field, ``pipeline.field.polynomial``), so each output is one
+(the same features as the attractor field, ``pipeline.polynomials``), so each output is one
 polynomial and the coefficients of different monomials have comparable sizes. The map is used for
 T: Small's state → Large's state and for its fitted inverse T⁻¹.
 """
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.field.build import amplitude
-from pipeline.field.polynomial import monomial_exponents, ridge_fit
+from pipeline.polynomials import monomial_exponents, ridge_fit
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ def fit_polynomial_map(X: np.ndarray, Y: np.ndarray, degree: int, ridge: float) 
     """The polynomial map of ``degree`` taking X (K, n) closest to Y (K, n) by ridge least squares.
 
     Normalised by X's mean and amplitude (half peak-to-peak); each output column is fitted with
-    ``pipeline.field.polynomial.ridge_fit`` (|Φ θ − y|² + ridge·K·|θ|²). Used for T⁻¹ on the pairs
+    ``pipeline.polynomials.ridge_fit`` (|Φ θ − y|² + ridge·K·|θ|²). Used for T⁻¹ on the pairs
     (T(x), x).
     """
     X = np.asarray(X, dtype=float)

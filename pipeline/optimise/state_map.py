@@ -5,7 +5,7 @@ x = (θ1, θ2, θ̇1, θ̇2) is the human state, ξ the robot state in the same 
     φ(x) = [1, xᵀ, (x̂²)ᵀ, …, (x̂^ℓ)ᵀ]ᵀ                                     (4.10)
 
 with x̂^d every monomial of total degree d of the reduced state x̂ (the ordering of
-``pipeline.field.polynomial.monomial_exponents``). The linear term keeps the *full* state x, the
+``pipeline.polynomials.monomial_exponents``). The linear term keeps the *full* state x, the
 powers use the reduced one (the thesis' reason: reducing every term loses the motion along the
 dropped directions). T_x = Q1ᵀ from the SVD X = [Q1 Q2] diag(S1, S2) [V1 V2]ᵀ of the human's
 state samples, X (4, N) taken as it is — no mean removal, no scaling (4.11–4.14).
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.field.polynomial import monomial_exponents
+from pipeline.polynomials import monomial_exponents
 
 STATE = ("theta1", "theta2", "theta1_dot", "theta2_dot")
 """Order of the state's entries, for x (human) and ξ (robot) alike [rad, rad, rad/s, rad/s]."""
