@@ -63,13 +63,23 @@ def build_problem(robot: Multibody, schedule: ContactSchedule, reference: Motion
     return problem, ref_d, ref_dd
 
 
+def _hold_arrays(kin, holds, which: str) -> np.ndarray:
+    """Per hold, the held coordinate's position (n, H), Jacobian row (n, H, nv) or its
+    q-derivative (n, H, nv, nv) from batched point kinematics (a − b for a loop)."""
+    src = {"p": kin.p, "J": kin.J, "dJ": kin.dJ}[which]
+    out = [src[:, h.a, h.axis] - (src[:, h.b, h.axis] if h.b >= 0 else 0.0) for h in holds]
+    return np.stack(out, axis=1)
+
+
 def _held_state(problem: HybridProblem, ref, ref_d, ref_dd, prior=None) -> tuple[np.ndarray, ...]:
-    """(q, v, a) with the motion joints on the reference and the other coordinates solved, knot
-    by knot, so that the mode's holds are met (Gauss–Newton on positions from the previous knot,
-    or from ``prior``'s q; velocities and accelerations by least squares on J v = 0 and
-    J a + J̇ v = 0, as corrections of ``prior``'s v and a). ``prior``: optional (q, v, a) (K, nq)
-    each, a whole-configuration guess such as a kinematic retargeting (without one, the free
-    coordinates a hold does not fix stay where the previous knot left them)."""
+    """(q, v, a) with the motion joints on the reference and the other coordinates solved so that
+    each mode's holds are met: Gauss–Newton (minimum-norm steps) on positions, a phase's first knot
+    from the previous knot (or from ``prior``'s q) and the phase's other knots together from the
+    first one (or from ``prior``), a stuck coordinate held where the phase's first knot puts it;
+    velocities and accelerations by minimum-norm least squares on J v = 0 and J a + J̇ v = 0, as
+    corrections of ``prior``'s v and a. ``prior``: optional (q, v, a) (K, nq) each, a
+    whole-configuration guess such as a kinematic retargeting (without one, the free coordinates a
+    hold does not fix stay where the phase's first knot left them)."""
     robot, g = problem.robot, problem.grid
     motion = list(robot.motion_index)
     free = [i for i in range(robot.nq) if i not in motion]
@@ -78,44 +88,51 @@ def _held_state(problem: HybridProblem, ref, ref_d, ref_dd, prior=None) -> tuple
     q = np.zeros((K, robot.nq))
     v = np.zeros((K, robot.nv))
     a = np.zeros((K, robot.nv))
-    guess = np.zeros(robot.nq)
-    anchors: dict = {}
-    for k in range(K):
-        T = problem.terms[g.phase[k]]
-        qk = (prior[0][k] if prior is not None else guess).copy()
-        qk[motion] = ref[k]
-        if k in g.start:
-            anchors = {}
+    previous = np.zeros(robot.nq)
+
+    def solve_positions(Q: np.ndarray, holds, anchors: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss–Newton on the free coordinates of Q (n, nq); returns Q and the anchors used."""
+        stick = np.array([h.rule == "stick" for h in holds])
         for _ in range(20):
-            kin = ev.evaluate(qk[None])
-            rows, res = [], []
-            for h in T.holds:
-                pos = kin.p[0, h.a, h.axis] - (kin.p[0, h.b, h.axis] if h.b >= 0 else 0.0)
-                J = kin.J[0, h.a, h.axis] - (kin.J[0, h.b, h.axis] if h.b >= 0 else 0.0)
-                target = 0.0
-                if h.rule == "stick":
-                    target = anchors.setdefault((h.a, h.axis), pos)
-                rows.append(J[free])
-                res.append(pos - target)
-            if not rows or max(abs(r) for r in res) < 1e-13:
+            kin = ev.evaluate(Q, derivatives=False)
+            pos = _hold_arrays(kin, holds, "p")
+            if anchors is None:
+                anchors = pos[0].copy()
+            res = pos - np.where(stick, anchors, 0.0)
+            if np.max(np.abs(res)) < 1e-13:
                 break
-            qk[free] -= np.linalg.lstsq(np.array(rows), np.array(res), rcond=None)[0]
-        q[k] = qk
-        guess = qk
-        kin = ev.evaluate(qk[None])
-        Jh = np.array([kin.J[0, h.a, h.axis] - (kin.J[0, h.b, h.axis] if h.b >= 0 else 0.0)
-                       for h in T.holds]).reshape(len(T.holds), robot.nv)
-        dJh = np.array([kin.dJ[0, h.a, h.axis] - (kin.dJ[0, h.b, h.axis] if h.b >= 0 else 0.0)
-                        for h in T.holds]).reshape(len(T.holds), robot.nv, robot.nv)
+            J = _hold_arrays(kin, holds, "J")[:, :, free]
+            Q[:, free] -= np.einsum("kfh,kh->kf", np.linalg.pinv(J), res)
+        return Q, anchors
+
+    for p in range(g.phases):
+        T = problem.terms[p]
+        ks = np.arange(int(g.start[p]), int(g.end[p]) + 1)
+        Q = (prior[0][ks] if prior is not None else np.tile(previous, (ks.shape[0], 1))).copy()
+        Q[:, motion] = ref[ks]
+        if T.holds:
+            Q[:1], anchors = solve_positions(Q[:1], T.holds, None)
+            if prior is None:
+                Q[1:, free] = Q[0, free]
+            Q[1:], _ = solve_positions(Q[1:], T.holds, anchors)
+        q[ks] = Q
+        previous = Q[-1]
         if prior is not None:
-            v[k], a[k] = prior[1][k], prior[2][k]
-        v[k, motion] = ref_d[k]
-        if len(T.holds):
-            v[k, free] += np.linalg.lstsq(Jh[:, free], -Jh @ v[k], rcond=None)[0]
-        a[k, motion] = ref_dd[k]
-        if len(T.holds):
-            jdot_v = np.einsum("hij,i,j->h", dJh, v[k], v[k])
-            a[k, free] += np.linalg.lstsq(Jh[:, free], -Jh @ a[k] - jdot_v, rcond=None)[0]
+            v[ks], a[ks] = prior[1][ks], prior[2][ks]
+        v[np.ix_(ks, motion)] = ref_d[ks]
+        a[np.ix_(ks, motion)] = ref_dd[ks]
+        if not T.holds:
+            continue
+        kin = ev.evaluate(Q)
+        Jh, dJh = _hold_arrays(kin, T.holds, "J"), _hold_arrays(kin, T.holds, "dJ")
+        pinv = np.linalg.pinv(Jh[:, :, free])
+        V = v[ks]
+        V[:, free] += np.einsum("kfh,kh->kf", pinv, -np.einsum("khi,ki->kh", Jh, V))
+        v[ks] = V
+        jdot_v = np.einsum("khij,ki,kj->kh", dJh, V, V)
+        A = a[ks]
+        A[:, free] += np.einsum("kfh,kh->kf", pinv, -np.einsum("khi,ki->kh", Jh, A) - jdot_v)
+        a[ks] = A
     return q, v, a
 
 
