@@ -15,6 +15,7 @@ here lazily so that ``stages`` may import this module; the engine never reads it
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import importlib
 import tomllib
 import types
@@ -178,12 +179,22 @@ def _load_chain(path: Path, by_name: dict, chain: list[Path]) -> dict:
     try:
         base_path = _locate(parent, path.parent)
     except UnknownNameError as exc:
-        raise ParamError(f"{path}: extends {parent!r}, which is not an experiment; "
-                         f"valid choices: {', '.join(sorted(exc.choices))}") from None
+        close = difflib.get_close_matches(str(parent), list(exc.choices), n=3)
+        hint = (f"did you mean {' or '.join(repr(c) for c in close)}? " if close else "")
+        raise ParamError(f"{path}: extends {parent!r}, which is not an experiment; {hint}"
+                         f"({len(exc.choices)} experiments in {base_dir_name(path)}: `pipeline list`)") from None
     base = _load_chain(base_path, by_name, chain)
     merged = _deep_merge(base, data)
     merged.pop("extends", None)
     return merged
+
+
+def base_dir_name(path: Path) -> str:
+    """The folder an experiment file's ``extends`` is looked up in, relative when it can be."""
+    try:
+        return str(path.parent.relative_to(Path.cwd()))
+    except ValueError:
+        return path.parent.name
 
 
 def _deep_merge(base: dict, child: dict) -> dict:
@@ -205,8 +216,14 @@ def _check_keys(data: dict, path: Path, by_name: dict) -> None:
             continue
         if key not in by_name:
             kind = "table" if isinstance(value, dict) else "top-level key"
+            owners = [name for name, stage in by_name.items()
+                      if key in {f.name for f in dataclasses.fields(stage.params) if f.init}]
+            close = difflib.get_close_matches(key, list(by_name) + list(TOP_LEVEL_KEYS), n=1)
+            hint = (f" ('{key}' is a key of table [{owners[0]}]: write it under [{owners[0]}])"
+                    if owners and kind == "top-level key" else
+                    f" (did you mean {close[0]!r}?)" if close else "")
             raise ParamError(f"{path}: unknown {kind} [{key}]; valid tables: "
-                             f"{', '.join(by_name)}; valid top-level keys: {', '.join(TOP_LEVEL_KEYS)}")
+                             f"{', '.join(by_name)}; valid top-level keys: {', '.join(TOP_LEVEL_KEYS)}{hint}")
         if not isinstance(value, dict):
             raise ParamError(f"{path}: [{key}] must be a table of params, got {_show(value)}")
         _check_table(by_name[key].params, value, path, key)
@@ -217,8 +234,10 @@ def _check_table(cls: type, table: dict, path: Path, where: str) -> None:
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     for key, value in table.items():
         if key not in fields:
+            close = difflib.get_close_matches(key, list(fields), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ParamError(f"{path}: table [{where}]: unknown key {key!r}; valid keys: "
-                             f"{', '.join(fields) or '(none)'}")
+                             f"{', '.join(fields) or '(none)'}{hint}")
         nested = _dataclass_in(hints[key])
         if nested is not None and isinstance(value, dict):
             _check_table(nested, value, path, f"{where}.{key}")

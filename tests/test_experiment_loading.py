@@ -97,7 +97,7 @@ def test_unknown_key_lists_the_valid_keys(tmp_path):
     with pytest.raises(ParamError) as info:
         load_experiment("typo", STAGES, directory=tmp_path)
     assert str(info.value) == (f"{path}: table [optimise.solver]: unknown key 'max_iter'; "
-                               f"valid keys: max_iterations, tol, method")
+                               f"valid keys: max_iterations, tol, method (did you mean 'max_iterations'?)")
 
 
 def test_unknown_table_lists_the_stage_tables(tmp_path):
@@ -196,3 +196,17 @@ def test_an_unknown_pipeline_names_the_file_and_lists_the_chains(tmp_path):
         load_experiment(str(path))
     assert str(info.value) == (f"{path.resolve()}: top-level key 'pipeline': unknown pipeline "
                                f"'tap-dance'; valid choices: {', '.join(pipeline_names())}")
+
+
+def test_a_misspelt_extends_target_suggests_the_nearest_experiment_instead_of_listing_all(tmp_path):
+    _write(tmp_path, "base", "[optimise]\ngain = 1.0\n")
+    _write(tmp_path, "child", 'extends = "bse"\n')
+    with pytest.raises(ParamError, match=r"extends 'bse', which is not an experiment; did you mean 'base'\? "
+                                         r"\(2 experiments in .*: `pipeline list`\)"):
+        load_experiment("child", STAGES, directory=tmp_path)
+
+
+def test_a_top_level_key_that_belongs_in_a_table_names_the_table(tmp_path):
+    _write(tmp_path, "flat", "gain = 1.0\n")
+    with pytest.raises(ParamError, match=r"unknown top-level key \[gain\].*'gain' is a key of table \[optimise\]"):
+        load_experiment("flat", STAGES, directory=tmp_path)
