@@ -16,8 +16,7 @@ import pytest
 
 from pipeline.contact.from_stance import two_stance_schedule
 from pipeline.optimise import orbit
-from pipeline.optimise.hybrid_orbit import (MotionReference, baseline, build_problem, pack, solve,
-                                            unpack)
+from pipeline.optimise.hybrid_orbit import MotionReference, baseline, build_problem, pack, solve
 from pipeline.optimise.motion_checks import KnotMotion, eom_residual, impact_map
 from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.qp import QpSettings

@@ -179,7 +179,7 @@ def pack(problem: HybridProblem, layout: Layout, m: KnotMotion) -> np.ndarray:
         x[layout.u[k]:layout.u[k] + layout.nu] = m.u[k]
         x[layout.lam[k]:layout.lam[k] + m.lam[k].shape[0]] = m.lam[k]
     for s in range(g.phases):
-        pre, post = int(g.end[s]), int(g.start[(s + 1) % g.phases])
+        pre = int(g.end[s])
         after = problem.terms[(s + 1) % g.phases]
         _, Lam = impact_map(problem.robot, m.q[pre], m.v[pre], after, problem.frame_ids)
         x[layout.Lam[s]:layout.Lam[s] + len(after.holds)] = Lam

@@ -151,10 +151,6 @@ class Layout:
         for name in ("q", "v", "a", "u", "lam", "gam", "Lam"):
             setattr(self, name, np.array(getattr(self, name), dtype=np.int64))
 
-    def block(self, k: int, what: str, size: int) -> slice:
-        start = int(getattr(self, what)[k])
-        return slice(start, start + size)
-
 
 class _Assembler:
     """Collects (rows, cols, values) blocks in a fixed order. ``probe`` passes record the pattern
@@ -283,7 +279,7 @@ class HybridConstraints:
         """c, Jc, d, Jd at x. Batched: one Pinocchio pass per knot (kinematics, RNEA
         derivatives), then every row family is evaluated for all knots of a phase at once."""
         P, L, robot, g = self.problem, self.L, self.robot, self.problem.grid
-        nq, nv, nu, K = L.nq, L.nv, L.nu, L.K
+        nq, nv, nu = L.nq, L.nv, L.nu
         Q = x[L.q[:, None] + np.arange(nq)]
         V = x[L.v[:, None] + np.arange(nv)]
         A = x[L.a[:, None] + np.arange(nv)]
