@@ -189,19 +189,90 @@ def test_sqp_finds_the_hand_kkt_point_with_an_active_inequality_and_a_linear_equ
     np.testing.assert_allclose(result.equality_duals, [0.5, 0.25], atol=1e-6)
 
 
-def test_sqp_reports_a_qp_failure_with_the_iteration_and_the_worst_constraints():
-    from pipeline.optimise.sqp import SqpFailure
-
+def box_contradiction_program():
+    """x0 − 2 = 0 against 0 ≤ x ≤ 1 (cost ½|x|²): no solution; the ℓ1 violation |x0 − 2| is
+    smallest, 1, at x0 = 1, and the cost then wants x1 = 0."""
     def constraints(x):
         return np.array([x[0] - 2.0]), sp.csc_matrix(np.array([[1.0, 0.0]]))
 
-    program = nlp([0.0, 0.0], np.eye(2), np.zeros(2), constraints, 1,
-                  C=sp.identity(2, format="csc"), l=np.zeros(2), u=np.ones(2))
+    return nlp([0.0, 0.0], np.eye(2), np.zeros(2), constraints, 1,
+               C=sp.identity(2, format="csc"), l=np.zeros(2), u=np.ones(2))
+
+
+def test_sqp_without_elastic_mode_reports_a_qp_failure_with_the_iteration_and_the_worst_constraints():
+    from pipeline.optimise.sqp import SqpFailure
+
     with pytest.raises(SqpFailure) as info:
-        solve_sqp(program, SqpSettings(qp=QpSettings(max_iter=2000)))
+        solve_sqp(box_contradiction_program(), SqpSettings(elastic=False, qp=QpSettings(max_iter=2000)))
     assert info.value.details["iteration"] == 1
+    assert info.value.details["qp_status"] == "PROXQP_PRIMAL_INFEASIBLE"
     assert info.value.details["worst_constraints"][0][0] == "nl0"
     assert info.value.details["constraint_violation"] == pytest.approx(2.0)
+
+
+def test_sqp_elastic_mode_ends_an_infeasible_nlp_at_the_least_violation_and_says_so():
+    program = box_contradiction_program()
+    settings = SqpSettings(qp=QpSettings(max_iter=2000))
+    result = solve_sqp(program, settings)
+    assert not result.converged
+    assert result.message.startswith("locally infeasible")
+    np.testing.assert_allclose(result.x, [1.0, 0.0], atol=1e-8)
+    assert program.max_violation(result.x) == pytest.approx(1.0, abs=1e-8)
+    # every QP was infeasible, so every step elastic, the penalty raised ×10 up to its cap
+    h = result.history
+    assert np.all(h["elastic_penalty"][1:] > 0.0)
+    np.testing.assert_allclose(h["elastic_penalty"][1:],
+                               np.minimum(settings.elastic_penalty * 10.0 ** np.arange(result.iterations),
+                                          settings.elastic_penalty_max))
+    assert h["elastic_penalty"][-1] == settings.elastic_penalty_max
+    assert h["elastic_slack"][-1] == pytest.approx(1.0, abs=1e-8)
+
+
+def circle_in_box_program():
+    """min ½|x − (1, 0.2)|² s.t. x0² + x1² = 1, 0 ≤ x ≤ 0.9, from x = (0.1, 0.1).
+
+    The first linearisation 0.2 Δ0 + 0.2 Δ1 = 0.98 needs Δ0 + Δ1 = 4.9, but the box allows at
+    most 0.8 + 0.8: that QP is primal infeasible. The NLP has a solution: the projection of
+    (1, 0.2) on the circle has x0 = 0.981 > 0.9, so the bound is active, x = (0.9, √0.19). KKT
+    (x − t + 2ν x + z e0 = 0): x1: √0.19 − 0.2 + 2ν √0.19 = 0 → ν = (0.2 − √0.19) / (2 √0.19)
+    = −0.27059; x0: −0.1 + 1.8 ν + z = 0 → z = 0.5871 > 0 (upper bound, strictly active).
+    """
+    def constraints(x):
+        return np.array([x[0] ** 2 + x[1] ** 2 - 1.0]), sp.csc_matrix(np.array([[2 * x[0], 2 * x[1]]]))
+
+    return nlp([0.1, 0.1], np.eye(2), -np.array([1.0, 0.2]), constraints, 1,
+               C=sp.identity(2, format="csc"), l=np.zeros(2), u=0.9 * np.ones(2))
+
+
+def test_sqp_elastic_mode_solves_an_nlp_whose_first_linearisation_is_infeasible():
+    from pipeline.optimise.qp import QpFailure as _QpFailure
+
+    program = circle_in_box_program()
+    # the first QP really is infeasible
+    with pytest.raises(Exception) as info:
+        solve_sqp(program, SqpSettings(elastic=False))
+    assert isinstance(info.value.__cause__, _QpFailure)
+    assert info.value.details["qp_status"] == "PROXQP_PRIMAL_INFEASIBLE"
+    result = solve_sqp(program, TIGHT)
+    assert result.converged, result.message
+    np.testing.assert_allclose(result.x, [0.9, np.sqrt(0.19)], atol=1e-8)
+    assert program.max_violation(result.x) <= 1e-10
+    nu = (0.2 - np.sqrt(0.19)) / (2 * np.sqrt(0.19))
+    assert result.equality_duals[0] == pytest.approx(nu, abs=1e-6)
+    h = result.history
+    # iteration 1 was elastic and left part of the linearised violation in its slack (0.98 −
+    # the 0.32 the box allows: both steps are at their bound 0.8); once the QPs are feasible again
+    # the steps are plain ones
+    assert h["elastic_penalty"][1] == SqpSettings().elastic_penalty
+    assert h["elastic_slack"][1] == pytest.approx(0.66, abs=1e-9)
+    assert np.all(h["elastic_penalty"][-3:] == 0.0) and np.all(h["elastic_slack"][-3:] == 0.0)
+
+
+def test_sqp_never_enters_elastic_mode_when_every_qp_is_feasible():
+    result = solve_sqp(parabola_program(), TIGHT)
+    assert result.converged
+    assert np.all(result.history["elastic_penalty"] == 0.0)
+    assert np.all(result.history["elastic_slack"] == 0.0)
 
 
 def test_band_order_sorts_rows_by_first_column_and_keeps_empty_rows_last():

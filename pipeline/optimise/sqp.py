@@ -10,9 +10,36 @@ transcription) and solves, with ``pipeline.optimise.qp``,
 then backtracks on φ(x) = f(x) + ν (‖c(x)‖₁ + ‖A x − b‖₁ + ‖max(0, d violation)‖₁) with ν above the
 largest multiplier. The Hessian is the cost's (Gauss–Newton for a quadratic cost): no second
 derivatives of the dynamics. Wall-clock times are kept apart from the iteration history
-(``SqpResult.wall_time_s``): the history is cached content and must be the same on every rerun. Convergence: max constraint violation ≤ ``constraint_tolerance`` and the step's
-largest scaled entry ≤ ``step_tolerance``. A QP that is not solved stops the solve with a
-``SqpFailure`` naming the iteration, the QP status and the most violated constraints.
+(``SqpResult.wall_time_s``): the history is cached content and must be the same on every rerun.
+Convergence: max constraint violation ≤ ``constraint_tolerance`` and the step's largest scaled
+entry ≤ ``step_tolerance``.
+
+Elastic steps. Far from a solution the linearised nonlinear constraints can contradict the
+linear ones (bounds on forces and torques): the QP is primal infeasible although the NLP has a
+solution. At an iteration whose QP reports ``PROXQP_PRIMAL_INFEASIBLE`` the step is taken from
+the elastic QP instead: every linearised nonlinear row gets a free slack s,
+
+    Jc Δ + s_c = −c(x),   l_d − d(x) ≤ Jd Δ + s_d ≤ u_d − d(x),
+
+charged (γ/2) |s|² in the cost while the linear constraints stay hard. That QP is feasible
+whenever the linear constraints are; for large γ its step is the least-squares restoration of
+the linearised constraints, with the cost as a 1/γ tie-break. γ starts at ``elastic_penalty``
+and is raised ×``elastic_increase`` after every elastic step, up to ``elastic_penalty_max``; the
+line search's predicted decrease is the linearised one, ‖c‖₁ − ‖s‖₁. Every iteration first tries
+the plain QP, so once the linearisation is consistent again the steps are the plain SQP's. An
+elastic step that is small with γ at its cap ends the solve: x is then a local minimiser of the
+constraint violation, the NLP locally infeasible, and the result says so (``converged`` False).
+Any other QP failure stops the solve with a ``SqpFailure`` naming the iteration, the QP status
+and the most violated constraints. A solve whose QPs are all feasible takes no elastic step: its
+path is the one without them.
+
+Why a quadratic and not SNOPT's ℓ1 slack penalty (s = s⁺ − s⁻, s± ≥ 0, γ Σ s±, exact once γ
+exceeds the multipliers): its 2m rows s± ≥ 0 are inequality rows of ProxQP's sparse backend,
+which eliminates all inequality rows last as one dense block. Measured on the first QP of the
+biped walk at N = 20 (986 variables, 845 nonlinear rows): the ℓ1 form solved in 435 s (3840
+ProxQP iterations), this one in 16 s, both leaving the linearised violation nowhere near zero
+(the linearisation is inconsistent), so the exactness of ℓ1 buys nothing at such a point, and
+near a solution the plain QP is feasible again.
 """
 from __future__ import annotations
 
@@ -40,6 +67,10 @@ class SqpSettings:
         proximal: ρ, a small proximal weight making each QP strictly convex.
         min_step: smallest line-search step before giving up the merit decrease (the step is
             then taken anyway and the iteration recorded as "non-monotone").
+        elastic: take an elastic step when a QP is primal infeasible (module docstring).
+        elastic_penalty: γ of the first elastic step (cost units per squared unit of constraint).
+        elastic_increase: factor on γ after each elastic step.
+        elastic_penalty_max: cap on γ.
         qp: ProxQP settings.
     """
 
@@ -48,6 +79,10 @@ class SqpSettings:
     step_tolerance: float = 1e-4
     proximal: float = 1e-9
     min_step: float = 1e-3
+    elastic: bool = True
+    elastic_penalty: float = 1e2
+    elastic_increase: float = 10.0
+    elastic_penalty_max: float = 1e8
     qp: QpSettings = field(default_factory=QpSettings)
 
 
@@ -63,6 +98,8 @@ class SqpIteration:
     qp_iterations: int
     qp_primal_residual: float
     qp_dual_residual: float
+    elastic_penalty: float = 0.0   # γ of this iteration's elastic QP; 0: the plain QP
+    elastic_slack: float = 0.0     # ‖s‖₁ of that QP (the linearised violation it leaves)
 
 
 @dataclass(frozen=True)
@@ -88,9 +125,36 @@ def _history(rows: list[SqpIteration]) -> dict:
     return {k: np.array([getattr(r, k) for r in rows], dtype=float) for k in keys}
 
 
+def _elastic_qp(problem: QpProblem, n_lin_eq: int, n_lin_in: int, eq_order: np.ndarray,
+                in_order: np.ndarray, gamma: float) -> tuple[QpProblem, int]:
+    """The elastic form of ``problem`` (module docstring) and its slack count m.
+
+    ``problem``'s rows are permuted by ``eq_order`` / ``in_order`` from the stacking [linear;
+    nonlinear]; the first ``n_lin_eq`` / ``n_lin_in`` rows of that stacking are the linear ones.
+    Variables: (Δ (n), s (m)), the slacks ordered as [nonlinear equalities, nonlinear
+    inequalities], each entering its own row with coefficient 1; no row is added. The cost is the
+    elastic one divided by γ, ½ Δᵀ H Δ / γ + gᵀ Δ / γ + ½ |s|² (same solution; its multipliers
+    are the elastic QP's / γ), so that ProxQP's absolute dual-residual and duality-gap tolerances
+    keep their meaning at any γ."""
+    n, n_eq, n_in = problem.n, problem.A.shape[0], problem.C.shape[0]
+    m_eq, m_in = n_eq - n_lin_eq, n_in - n_lin_in
+    m = m_eq + m_in
+    eq_pos = np.empty(n_eq, dtype=np.int64)
+    eq_pos[eq_order] = np.arange(n_eq)
+    in_pos = np.empty(n_in, dtype=np.int64)
+    in_pos[in_order] = np.arange(n_in)
+    E = sp.csr_matrix((np.ones(m_eq), (eq_pos[n_lin_eq:], np.arange(m_eq))), shape=(n_eq, m))
+    D = sp.csr_matrix((np.ones(m_in), (in_pos[n_lin_in:], m_eq + np.arange(m_in))), shape=(n_in, m))
+    H = sp.block_diag([problem.H / gamma, sp.identity(m)], format="csc")
+    g = np.concatenate([problem.g / gamma, np.zeros(m)])
+    return QpProblem(H=H, g=g, A=sp.hstack([problem.A, E], format="csc"), b=problem.b,
+                     C=sp.hstack([problem.C, D], format="csc"), l=problem.l, u=problem.u), m
+
+
 def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
               callback: Callable[[SqpIteration], None] | None = None) -> SqpResult:
-    """Solve ``nlp`` from ``nlp.x0``. Raises ``SqpFailure`` when a QP fails."""
+    """Solve ``nlp`` from ``nlp.x0``. Raises ``SqpFailure`` when a QP fails (other than by primal
+    infeasibility, which switches to elastic mode when ``settings.elastic``)."""
     x = np.array(nlp.x0, dtype=float)
     n = nlp.n
     H = (nlp.H + settings.proximal * sp.identity(n, format="csc")).tocsc()
@@ -114,9 +178,18 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
     d, jd = nlp.inequalities(x) if nonlinear_in else (np.zeros(0), sp.csc_matrix((0, n)))
     in_order = band_order(sp.vstack([nlp.C, jd], format="csr"))
     C_ordered = nlp.C.tocsr()[in_order].tocsc() if not nonlinear_in else None
+    n_lin_eq, n_lin_in = nlp.A.shape[0], nlp.C.shape[0]
+    gamma = 0.0          # the elastic penalty; 0 until a QP is infeasible
+    elastic_split = None
 
     def ineq_violation(dz: np.ndarray) -> float:
         return float(np.sum(np.maximum(0.0, np.maximum(dz - nlp.d_upper, nlp.d_lower - dz)))) if nonlinear_in else 0.0
+
+    def failure(it: int, err: QpFailure, mode: str) -> SqpFailure:
+        return SqpFailure(
+            f"SQP iteration {it}{mode}: {err}",
+            {**err.details, "iteration": it, "constraint_violation": nlp.max_violation(x),
+             "elastic_penalty": gamma, "worst_constraints": nlp.worst_constraints(x)})
 
     for it in range(1, settings.max_iterations + 1):
         A = sp.vstack([nlp.A, jc], format="csr")[eq_order].tocsc()
@@ -129,19 +202,34 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         else:
             C_now, lo, up = C_ordered, (nlp.l - cx)[in_order], (nlp.u - cx)[in_order]
         problem = QpProblem(H=H, g=nlp.H @ x + nlp.g, A=A, b=b, C=C_now, l=lo, u=up)
+        slack, elastic_now = 0.0, False
         try:
-            sol = solve_qp(problem, settings.qp, warm, split)
+            sol = solve_qp(problem, settings.qp, None if warm is None else (np.zeros(n), *warm), split)
         except QpFailure as err:
-            raise SqpFailure(
-                f"SQP iteration {it}: {err}",
-                {**err.details, "iteration": it, "constraint_violation": nlp.max_violation(x),
-                 "worst_constraints": nlp.worst_constraints(x)}) from err
-        step = sol.x
-        y_all = np.empty_like(sol.y)
-        y_all[eq_order] = sol.y  # back in the order of nlp.eq_labels + nlp.nl_labels
-        nu = max(nu, 1.1 * float(np.max(np.abs(sol.y))) if sol.y.size else nu)
-        if nonlinear_in and sol.z.size:
-            nu = max(nu, 1.1 * float(np.max(np.abs(sol.z))))
+            if not (settings.elastic and err.solution.status == "PROXQP_PRIMAL_INFEASIBLE"):
+                raise failure(it, err, "") from err
+            elastic_now = True
+            gamma = settings.elastic_penalty if gamma == 0.0 else gamma
+        if elastic_now:
+            elastic, m = _elastic_qp(problem, n_lin_eq, n_lin_in, eq_order, in_order, gamma)
+            if elastic_split is None:
+                elastic_split = split_hessian(elastic.H)
+            # the elastic QP's multipliers are those of the QP above divided by γ
+            scaled = None if warm is None else (np.zeros(n + m), warm[0] / gamma, warm[1] / gamma)
+            try:
+                sol = solve_qp(elastic, settings.qp, scaled, elastic_split)
+            except QpFailure as err:
+                raise failure(it, err, f" (elastic QP, γ = {gamma:.1e})") from err
+            slack = float(np.sum(np.abs(sol.x[n:])))
+            y_qp, z_qp = gamma * sol.y, gamma * sol.z
+        else:
+            y_qp, z_qp = sol.y, sol.z
+        step = sol.x[:n]
+        y_all = np.empty_like(y_qp)
+        y_all[eq_order] = y_qp  # back in the order of nlp.eq_labels + nlp.nl_labels
+        nu = max(nu, 1.1 * float(np.max(np.abs(y_qp))) if y_qp.size else nu)
+        if nonlinear_in and z_qp.size:
+            nu = max(nu, 1.1 * float(np.max(np.abs(z_qp))))
 
         def merit(z: np.ndarray) -> float:
             cz, _ = nlp.constraints(z)
@@ -149,10 +237,11 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             return nlp.cost(z) + nu * (np.sum(np.abs(cz)) + np.sum(np.abs(nlp.A @ z - nlp.b))
                                        + (ineq_violation(dz) if nonlinear_in else 0.0))
 
-        # directional derivative of the merit along the step (cost slope minus the ℓ1 decrease)
+        # directional derivative of the merit along the step (cost slope minus the ℓ1 decrease
+        # the linearisation predicts: all of it, less the elastic slacks left)
         phi0 = merit(x)
         slope = float((nlp.H @ x + nlp.g) @ step) - nu * (np.sum(np.abs(c)) + np.sum(np.abs(nlp.A @ x - nlp.b))
-                                                         + ineq_violation(d))
+                                                         + ineq_violation(d) - slack)
         alpha = 1.0
         while True:
             trial = x + alpha * step
@@ -170,14 +259,20 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         # step after a failed merit decrease must not pass for a small one
         step_norm = float(np.max(np.abs(step) / nlp.variable_scale))
         row = SqpIteration(it, nlp.cost(x), viol, alpha, step_norm, sol.iterations,
-                           sol.primal_residual, sol.dual_residual)
+                           sol.primal_residual, sol.dual_residual, gamma if elastic_now else 0.0, slack)
         rows.append(row)
         times.append(time.perf_counter() - t0)
         if callback:
             callback(row)
-        warm = (np.zeros_like(step), sol.y, sol.z)
+        warm = (y_qp, z_qp)
         if viol <= settings.constraint_tolerance and step_norm <= settings.step_tolerance:
             converged, message = True, f"converged in {it} iterations"
             break
+        if elastic_now:
+            if step_norm <= settings.step_tolerance and gamma >= settings.elastic_penalty_max:
+                message = (f"locally infeasible: a minimiser of the constraint violation (max "
+                           f"{viol:.3e}) at γ = {gamma:.1e} after {it} iterations")
+                break
+            gamma = min(settings.elastic_penalty_max, gamma * settings.elastic_increase)
     return SqpResult(x=x, converged=converged, iterations=len(rows) - 1, history=_history(rows),
                      equality_duals=y_all, message=message, wall_time_s=np.array(times))
