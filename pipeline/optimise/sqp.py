@@ -44,7 +44,7 @@ near a solution the plain QP is feasible again.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -71,6 +71,9 @@ class SqpSettings:
         elastic_penalty: γ of the first elastic step (cost units per squared unit of constraint).
         elastic_increase: factor on γ after each elastic step.
         elastic_penalty_max: cap on γ.
+        elastic_qp_eps_abs: ProxQP's eps_abs for an elastic QP. It is a restoration step, not the
+            step convergence is judged on, and ProxQP does not meet 1e-10 on it: measured on the
+            biped walk at N = 12, 10 169 iterations ended at residuals 6e-10 / 1e-10.
         qp: ProxQP settings.
     """
 
@@ -82,7 +85,8 @@ class SqpSettings:
     elastic: bool = True
     elastic_penalty: float = 1e2
     elastic_increase: float = 10.0
-    elastic_penalty_max: float = 1e8
+    elastic_penalty_max: float = 1e4
+    elastic_qp_eps_abs: float = 1e-8
     qp: QpSettings = field(default_factory=QpSettings)
 
 
@@ -217,7 +221,8 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             # the elastic QP's multipliers are those of the QP above divided by γ
             scaled = None if warm is None else (np.zeros(n + m), warm[0] / gamma, warm[1] / gamma)
             try:
-                sol = solve_qp(elastic, settings.qp, scaled, elastic_split)
+                sol = solve_qp(elastic, replace(settings.qp, eps_abs=settings.elastic_qp_eps_abs),
+                               scaled, elastic_split)
             except QpFailure as err:
                 raise failure(it, err, f" (elastic QP, γ = {gamma:.1e})") from err
             slack = float(np.sum(np.abs(sol.x[n:])))
