@@ -1,10 +1,12 @@
 """The conversion methods of the optimise stage, by name; each produces a ``RobotTrajectory``.
 
-A method is ``solve(problem, human, settings, callback) -> RobotTrajectory`` on the same
-``OrbitProblem`` (robot, knot grid on the human's switches, human reference, limits), so that
-fit_field, simulate and report run on any method's result unchanged.
+- ``sqp`` — the core: one hybrid transcription with hard constraints for any robot description
+  and contact schedule, SQP on ProxSuite QPs (``hybrid_orbit``; the stage calls it directly,
+  as its problem is posed from the contact schedule).
 
-- ``sqp`` — direct transcription with hard constraints, SQP on ProxSuite QPs (``orbit``).
+The thesis' methods are ``solve(problem, human, params, callback) -> RobotTrajectory`` on the
+two-link ``OrbitProblem`` (robot, knot grid on the human's switches, human reference, limits),
+each with its own params dataclass (the experiment's ``[optimise.thesis_ch…]`` table):
 - ``thesis-ch4`` — polynomial state-space map and gradient descent (``thesis_ch4``, thesis ch. 4).
 - ``thesis-ch5`` — angle and torque series, circulant pseudo-derivatives (``thesis_ch5``, ch. 5).
 - ``thesis-ch6`` — acceleration series, integration matrices, null-space projection of the
@@ -19,7 +21,6 @@ from typing import Any, Callable
 
 from pipeline.errors import UnknownNameError
 from pipeline.mocap.motion import HumanMotion
-from pipeline.optimise import orbit
 from pipeline.optimise.orbit import OrbitProblem
 from pipeline.optimise.thesis_ch4 import solve_ch4
 from pipeline.optimise.thesis_ch5 import solve_ch5
@@ -27,13 +28,7 @@ from pipeline.optimise.thesis_ch6 import solve_ch6
 from pipeline.optimise.trajectory import RobotTrajectory
 
 
-def _sqp(problem: OrbitProblem, human: HumanMotion, settings: Any,
-         callback: Callable | None) -> RobotTrajectory:
-    return orbit.solve_orbit(problem, settings, callback)
-
-
 SOLVERS: dict[str, Callable[..., RobotTrajectory]] = {
-    "sqp": _sqp,
     "thesis-ch4": solve_ch4,
     "thesis-ch5": solve_ch5,
     "thesis-ch6": solve_ch6,
@@ -41,14 +36,15 @@ SOLVERS: dict[str, Callable[..., RobotTrajectory]] = {
 
 
 def names() -> tuple[str, ...]:
-    return tuple(SOLVERS)
+    """Every method: "sqp" (the core) and the thesis' methods."""
+    return ("sqp",) + tuple(SOLVERS)
 
 
-def solve(method: str, problem: OrbitProblem, human: HumanMotion, settings: Any,
+def solve(method: str, problem: OrbitProblem, human: HumanMotion, params: Any,
           callback: Callable | None = None) -> RobotTrajectory:
-    """Run ``method`` with its settings (``SqpSettings`` for "sqp", the method's params otherwise)."""
+    """Run thesis method ``method`` with its params."""
     try:
         solver = SOLVERS[method]
     except KeyError:
-        raise UnknownNameError("optimise method", method, names()) from None
-    return solver(problem, human, settings, callback)
+        raise UnknownNameError("thesis method", method, tuple(SOLVERS)) from None
+    return solver(problem, human, params, callback)
