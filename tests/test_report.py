@@ -378,9 +378,11 @@ def test_recording_verifies_and_holds_the_documented_entity_paths(tmp_path):
                              env=env, timeout=60)
     assert printed.returncode == 0, printed.stderr
     text = printed.stdout + printed.stderr
-    expected = expected_entity_paths(ins["simulate"])
+    expected = expected_entity_paths(ins["simulate"], ins["optimise"])
     assert "sim/pybullet/perturbed-3/theta1" in expected and "sim/baseline/perturbed-0/theta1" in expected
-    assert len(expected) == len(ENTITY_PATHS) - 3 + 5 + 1  # "/" and two <label> patterns expanded
+    # "/" and two <label> patterns expanded; the four per-joint/contact/motor patterns are a core
+    # motion's, and this synthetic motion names no contact points
+    assert len(expected) == len(ENTITY_PATHS) - 3 - 4 + 5 + 1
     missing = [p for p in expected if f"/{p}" not in text]
     assert missing == []
     assert path.stat().st_size < 3_000_000
@@ -404,3 +406,28 @@ def test_claims_are_judged_from_the_trajectory_numbers():
                      theta_ddot_rad_s2=small.theta_ddot_rad_s2 * np.array([1.0, 2.0]))
     pair = {v.figure: v for v in compare_small_and_large(small, louder)}
     assert not pair["5.8"].confirmed  # the "Large" here has twice Small's head acceleration
+
+
+def test_a_core_motion_is_recorded_per_joint_per_contact_and_per_motor(tmp_path):
+    import sys as _sys
+    _sys.path.insert(0, str(Path(__file__).parent))
+    from test_transcription import SETTINGS, _problem
+    from pipeline.optimise.hybrid_orbit import solve
+    from pipeline.optimise.trajectory import OptimiseOutput
+    human, problem, rd, rdd = _problem(samples=20)
+    out = solve(problem, rd, rdd, human.switch_times_s, SETTINGS)
+    optimise = OptimiseOutput(optimised=out.optimised, baseline=out.baseline)
+    path = write_recording(tmp_path / "run.rrd", None, optimise, None, GEOMETRY)
+    expected = expected_entity_paths(None, optimise)
+    for entity in ("robot/reference/joint/tilt", "robot/reference/joint/head_joint",
+                   "robot/reference/contact/right_foot/normal", "robot/reference/contact/left_foot/tangential",
+                   "robot/reference/motor/head_joint"):
+        assert entity in expected
+    env = {**os.environ, "RERUN_ANALYTICS": "false"}
+    printed = subprocess.run([_rerun(), "rrd", "print", str(path)], capture_output=True, text=True,
+                             env=env, timeout=60)
+    assert printed.returncode == 0, printed.stderr
+    core = [p for p in expected if p.split("/")[2:3] in (["joint"], ["contact"], ["motor"])]
+    assert len(core) == 4 + 2 * 2 + 1     # four joints, two contacts × (normal, tangential), one motor
+    missing = [p for p in core if f"/{p}" not in printed.stdout + printed.stderr]
+    assert missing == []

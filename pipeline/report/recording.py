@@ -40,6 +40,12 @@ ENTITY_PATHS = {
                                     "knot of the reference [N·m or N]",
     "robot/reference/theta1": "Scalars: reference leg tilt θ1 [rad]",
     "robot/reference/theta2": "Scalars: reference head angle θ2 [rad]",
+    "robot/reference/joint/<joint>": "Scalars: every coordinate q of the reference, by its joint's "
+                                     "name in the robot's description [m or rad] (core motions)",
+    "robot/reference/contact/<contact>/normal": "Scalars: the floor's normal force on each contact point "
+                                                "of the robot's description, 0 while inactive [N] (core)",
+    "robot/reference/contact/<contact>/tangential": "Scalars: its tangential (world x) force [N] (core)",
+    "robot/reference/motor/<motor>": "Scalars: each motor's torque, by its joint's name [N·m] (core)",
     "sim/pybullet/reference_start/links": "LineStrips3D: the PyBullet run of the optimised controller "
                                           "from the reference start, from Rollout.q [m]",
     "sim/pybullet/reference_start/theta1": "Scalars: simulated θ1, optimised controller, reference start [rad]",
@@ -236,6 +242,8 @@ def write_recording(path: Path, human: HumanMotion | None, optimise_output: Opti
     log_scalars(rec, "robot/reference/floor_force/tangential", k_t, force[k_idx, 0])
     log_scalars(rec, "robot/reference/floor_force/normal", k_t, force[k_idx, 1])
     log_scalars(rec, "robot/reference/eom_residual", k_t, residual[k_idx])
+    for name, series in _core_series(ref).items():
+        log_scalars(rec, f"robot/reference/{name}", k_t, series[k_idx])
 
     # The human's source frames, repeated the same way.
     if human is not None and len(human.frame_t_s):
@@ -278,11 +286,40 @@ def write_recording(path: Path, human: HumanMotion | None, optimise_output: Opti
     return path
 
 
-def expected_entity_paths(simulation_output: SimulationOutput | None) -> list[str]:
-    """The concrete entity paths ``write_recording`` logs for these runs (``<label>`` expanded)."""
+def _core_series(trajectory: RobotTrajectory) -> dict[str, np.ndarray]:
+    """Per joint, per contact and per motor series of a motion made on the core (its description
+    names them); empty for the thesis methods' two-link motions."""
+    if not trajectory.contact_names:
+        return {}
+    from pipeline.robots.registry import description
+    desc = description(trajectory.robot)
+    from pipeline.robots.multibody import load_multibody
+    joints = load_multibody(trajectory.robot).joint_names
+    out = {f"joint/{j}": np.asarray(trajectory.q, dtype=float)[:, i] for i, j in enumerate(joints)}
+    forces = np.asarray(trajectory.contact_forces_n, dtype=float)
+    for c, name in enumerate(trajectory.contact_names):
+        out[f"contact/{name}/tangential"] = forces[:, c, 0]
+        out[f"contact/{name}/normal"] = forces[:, c, 1]
+    torques = np.asarray(trajectory.motor_torque_nm, dtype=float)
+    for m, motor in enumerate(desc.motor_joints):
+        out[f"motor/{motor}"] = torques[:, m]
+    return out
+
+
+def expected_entity_paths(simulation_output: SimulationOutput | None,
+                          optimise_output: OptimiseOutput | None = None) -> list[str]:
+    """The concrete entity paths ``write_recording`` logs for these runs (``<label>`` expanded;
+    ``<joint>``, ``<contact>``, ``<motor>`` from the optimised motion when given)."""
     paths = []
+    core = _core_series(optimise_output.optimised) if optimise_output is not None else {}
     for p in ENTITY_PATHS:
         if p == "/":
+            continue
+        if any(tag in p for tag in ("<joint>", "<contact>", "<motor>")):
+            stem = p.split("robot/reference/")[1].split("/<")[0]
+            suffix = p.rsplit(">", 1)[1]
+            paths += [f"robot/reference/{n}" for n in core
+                      if n.startswith(stem + "/") and n.endswith(suffix)]
             continue
         if "<label>" in p:
             if simulation_output is not None:
