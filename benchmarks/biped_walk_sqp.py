@@ -11,7 +11,7 @@ the worst rows at the end, max |τ| [N·m] and min normal force [N].
 
     .venv/bin/python benchmarks/biped_walk_sqp.py [--samples 12] [--iterations 30]
         [--torque-limit-nm 0 (the robot's)] [--free-period] [--tracking-scale 1.0]
-        [--flat-stick heel|toe (the experiment's)]
+        [--flat-stick heel|toe (the experiment's)] [--min-mode-s (the experiment's, human clock)]
 """
 from __future__ import annotations
 
@@ -46,12 +46,15 @@ def main() -> None:
     parser.add_argument("--free-period", action="store_true")
     parser.add_argument("--tracking-scale", type=float, default=1.0)
     parser.add_argument("--flat-stick", choices=("heel", "toe"), default=None)
+    parser.add_argument("--min-mode-s", type=float, default=None)
     args = parser.parse_args()
     experiment = load_experiment("biped-walk", PIPELINES["biped"])
     cycle = import_markers.run(experiment.params["import_markers"], {}, _Context())
     schedule_params = experiment.params["gait_schedule"]
     if args.flat_stick:
         schedule_params = replace(schedule_params, flat_stick=args.flat_stick)
+    if args.min_mode_s is not None:
+        schedule_params = replace(schedule_params, min_mode_s=args.min_mode_s)
     schedule = gait_schedule.run(schedule_params, _Context(), import_markers=cycle)
     p = experiment.params["optimise"]
     robot = load_multibody(p.robot)

@@ -94,6 +94,7 @@ class QpSettings:
     fixed_mu_max_iter: int = 200      # with μ fixed: ProxQP's outer iterations at most
     fixed_mu_max_iter_in: int = 10    # and inner iterations per outer one (then the fallback solves)
     fallback: bool = True        # a failed solve is retried with every row and ProxQP's schedule
+    eps_primal_inf: float = 1e-4  # ProxQP's primal-infeasibility test (its default)
 
 
 @dataclass(frozen=True)
@@ -241,6 +242,7 @@ def _proxqp(P: QpProblem, settings: QpSettings, guess=None):
     qp.settings.eps_duality_gap_abs = eps
     qp.settings.eps_duality_gap_rel = 0.0
     qp.settings.verbose = False
+    qp.settings.eps_primal_inf = settings.eps_primal_inf
     qp.settings.sparse_backend = getattr(proxsuite.proxqp.SparseBackend, settings.sparse_backend)
     if guess is not None:
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START

@@ -74,6 +74,9 @@ class SqpSettings:
         elastic_qp_eps_abs: ProxQP's eps_abs for an elastic QP. It is a restoration step, not the
             step convergence is judged on, and ProxQP does not meet 1e-10 on it: measured on the
             biped walk at N = 12, 10 169 iterations ended at residuals 6e-10 / 1e-10.
+        elastic_qp_eps_primal_inf: ProxQP's primal-infeasibility threshold for an elastic QP,
+            which is feasible whenever the linear rows are: at ProxQP's 1e-4 it called such QPs
+            of the biped walk infeasible.
         qp: ProxQP settings.
     """
 
@@ -87,6 +90,7 @@ class SqpSettings:
     elastic_increase: float = 10.0
     elastic_penalty_max: float = 1e4
     elastic_qp_eps_abs: float = 1e-8
+    elastic_qp_eps_primal_inf: float = 1e-12
     qp: QpSettings = field(default_factory=QpSettings)
 
 
@@ -221,7 +225,8 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             # the elastic QP's multipliers are those of the QP above divided by γ
             scaled = None if warm is None else (np.zeros(n + m), warm[0] / gamma, warm[1] / gamma)
             try:
-                sol = solve_qp(elastic, replace(settings.qp, eps_abs=settings.elastic_qp_eps_abs),
+                sol = solve_qp(elastic, replace(settings.qp, eps_abs=settings.elastic_qp_eps_abs,
+                                                eps_primal_inf=settings.elastic_qp_eps_primal_inf),
                                scaled, elastic_split)
             except QpFailure as err:
                 raise failure(it, err, f" (elastic QP, γ = {gamma:.1e})") from err
