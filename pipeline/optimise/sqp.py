@@ -16,8 +16,9 @@ entry ≤ ``step_tolerance``.
 
 Elastic steps. Far from a solution the linearised nonlinear constraints can contradict the
 linear ones (bounds on forces and torques): the QP is primal infeasible although the NLP has a
-solution. At an iteration whose QP reports ``PROXQP_PRIMAL_INFEASIBLE`` the step is taken from
-the elastic QP instead: every linearised nonlinear row gets a free slack s,
+solution. At an iteration whose QP reports ``PROXQP_PRIMAL_INFEASIBLE`` (or does not solve within
+ProxQP's iteration cap, the mark of a nearly inconsistent QP) the step is taken from the elastic
+QP instead: every linearised nonlinear row gets a free slack s,
 
     Jc Δ + s_c = −c(x),   l_d − d(x) ≤ Jd Δ + s_d ≤ u_d − d(x),
 
@@ -124,6 +125,12 @@ class SqpResult:
     wall_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
+# the plain QP's failures that switch the iteration to an elastic step: infeasible, and not
+# solved within ProxQP's iterations (measured on the biped walk at N = 24: a nearly inconsistent
+# QP ran 27 112 iterations to a primal residual of 6.6e-6)
+ELASTIC_STATUSES = ("PROXQP_PRIMAL_INFEASIBLE", "PROXQP_MAX_ITER_REACHED")
+
+
 class SqpFailure(StageFailure):
     """The SQP could not continue (a QP failed, or the iterate is not finite)."""
 
@@ -214,7 +221,7 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         try:
             sol = solve_qp(problem, settings.qp, None if warm is None else (np.zeros(n), *warm), split)
         except QpFailure as err:
-            if not (settings.elastic and err.solution.status == "PROXQP_PRIMAL_INFEASIBLE"):
+            if not (settings.elastic and err.solution.status in ELASTIC_STATUSES):
                 raise failure(it, err, "") from err
             elastic_now = True
             gamma = settings.elastic_penalty if gamma == 0.0 else gamma
