@@ -155,3 +155,17 @@ def test_a_centre_of_mass_margin_keeps_the_orbit_further_from_tipping():
     # (tilt peak 0.106 rad); held 8 mm inside each foot, the tilt peaks lower
     peak, peak_free = (np.max(np.abs(o.optimised.theta_rad[:, 0])) for o in (out, free))
     assert peak < peak_free
+
+
+def test_the_cycle_closes_modulo_a_forward_travel_d():
+    # q(T) = q(0) + d e_x: a walk that ends 0.3 m further on closes its cycle with d = +0.3 m
+    _, problem, rd, rdd = _problem(samples=12)
+    layout = Layout(problem)
+    x = pack(problem, layout, baseline(problem, rd, rdd))
+    nlp, layout = build_transcription(problem, x)
+    row = nlp.eq_labels.index("continuity[switch=1,slide_x]")
+    x[layout.q[problem.grid.end[-1]]] = x[layout.q[problem.grid.start[0]]] + 0.3
+    x[layout.d] = 0.3
+    assert abs((nlp.A @ x - nlp.b)[row]) < 1e-15
+    x[layout.d] = -0.3
+    assert abs((nlp.A @ x - nlp.b)[row]) == pytest.approx(0.6)

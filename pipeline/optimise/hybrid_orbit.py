@@ -184,7 +184,7 @@ def pack(problem: HybridProblem, layout: Layout, m: KnotMotion) -> np.ndarray:
         _, Lam = impact_map(problem.robot, m.q[pre], m.v[pre], after, problem.frame_ids)
         x[layout.Lam[s]:layout.Lam[s] + len(after.holds)] = Lam
     bx = problem.robot.base_index[0]
-    x[layout.d] = m.q[int(g.start[0]), bx] - m.q[int(g.end[-1]), bx]
+    x[layout.d] = m.q[int(g.end[-1]), bx] - m.q[int(g.start[0]), bx]   # q(T) − q(0) along x
     if layout.T >= 0:
         x[layout.T:layout.T + g.phases] = g.dt * g.intervals
     return x

@@ -135,7 +135,7 @@ def check_motion(robot: Multibody, terms: tuple[ModeTerms, ...], frame_ids: tupl
         v_plus, Lam = impact_map(robot, m.q[pre], m.v[pre], after, frame_ids)
         dq = m.q[post] - m.q[pre]
         if (s + 1) % grid.phases == 0 and robot.base_index:
-            dq[robot.base_index[0]] -= travel_m
+            dq[robot.base_index[0]] += travel_m   # q(0) = q(T) − d e_x
         period_err = max(period_err, float(np.max(np.abs(dq))), float(np.max(np.abs(m.v[post] - v_plus))))
         for i, h in enumerate(after.holds):
             if h.rule == "floor" and h.axis == 2 and h.contact in after.mode.contacts:

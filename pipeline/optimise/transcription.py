@@ -28,7 +28,8 @@ Constraints (all hard):
   (J a + J̇ v = 0), which fixes the components of that acceleration the equations of motion
   leave free (without those rows they are free directions of every QP; fixing them instead by
   dropping γ from the first interval made the QPs ill-conditioned: singular values of O(Δt²));
-- at each switch: positions continuous (the last switch closes the cycle, base x shifted by d),
+- at each switch: positions continuous (the last switch closes the cycle: q(T) = q(0) + d e_x,
+  the cycle ends d further along world x),
   an inelastic impact M(q)(v⁺ − v⁻) = Σ_h J_h(q)ᵀ Λ_h over the holds after it, with J v⁺ = 0
   (the new phase's velocity holds), normal impulses ≥ 0 and in the cone, points that leave the
   floor lifting (ż⁺ ≥ 0);
@@ -563,7 +564,7 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
         for i in range(nq):
             terms = [(L.q[post] + i, 1.0), (L.q[pre] + i, -1.0)]
             if wrap and L.d >= 0 and i == base_x:
-                terms.append((L.d, -1.0))
+                terms.append((L.d, 1.0))   # q(T) = q(0) + d e_x: the cycle ends d further on
             eq(terms, 0.0, f"continuity[switch={s},{robot.joint_names[i]}]")
     if base_x is not None:
         eq([(L.q[0] + base_x, 1.0)], float(x0[L.q[0] + base_x]), "gauge[base x at knot 0]")
