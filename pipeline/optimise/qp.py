@@ -93,7 +93,7 @@ class QpSettings:
     fixed_mu_tolerance: float = 1e-2  # with μ fixed, ProxQP's eps_abs is eps_abs × this
     fixed_mu_max_iter: int = 200      # with μ fixed: ProxQP's outer iterations at most
     fixed_mu_max_iter_in: int = 10    # and inner iterations per outer one (then the fallback solves)
-    fallback: bool = True        # a failed solve is retried with every row and ProxQP's schedule
+    fallback: bool = True        # a failed solve is retried (fixed μ at plain eps_abs, then every row and ProxQP's schedule)
     eps_primal_inf: float = 1e-4  # ProxQP's primal-infeasibility test (its default)
 
 
@@ -261,12 +261,25 @@ def _proxqp(P: QpProblem, settings: QpSettings, guess=None):
 def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
              warm_start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
              split: HessianSplit | None = None) -> QpSolution:
-    """``solve_qp_once``; if that fails and ``settings.fallback``, once more with every
-    inequality row and ProxQP's own μ schedule (the error raised is then the second one's)."""
+    """``solve_qp_once``; if that fails and ``settings.fallback``: with μ fixed, once more at
+    ProxQP's plain ``eps_abs`` test (not ``eps_abs × fixed_mu_tolerance``) and 5× its iteration
+    caps, and if that fails too, once more with every inequality row and ProxQP's own μ schedule
+    (the error raised is then the last one's). The middle retry is for large cold QPs:
+    on the core's tap dancer at N = 800 the first QP stalled at a primal residual of 1e-10
+    against the fixed-μ test's 1e-12 and the μ-schedule fallback then took 145 s."""
     split = split_hessian(problem.H) if split is None else split
     try:
         return solve_qp_once(problem, settings, warm_start, split)
     except QpFailure:
+        fixed = settings.mu_eq is not None and settings.mu_in is not None
+        if settings.fallback and fixed and settings.fixed_mu_tolerance < 1.0:
+            relaxed = replace(settings, fixed_mu_tolerance=1.0,
+                              fixed_mu_max_iter=5 * settings.fixed_mu_max_iter,
+                              fixed_mu_max_iter_in=5 * settings.fixed_mu_max_iter_in)
+            try:
+                return solve_qp_once(problem, relaxed, warm_start, split)
+            except QpFailure:
+                pass
         plain = replace(settings, screen_inequalities=False, mu_eq=None, mu_in=None)
         if not settings.fallback or plain == settings:
             raise
