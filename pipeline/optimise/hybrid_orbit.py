@@ -20,9 +20,8 @@ from pipeline.contact.grid import phase_grid
 from pipeline.contact.mode_terms import mode_terms, problem_frames
 from pipeline.contact.schedule import ContactSchedule
 from pipeline.dynamics.point_kinematics import PointEvaluator
-from pipeline.errors import StageFailure
 from pipeline.optimise.motion_checks import KnotMotion, check_motion, impact_map
-from pipeline.optimise.sqp import SqpIteration, SqpSettings, solve_sqp
+from pipeline.optimise.sqp import SqpIteration, SqpSettings, require_feasible, solve_sqp
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.optimise.transcription import (HybridProblem, Layout, TranscriptionLimits,
                                              TranscriptionWeights, build_transcription)
@@ -293,13 +292,7 @@ def solve(problem: HybridProblem, ref_d: np.ndarray, ref_dd: np.ndarray, human_s
     x0 = pack(problem, layout, base)
     nlp, layout = build_transcription(problem, x0)
     result = solve_sqp(nlp, settings, callback)
-    violation = nlp.max_violation(result.x)
-    if violation > settings.constraint_tolerance:
-        raise StageFailure(
-            f"SQP ended infeasible after {result.iterations} iterations: max constraint violation "
-            f"{violation:.3e} > {settings.constraint_tolerance:.1e} ({result.message})",
-            {"iteration": result.iterations, "constraint_violation": violation,
-             "worst_constraints": nlp.worst_constraints(result.x)})
+    require_feasible(nlp, result, settings)
     m, extra = unpack(problem, layout, result.x)
     base_extra = unpack(problem, layout, x0)[1]
     optimised = decode(problem, m, extra, human_switch_times_s=human_switch_times_s, method="sqp",

@@ -14,13 +14,12 @@ import numpy as np
 import pinocchio as pin
 import scipy.sparse as sp
 
-from pipeline.errors import StageFailure
 from pipeline.mocap.motion import HumanMotion
 from pipeline.optimise.grid import HybridGrid, hybrid_grid
 from pipeline.optimise.nlp import NonlinearProgram
 from pipeline.optimise.orbit_transcription import (LAM, NVAR, TAU, TH, THD, THDD, OrbitLayout,
                                                    OrbitLimits, OrbitWeights, build_orbit_problem)
-from pipeline.optimise.sqp import SqpIteration, SqpSettings, solve_sqp
+from pipeline.optimise.sqp import SqpIteration, SqpSettings, require_feasible, solve_sqp
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.optimise.verify import check_trajectory, eom_residual
 from pipeline.robots import impact as impact_map
@@ -182,12 +181,6 @@ def solve_orbit(problem: OrbitProblem, settings: SqpSettings,
     """Solve by SQP. Raises ``StageFailure`` when a QP fails or the result is infeasible."""
     program, layout = nlp(problem)
     result = solve_sqp(program, settings, callback)
-    violation = program.max_violation(result.x)
-    if violation > settings.constraint_tolerance:
-        raise StageFailure(
-            f"SQP ended infeasible after {result.iterations} iterations: max constraint violation "
-            f"{violation:.3e} > {settings.constraint_tolerance:.1e} ({result.message})",
-            {"iteration": result.iterations, "constraint_violation": violation,
-             "worst_constraints": program.worst_constraints(result.x)})
+    require_feasible(program, result, settings)
     return trajectory(problem, result.x, method="sqp", converged=result.converged,
                       iterations=result.iterations, history=result.history)

@@ -151,7 +151,7 @@ def _elastic_qp(problem: QpProblem, n_lin_eq: int, n_lin_in: int, eq_order: np.n
     elastic one divided by γ, ½ Δᵀ H Δ / γ + gᵀ Δ / γ + ½ |s|² (same solution; its multipliers
     are the elastic QP's / γ), so that ProxQP's absolute dual-residual and duality-gap tolerances
     keep their meaning at any γ."""
-    n, n_eq, n_in = problem.n, problem.A.shape[0], problem.C.shape[0]
+    n_eq, n_in = problem.A.shape[0], problem.C.shape[0]
     m_eq, m_in = n_eq - n_lin_eq, n_in - n_lin_in
     m = m_eq + m_in
     eq_pos = np.empty(n_eq, dtype=np.int64)
@@ -293,3 +293,15 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             gamma = min(settings.elastic_penalty_max, gamma * settings.elastic_increase)
     return SqpResult(x=x, converged=converged, iterations=len(rows) - 1, history=_history(rows),
                      equality_duals=y_all, message=message, wall_time_s=np.array(times))
+
+
+def require_feasible(nlp: NonlinearProgram, result: SqpResult, settings: SqpSettings) -> None:
+    """Raise ``StageFailure`` (with the iteration, the violation and the most violated rows) when
+    ``result`` ends with a constraint violation above ``settings.constraint_tolerance``."""
+    violation = nlp.max_violation(result.x)
+    if violation > settings.constraint_tolerance:
+        raise StageFailure(
+            f"SQP ended infeasible after {result.iterations} iterations: max constraint violation "
+            f"{violation:.3e} > {settings.constraint_tolerance:.1e} ({result.message})",
+            {"iteration": result.iterations, "constraint_violation": violation,
+             "worst_constraints": nlp.worst_constraints(result.x)})
