@@ -55,12 +55,19 @@ def phase_grid(schedule: ContactSchedule, samples: int) -> PhaseGrid:
     while intervals.sum() < samples:
         intervals[np.argmin(intervals - raw)] += 1
     dt = durations / intervals
+    t, phase, start, end = knot_layout(schedule.start_s, dt, intervals)
+    return PhaseGrid(period_s=float(schedule.period_s), t0_s=float(schedule.t0_s),
+                     intervals=intervals, dt=dt, start=start, end=end, t_s=t, phase=phase)
+
+
+def knot_layout(start_s: np.ndarray, dt: np.ndarray, intervals: np.ndarray):
+    """Knots of consecutive uniform phases: phase p starts at ``start_s[p]`` [s] with
+    ``intervals[p]`` steps of ``dt[p]`` [s]. Returns the knot times (K,) [s], each knot's phase
+    index (K,), and each phase's first and last knot index (P,), (P,)."""
     t, ph, start, end = [], [], [], []
-    for p in range(P):
+    for p in range(len(intervals)):
         start.append(len(t))
-        t.extend(schedule.start_s[p] + dt[p] * np.arange(intervals[p] + 1))
+        t.extend(start_s[p] + dt[p] * np.arange(intervals[p] + 1))
         ph.extend([p] * (intervals[p] + 1))
         end.append(len(t) - 1)
-    return PhaseGrid(period_s=float(schedule.period_s), t0_s=float(schedule.t0_s),
-                     intervals=intervals, dt=dt, start=np.array(start), end=np.array(end),
-                     t_s=np.array(t), phase=np.array(ph, dtype=np.int64))
+    return np.array(t), np.array(ph, dtype=np.int64), np.array(start), np.array(end)

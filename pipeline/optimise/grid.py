@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.contact.grid import knot_layout
 from pipeline.robots.model import LEFT, RIGHT
 
 
@@ -59,14 +60,7 @@ def hybrid_grid(period_s: float, switch_times_s: np.ndarray, samples: int) -> Hy
     durations = np.array([right, left])
     intervals = np.array([k_r, k_l])
     dt = durations / intervals
-    t, ph, start, end = [], [], [], []
-    offset = 0.0
-    for p, side in enumerate((RIGHT, LEFT)):
-        start.append(len(t))
-        t.extend(offset + dt[p] * np.arange(intervals[p] + 1))
-        ph.extend([side] * (intervals[p] + 1))
-        end.append(len(t) - 1)
-        offset += durations[p]
-    return HybridGrid(period_s=period_s, t0_s=t_lr, sides=np.array([RIGHT, LEFT]),
-                      intervals=intervals, dt=dt, start=np.array(start), end=np.array(end),
-                      t_s=np.array(t), phase=np.array(ph, dtype=np.int8))
+    sides = np.array([RIGHT, LEFT])
+    t, index, start, end = knot_layout(np.array([0.0, durations[0]]), dt, intervals)
+    return HybridGrid(period_s=period_s, t0_s=t_lr, sides=sides, intervals=intervals, dt=dt,
+                      start=start, end=end, t_s=t, phase=sides[index].astype(np.int8))
