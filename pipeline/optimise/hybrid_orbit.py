@@ -20,7 +20,7 @@ from pipeline.contact.grid import phase_grid
 from pipeline.contact.mode_terms import mode_terms, problem_frames
 from pipeline.contact.schedule import ContactSchedule
 from pipeline.dynamics.point_kinematics import PointEvaluator
-from pipeline.optimise.motion_checks import KnotMotion, check_motion, impact_map
+from pipeline.optimise.motion_checks import KnotMotion, check_motion, eom_residual, impact_map
 from pipeline.optimise.sqp import SqpIteration, SqpSettings, require_feasible, solve_sqp
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.optimise.transcription import (HybridProblem, Layout, TranscriptionLimits,
@@ -234,7 +234,7 @@ def decode(problem: HybridProblem, m: KnotMotion, extra: dict, *, human_switch_t
     robot, g = problem.robot, problem.grid
     lim = problem.limits
     checks = check_motion(robot, problem.terms, problem.frame_ids, g, m, travel_m=extra["travel_m"],
-                          reference=problem.reference, f_min=lim.min_normal_force_n, mu=lim.friction_mu,
+                          reference=problem.reference,
                           human_switch_times_s=human_switch_times_s)
     checks["velocity_correction_max"] = extra["gamma_max"]
     durations = np.asarray(extra["durations_s"], dtype=float)
@@ -256,7 +256,6 @@ def decode(problem: HybridProblem, m: KnotMotion, extra: dict, *, human_switch_t
         for i, h in enumerate(after.holds):
             if h.a < len(robot.description.contacts) and h.contact in after.mode.contacts:
                 impulses[s, 0 if h.axis == 0 else 1] += extra["impulses"][s][i]
-    from pipeline.optimise.motion_checks import eom_residual
     return RobotTrajectory(
         robot=robot.name, method=method, period_s=period, t_s=g.t0_s + t, phase=stance,
         phase_start=g.start.copy(), phase_end=g.end.copy(),

@@ -88,7 +88,7 @@ def point_positions(robot: Multibody, frame_ids: tuple[int, ...], q: np.ndarray)
 
 def check_motion(robot: Multibody, terms: tuple[ModeTerms, ...], frame_ids: tuple[int, ...],
                  grid: PhaseGrid, m: KnotMotion, *, travel_m: float, reference: np.ndarray,
-                 f_min: float, mu: float, human_switch_times_s: np.ndarray) -> dict:
+                 human_switch_times_s: np.ndarray) -> dict:
     """Figures of a motion, recomputed (keys as ``RobotTrajectory.checks``, plus
     ``contact_drift_velocity_m_s`` — the largest held-point speed — and ``loop_error_m``)."""
     res = eom_residual(robot, terms, frame_ids, grid, m)

@@ -20,6 +20,7 @@ import rerun as rr
 
 from pipeline.mocap.motion import MARKERS, HumanMotion
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
+from pipeline.robots.multibody import load_multibody
 from pipeline.sim.rollout import Rollout, SimulationOutput
 
 APP_ID = "motion-convert"
@@ -291,10 +292,8 @@ def _core_series(trajectory: RobotTrajectory) -> dict[str, np.ndarray]:
     names them); empty for the thesis methods' two-link motions."""
     if not trajectory.contact_names:
         return {}
-    from pipeline.robots.registry import description
-    desc = description(trajectory.robot)
-    from pipeline.robots.multibody import load_multibody
-    joints = load_multibody(trajectory.robot).joint_names
+    robot = load_multibody(trajectory.robot)
+    desc, joints = robot.description, robot.joint_names
     out = {f"joint/{j}": np.asarray(trajectory.q, dtype=float)[:, i] for i, j in enumerate(joints)}
     forces = np.asarray(trajectory.contact_forces_n, dtype=float)
     for c, name in enumerate(trajectory.contact_names):
