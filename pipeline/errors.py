@@ -60,3 +60,12 @@ class MappingError(PipelineError):
     def __init__(self, message: str, details: dict[str, Any] | None = None):
         super().__init__(message)
         self.details = dict(details or {})
+
+
+class InvalidParams(ParamError):
+    """Params that do not validate. ``issues`` (``pipeline.params.issues.Issue``) say which table,
+    which key and why; the message is each issue inside its table, joined by "; "."""
+
+    def __init__(self, issues: tuple):
+        super().__init__("; ".join(issue.in_table() for issue in issues))
+        self.issues = tuple(issues)

@@ -5,8 +5,10 @@
 ``"tapdance"``), optionally ``extends = "<other experiment>"`` (deep-merged; the child wins;
 arrays are replaced, not concatenated) and one table per stage of its pipeline (``[optimise]``,
 ``[optimise.solver]`` for nested params).
-A missing table means that stage's defaults. Every key is checked against the params dataclass's
-field annotations; errors name the file, the table and the key.
+A missing table means that stage's defaults. Each stage's merged table is validated once, by its
+params' schema (``pipeline.params``: pydantic, strict types, the value rules in the annotations);
+errors name the file that set the key, the table, the key, the rule and the value, and an unknown
+key or table the nearest valid one.
 
 The stage chains are the application's registry, ``stages.PIPELINES`` (``pipelines()``), read
 here lazily so that ``stages`` may import this module; the engine never reads it: a loaded
@@ -14,18 +16,17 @@ here lazily so that ``stages`` may import this module; the engine never reads it
 """
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import importlib
 import tomllib
-import types
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from pipeline.engine.stage import Stage
-from pipeline.errors import ParamError, PipelineError, UnknownNameError
+from pipeline.errors import InvalidParams, ParamError, PipelineError, UnknownNameError
+from pipeline.params import from_table
+from pipeline.params.issues import init_fields, params_class
 
 TOP_LEVEL_KEYS = ("description", "extends", "pipeline")
 DEFAULT_PIPELINE = "tapdance"
@@ -103,12 +104,13 @@ def load_experiment(name_or_path: str | Path, stages: Sequence[Stage] | None = N
     stages = _default_stages(pipeline, path) if stages is None else tuple(stages)
     by_name = {s.name: s for s in stages}
     chain: list[Path] = []
-    merged = _load_chain(path, by_name, chain)
+    files: list[tuple[Path, dict]] = []
+    merged = _load_chain(path, by_name, chain, files)
     description = merged.get("description", "")
     params = {}
     for stage in stages:
         table = merged.get(stage.name, {})
-        params[stage.name] = _build(stage.params, table, path, stage.name, chain)
+        params[stage.name] = _build(stage, table, path, chain, files)
     return Experiment(name=path.stem, description=description, path=path, params=params,
                       extends=tuple(p.stem for p in chain[1:]), pipeline=pipeline, stages=stages)
 
@@ -161,8 +163,9 @@ def _locate(name_or_path: str | Path, directory: Path | None) -> Path:
     raise UnknownNameError("experiment", text, list_experiments(d))
 
 
-def _load_chain(path: Path, by_name: dict, chain: list[Path]) -> dict:
-    """Read ``path`` and what it extends (recursively), validate each file's keys, deep-merge."""
+def _load_chain(path: Path, by_name: dict, chain: list[Path], files: list[tuple[Path, dict]]) -> dict:
+    """Read ``path`` and what it extends (recursively), check each file's top-level keys, deep-merge.
+    ``files`` gets each file's own data, nearest first."""
     if path in chain:
         cycle = " → ".join(p.stem for p in chain + [path])
         raise ParamError(f"{chain[0]}: 'extends' forms a cycle: {cycle}")
@@ -173,17 +176,18 @@ def _load_chain(path: Path, by_name: dict, chain: list[Path]) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise ParamError(f"{path}: not valid TOML: {exc}") from None
     _check_keys(data, path, by_name)
+    files.append((path, data))
     parent = data.get("extends")
     if parent is None:
         return data
     try:
         base_path = _locate(parent, path.parent)
     except UnknownNameError as exc:
-        close = difflib.get_close_matches(str(parent), list(exc.choices), n=3)
+        close = difflib.get_close_matches(str(parent), [c for c in exc.choices if c != path.stem], n=3)
         hint = (f"did you mean {' or '.join(repr(c) for c in close)}? " if close else "")
         raise ParamError(f"{path}: extends {parent!r}, which is not an experiment; {hint}"
                          f"({len(exc.choices)} experiments in {base_dir_name(path)}: `pipeline list`)") from None
-    base = _load_chain(base_path, by_name, chain)
+    base = _load_chain(base_path, by_name, chain, files)
     merged = _deep_merge(base, data)
     merged.pop("extends", None)
     return merged
@@ -208,7 +212,8 @@ def _deep_merge(base: dict, child: dict) -> dict:
 
 
 def _check_keys(data: dict, path: Path, by_name: dict) -> None:
-    """Every top-level key is known and every table's keys are fields (recursively)."""
+    """Every top-level key is known and each stage's entry is a table (its keys are the params
+    schema's to check, ``_build``)."""
     for key, value in data.items():
         if key in TOP_LEVEL_KEYS:
             if not isinstance(value, str):
@@ -216,134 +221,64 @@ def _check_keys(data: dict, path: Path, by_name: dict) -> None:
             continue
         if key not in by_name:
             kind = "table" if isinstance(value, dict) else "top-level key"
-            owners = [name for name, stage in by_name.items()
-                      if key in {f.name for f in dataclasses.fields(stage.params) if f.init}]
+            owners = [t for name, stage in by_name.items() for t in _tables_with(stage.params, key, name)]
             close = difflib.get_close_matches(key, list(by_name) + list(TOP_LEVEL_KEYS), n=1)
-            hint = (f" ('{key}' is a key of table [{owners[0]}]: write it under [{owners[0]}])"
+            tables = " or ".join(f"[{t}]" for t in owners)
+            hint = (f" ('{key}' is a key of table {tables}: it belongs in {tables})"
                     if owners and kind == "top-level key" else
                     f" (did you mean {close[0]!r}?)" if close else "")
             raise ParamError(f"{path}: unknown {kind} [{key}]; valid tables: "
                              f"{', '.join(by_name)}; valid top-level keys: {', '.join(TOP_LEVEL_KEYS)}{hint}")
         if not isinstance(value, dict):
             raise ParamError(f"{path}: [{key}] must be a table of params, got {_show(value)}")
-        _check_table(by_name[key].params, value, path, key)
 
 
-def _check_table(cls: type, table: dict, path: Path, where: str) -> None:
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    for key, value in table.items():
-        if key not in fields:
-            close = difflib.get_close_matches(key, list(fields), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ParamError(f"{path}: table [{where}]: unknown key {key!r}; valid keys: "
-                             f"{', '.join(fields) or '(none)'}{hint}")
-        nested = _dataclass_in(hints[key])
-        if nested is not None and isinstance(value, dict):
-            _check_table(nested, value, path, f"{where}.{key}")
+def _tables_with(params: type, key: str, table: str) -> list[str]:
+    """The tables of ``params`` (``table`` and its nested ones, ``optimise.thesis_ch5``) that have ``key``."""
+    fields = init_fields(params)
+    found = [table] if key in fields else []
+    for name, annotation in fields.items():
+        nested = params_class(annotation)
+        if nested is not None:
+            found += _tables_with(nested, key, f"{table}.{name}")
+    return found
 
 
-def _build(cls: type, table: dict, path: Path, where: str, chain: list[Path]) -> Any:
-    """Instantiate params ``cls`` from a merged table, converting and type-checking each value."""
-    hints = typing.get_type_hints(cls)
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        if f.init and f.name in table:
-            kwargs[f.name] = _convert(table[f.name], hints[f.name], path, where, f.name, chain)
+def _build(stage: Stage, table: dict, path: Path, chain: list[Path], files: list[tuple[Path, dict]]) -> Any:
+    """The stage's params from its merged table, validated once by their schema (``pipeline.params``).
+
+    Each issue names the file that set the offending key (the nearest in the ``extends`` chain);
+    one about the table as a whole names the experiment and its chain."""
     try:
-        return cls(**kwargs)
+        return from_table(stage.params, stage.name, table)
+    except InvalidParams as exc:
+        raise ParamError("\n".join(issue.in_file(_setter(files, stage.name, issue.path) or _origin(path, chain))
+                                   for issue in exc.issues)) from None
     except (ParamError, UnknownNameError, ValueError, TypeError) as exc:
-        raise ParamError(f"{_origin(path, chain)}: table [{where}]: {exc}") from None
+        raise ParamError(f"{_origin(path, chain)}: table [{stage.name}]: {exc}") from None
 
 
-def _convert(value: Any, annotation: Any, path: Path, table: str, key: str, chain: list[Path]) -> Any:
-    def bad(expected: str) -> ParamError:
-        return ParamError(f"{_origin(path, chain)}: table [{table}]: key {key!r} must be {expected}, "
-                          f"got {_show(value)}")
-
-    if annotation is Any:
-        return _freeze(value)
-    origin = typing.get_origin(annotation)
-    args = typing.get_args(annotation)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        for a in args:
-            if a is type(None):
-                continue
-            try:
-                return _convert(value, a, path, table, key, chain)
-            except ParamError:
-                pass
-        raise bad(" or ".join(_name(a) for a in args if a is not type(None)))
-    if origin is typing.Literal:
-        if any(type(value) is type(a) and value == a for a in args):
-            return value
-        raise bad(f"one of {', '.join(repr(a) for a in args)}")
-    nested = _dataclass_in(annotation)
-    if nested is not None and origin is None:
-        if not isinstance(value, dict):
-            raise bad(f"a table of {nested.__name__} params")
-        return _build(nested, value, path, f"{table}.{key}", chain)
-    if annotation is bool:
-        if isinstance(value, bool):
-            return value
-        raise bad("true or false")
-    if annotation is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        raise bad("an integer")
-    if annotation is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-        raise bad("a number")
-    if annotation is str:
-        if isinstance(value, str):
-            return value
-        raise bad("a string")
-    if annotation is tuple or origin is tuple:
-        if not isinstance(value, list):
-            raise bad("an array")
-        if not args:
-            return _freeze(value)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(v, args[0], path, table, f"{key}[{i}]", chain) for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise bad(f"an array of {len(args)} items")
-        return tuple(_convert(v, a, path, table, f"{key}[{i}]", chain) for i, (v, a) in enumerate(zip(value, args)))
-    if annotation is dict or origin is dict:
-        if not isinstance(value, dict):
-            raise bad("a table")
-        return value
-    if annotation is list or origin is list:
-        if not isinstance(value, list):
-            raise bad("an array")
-        return value
-    raise bad(f"a {_name(annotation)} (an annotation experiment files cannot express)")
-
-
-def _dataclass_in(annotation: Any) -> type | None:
-    if isinstance(annotation, type) and dataclasses.is_dataclass(annotation):
-        return annotation
-    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        for a in typing.get_args(annotation):
-            if isinstance(a, type) and dataclasses.is_dataclass(a):
-                return a
+def _setter(files: list[tuple[Path, dict]], table: str, key_path: tuple) -> str | None:
+    """The nearest file of the chain that sets ``[table]`` ``key_path`` (None for an empty path
+    or a key no file sets)."""
+    names = [k for k in key_path if isinstance(k, str)]
+    if not names:
+        return None
+    for file, data in files:
+        value: Any = data.get(table)
+        for k in names:
+            if not isinstance(value, dict) or k not in value:
+                break
+            value = value[k]
+        else:
+            return str(file)
     return None
-
-
-def _freeze(value: Any) -> Any:
-    return tuple(_freeze(v) for v in value) if isinstance(value, list) else value
 
 
 def _origin(path: Path, chain: list[Path]) -> str:
     if len(chain) > 1:
         return f"{path} (extends {' → '.join(p.stem for p in chain[1:])})"
     return str(path)
-
-
-def _name(annotation: Any) -> str:
-    return getattr(annotation, "__name__", str(annotation))
 
 
 def _show(value: Any) -> str:

@@ -6,48 +6,42 @@ stance are named here (they must be contact points of the robot that ``optimise`
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Literal, Mapping
+
+from pydantic import Field, model_validator
 
 from pipeline.contact.from_stance import two_stance_schedule
 from pipeline.contact.kinds import KINDS
 from pipeline.contact.schedule import ContactSchedule
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.mocap.motion import HumanMotion
+from pipeline.params import Refusal, stage_params
+
+STANCE_KINDS = tuple(k for k in KINDS if k != "slide")
+"""The contact kinds a stance can hold (a two-stance schedule has no sliding direction)."""
+Name = Annotated[str, Field(min_length=1)]
 
 
-@dataclass(frozen=True)
+@stage_params("contact_schedule")
 class ContactScheduleParams:
     """right_contacts / left_contacts: the robot's contact points that bear the weight in the
-    human's right / left stance; right_kinds / left_kinds: their contact kinds (empty: all
-    "point"; see ``pipeline.contact.kinds``)."""
+    human's right / left stance; right_kinds / left_kinds: their contact kinds, "point" or
+    "roller" (empty: all "point"; no "slide": a two-stance schedule has no sliding direction;
+    see ``pipeline.contact.kinds``)."""
 
-    right_contacts: tuple = ("right_foot",)
-    left_contacts: tuple = ("left_foot",)
-    right_kinds: tuple = ()
-    left_kinds: tuple = ()
+    right_contacts: Annotated[tuple[Name, ...], Field(min_length=1)] = ("right_foot",)
+    left_contacts: Annotated[tuple[Name, ...], Field(min_length=1)] = ("left_foot",)
+    right_kinds: tuple[Literal[STANCE_KINDS], ...] = ()
+    left_kinds: tuple[Literal[STANCE_KINDS], ...] = ()
 
-    def __post_init__(self) -> None:
-        for key in ("right_contacts", "left_contacts", "right_kinds", "left_kinds"):
-            value = getattr(self, key)
-            if not isinstance(value, (tuple, list)) or not all(isinstance(v, str) and v for v in value):
-                raise ParamError(f"[contact_schedule] {key} = {value!r}: must be a list of names")
-            object.__setattr__(self, key, tuple(value))
+    @model_validator(mode="after")
+    def _one_kind_per_contact(self) -> ContactScheduleParams:
         for side in ("right", "left"):
             contacts, kinds = getattr(self, f"{side}_contacts"), getattr(self, f"{side}_kinds")
-            if not contacts:
-                raise ParamError(f"[contact_schedule] {side}_contacts: at least one contact point")
             if kinds and len(kinds) != len(contacts):
-                raise ParamError(f"[contact_schedule] {side}_kinds: one kind per contact point "
-                                 f"({len(contacts)}), got {len(kinds)}")
-            for k in kinds:
-                if k not in KINDS:
-                    raise ParamError(f"[contact_schedule] {side}_kinds: unknown kind {k!r}; "
-                                     f"valid: {', '.join(KINDS)}")
-            if any(k == "slide" for k in kinds):
-                raise ParamError(f"[contact_schedule] {side}_kinds: a two-stance schedule has no "
-                                 "sliding direction; use point or roller")
+                raise Refusal(f"{side}_kinds", f"must be empty or one kind per contact point ({len(contacts)})",
+                              kinds)
+        return self
 
 
 def run(params: ContactScheduleParams, inputs: Mapping[str, Any], ctx: StageContext) -> ContactSchedule:

@@ -3,21 +3,22 @@ ch. 2), the same for the unoptimised human data, and both checked in closed loop
 hybrid model before PyBullet sees them."""
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
-from typing import Any, Mapping
+from dataclasses import fields, replace
+from typing import Annotated, Any, Mapping
 
+from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.field.attractor import FieldOutput
 from pipeline.field.build import FieldSettings
 from pipeline.field.selection import BasinTrials, select_field
+from pipeline.params import Count, NonNegative, Positive, stage_params
 from pipeline.sim.sweep import backend_from_environment
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.robots.model import load_robot
 
 
-@dataclass(frozen=True)
+@stage_params("fit_field")
 class FitFieldParams:
     """Field settings (see ``pipeline.field.build.FieldSettings`` for each) and the selection.
 
@@ -48,58 +49,28 @@ class FitFieldParams:
     """
 
     # the field settings' defaults live in FieldSettings, in one place
-    m: int = FieldSettings.m
-    j: int = FieldSettings.j
-    degrees: tuple = (4, 5, 6)
-    gradient_weights: tuple = (0.3, 1.0)
-    spread: float = FieldSettings.spread
-    pairs_per_sequence: int = FieldSettings.pairs_per_sequence
-    input_ridge: float = FieldSettings.input_ridge
-    velocity_weight: float = FieldSettings.velocity_weight
-    fit_ridge: float = FieldSettings.fit_ridge
+    m: Annotated[int, Field(ge=1)] = FieldSettings.m
+    j: Annotated[int, Field(ge=1)] = FieldSettings.j
+    degrees: Annotated[tuple[Annotated[int, Field(ge=1, le=8)], ...], Field(min_length=1)] = (4, 5, 6)
+    gradient_weights: Annotated[tuple[NonNegative, ...], Field(min_length=1)] = (0.3, 1.0)
+    spread: Annotated[float, Field(gt=0, le=1)] = FieldSettings.spread
+    pairs_per_sequence: Annotated[int, Field(ge=1)] = FieldSettings.pairs_per_sequence
+    input_ridge: Positive = FieldSettings.input_ridge
+    velocity_weight: Positive = FieldSettings.velocity_weight
+    fit_ridge: NonNegative = FieldSettings.fit_ridge
     seed: int = FieldSettings.seed
-    substeps: int = FieldSettings.substeps
-    selection_cycles: int = 10
-    selection_perturbed_starts: int = 0
+    substeps: Annotated[int, Field(ge=1)] = FieldSettings.substeps
+    selection_cycles: Annotated[int, Field(ge=1)] = 10
+    selection_perturbed_starts: Annotated[int, Field(ge=0, le=15)] = 0
     selection_seed: int = 1
-    hybrid_substeps: int = 6
-    js: tuple = ()
-    input_ridges: tuple = ()
-    spreads: tuple = ()
-    basin_starts: int = 0
+    hybrid_substeps: Annotated[int, Field(ge=1)] = 6
+    js: tuple[Annotated[int, Field(ge=1)], ...] = ()
+    input_ridges: tuple[Positive, ...] = ()
+    spreads: tuple[Annotated[float, Field(gt=0, le=1)], ...] = ()
+    basin_starts: Count = 0
     basin_seed: int = 2
-    basin_fraction: float = 0.1
-    basin_cycles: int = 10
-
-    def __post_init__(self) -> None:
-        rules = [
-            ("m", self.m >= 1, "≥ 1"), ("j", self.j >= 1, "≥ 1"),
-            ("degrees", len(self.degrees) >= 1 and all(isinstance(d, int) and 1 <= d <= 8 for d in self.degrees),
-             "a non-empty list of integers in 1..8"),
-            ("gradient_weights", len(self.gradient_weights) >= 1 and all(w >= 0 for w in self.gradient_weights),
-             "a non-empty list of numbers ≥ 0"),
-            ("spread", 0.0 < self.spread <= 1.0, "in (0, 1]"),
-            ("pairs_per_sequence", 1 <= self.pairs_per_sequence, "≥ 1"),
-            ("input_ridge", self.input_ridge > 0.0, "> 0"),
-            ("velocity_weight", self.velocity_weight > 0.0, "> 0"),
-            ("fit_ridge", self.fit_ridge >= 0.0, "≥ 0"),
-            ("substeps", self.substeps >= 1, "≥ 1"),
-            ("selection_cycles", self.selection_cycles >= 1, "≥ 1"),
-            ("selection_perturbed_starts", 0 <= self.selection_perturbed_starts <= 15, "in 0..15"),
-            ("hybrid_substeps", self.hybrid_substeps >= 1, "≥ 1"),
-            ("js", all(isinstance(v, int) and v >= 1 for v in self.js), "a list of integers ≥ 1"),
-            ("input_ridges", all(isinstance(v, (int, float)) and v > 0 for v in self.input_ridges),
-             "a list of numbers > 0"),
-            ("spreads", all(isinstance(v, (int, float)) and 0 < v <= 1 for v in self.spreads),
-             "a list of numbers in (0, 1]"),
-            ("basin_starts", isinstance(self.basin_starts, int) and self.basin_starts >= 0, "an integer ≥ 0"),
-            ("basin_fraction", 0.0 < self.basin_fraction <= 1.0, "in (0, 1]"),
-            ("basin_cycles", isinstance(self.basin_cycles, int) and self.basin_cycles >= 2,
-             "an integer ≥ 2"),
-        ]
-        for key, ok, rule in rules:
-            if not ok:
-                raise ParamError(f"[fit_field] {key} = {getattr(self, key)!r}: must be {rule}")
+    basin_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
+    basin_cycles: Annotated[int, Field(ge=2)] = 10
 
     def field_settings(self) -> FieldSettings:
         names = {f.name for f in fields(FieldSettings)} - {"degree", "gradient_weight"}

@@ -4,19 +4,22 @@ source body's regulated motion — the same construction as the tap-dance robot'
 impacts — with the degree chosen by closed-loop trials on that model."""
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Any, Mapping
+from dataclasses import replace
+from typing import Annotated, Any, Mapping
+
+from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError, StageFailure
+from pipeline.errors import StageFailure
 from pipeline.field.build import FieldSettings
 from pipeline.linear.cycle import linear_cycle
 from pipeline.linear.field_selection import select_smooth_field
 from pipeline.linear.regulated_motion import RegulatedMotion
 from pipeline.linear.smooth_field import SmoothFieldOutput
+from pipeline.params import NonNegative, Positive, stage_params
 
 
-@dataclass(frozen=True)
+@stage_params("fit_smooth_field")
 class FitSmoothFieldParams:
     """``[fit_smooth_field]``: the field settings (``FieldSettings``) and the selection trials.
 
@@ -32,36 +35,19 @@ class FitSmoothFieldParams:
     reference one (±spread of the amplitude, ``pipeline.sim.starts``); selection_seed: their signs.
     """
 
-    m: int = FieldSettings.m
-    j: int = 60
-    degrees: tuple = (3, 4, 5)
-    gradient_weights: tuple = (1.0,)
-    spread: float = FieldSettings.spread
-    pairs_per_sequence: int = FieldSettings.pairs_per_sequence
-    input_ridge: float = 0.01
-    velocity_weight: float = FieldSettings.velocity_weight
-    fit_ridge: float = FieldSettings.fit_ridge
+    m: Annotated[int, Field(ge=1)] = FieldSettings.m
+    j: Annotated[int, Field(ge=1)] = 60
+    degrees: Annotated[tuple[Annotated[int, Field(ge=1, le=7)], ...], Field(min_length=1)] = (3, 4, 5)
+    gradient_weights: Annotated[tuple[NonNegative, ...], Field(min_length=1)] = (1.0,)
+    spread: Annotated[float, Field(gt=0, le=1)] = FieldSettings.spread
+    pairs_per_sequence: Annotated[int, Field(ge=1)] = FieldSettings.pairs_per_sequence
+    input_ridge: Positive = 0.01
+    velocity_weight: Positive = FieldSettings.velocity_weight
+    fit_ridge: NonNegative = FieldSettings.fit_ridge
     seed: int = FieldSettings.seed
-    selection_cycles: int = 20
-    selection_perturbed_starts: int = 4
+    selection_cycles: Annotated[int, Field(ge=2)] = 20
+    selection_perturbed_starts: Annotated[int, Field(ge=0, le=16)] = 4
     selection_seed: int = 1
-
-    def __post_init__(self) -> None:
-        rules = [("m", self.m >= 1, "≥ 1"), ("j", self.j >= 1, "≥ 1"),
-                 ("degrees", len(self.degrees) >= 1 and all(isinstance(d, int) and 1 <= d <= 7 for d in self.degrees),
-                  "a non-empty list of integers in 1..7"),
-                 ("gradient_weights", len(self.gradient_weights) >= 1 and all(w >= 0 for w in self.gradient_weights),
-                  "a non-empty list of numbers ≥ 0"),
-                 ("spread", 0.0 < self.spread <= 1.0, "in (0, 1]"),
-                 ("pairs_per_sequence", self.pairs_per_sequence >= 1, "≥ 1"),
-                 ("input_ridge", self.input_ridge > 0.0, "> 0"),
-                 ("velocity_weight", self.velocity_weight > 0.0, "> 0"),
-                 ("fit_ridge", self.fit_ridge >= 0.0, "≥ 0"),
-                 ("selection_cycles", self.selection_cycles >= 2, "≥ 2"),
-                 ("selection_perturbed_starts", 0 <= self.selection_perturbed_starts <= 16, "in 0..16")]
-        for key, ok, rule in rules:
-            if not ok:
-                raise ParamError(f"[fit_smooth_field] {key} = {getattr(self, key)!r}: must be {rule}")
 
     def field_settings(self) -> FieldSettings:
         return FieldSettings(m=self.m, j=self.j, degree=self.degrees[0],

@@ -6,28 +6,22 @@ heel, left flat; a strike is an impact; the base travels forward.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Literal
 
 from pipeline.contact.from_gait import FLAT_STICK, gait_schedule
 from pipeline.contact.schedule import ContactSchedule
 from pipeline.engine.stage import StageContext, Stage
-from pipeline.errors import ParamError
 from pipeline.mocap.walk_cycle import RecordedCycle
+from pipeline.params import Positive, stage_params
 
 
-@dataclass(frozen=True)
+@stage_params("gait_schedule")
 class GaitScheduleParams:
     """min_mode_s: switches closer than this [s, the human's clock] are one switch;
     flat_stick: of a flat foot, the point that sticks ("heel", "toe"; the other a roller) or "both"."""
 
-    min_mode_s: float = 0.04
-    flat_stick: str = "heel"
-
-    def __post_init__(self) -> None:
-        if not self.min_mode_s > 0:
-            raise ParamError(f"[gait_schedule] min_mode_s = {self.min_mode_s!r}: must be > 0 s")
-        if self.flat_stick not in FLAT_STICK:
-            raise ParamError(f"[gait_schedule] flat_stick = {self.flat_stick!r}: one of {', '.join(FLAT_STICK)}")
+    min_mode_s: Positive = 0.04
+    flat_stick: Literal[FLAT_STICK] = "heel"
 
 
 def run(params: GaitScheduleParams, ctx: StageContext, *, import_markers: RecordedCycle) -> ContactSchedule:

@@ -11,20 +11,22 @@ held on the floor (``pipeline.dynamics.retarget``) → a Fourier series over the
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field
 
 from pipeline.dynamics.retarget import retarget_frames
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.mocap.gait_events import detect_gait_events
 from pipeline.mocap.gaps import DEFAULT_MAX_GAP_S, fill_gaps
 from pipeline.mocap.trc import read_trc
 from pipeline.mocap.planar_chain import JOINTS
 from pipeline.mocap.sagittal_ik import solve_sagittal_ik
 from pipeline.mocap.walk_cycle import CONTACT_POINTS, RecordedCycle, recorded_cycle, stride_frames
+from pipeline.params import Check, Count, Positive, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import description_path, family_names, urdf_path
 
@@ -32,7 +34,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 TIME_SCALINGS = ("froude", "none")
 
 
-@dataclass(frozen=True)
+@stage_params("import_markers")
 class ImportMarkersParams:
     """The ``[import_markers]`` table.
 
@@ -53,35 +55,21 @@ class ImportMarkersParams:
     """
 
     clip: str = "../shared/data/mocap/motion_capture_walk.trc"
-    format: str = "trc"
-    robot: str = "biped7"
-    markers: dict = field(default_factory=dict)
-    stride: int = 0
-    time_scaling: str = "froude"
+    format: Literal["trc"] = "trc"
+    robot: Annotated[str, Check(lambda: f"a legged robot: one of {', '.join(family_names('legged'))}",
+                                lambda name: name in family_names("legged"))] = "biped7"
+    markers: Annotated[dict, Field(min_length=1, validate_default=True)] = field(default_factory=dict)
+    stride: Count = 0
+    time_scaling: Literal[TIME_SCALINGS] = "froude"
     retarget: bool = True
-    sigma_motion_deg: float = 1.0
-    sigma_ankle_deg: float = 3.0
-    harmonics: int = 8
-    samples: int = 200
-    max_gap_s: float = DEFAULT_MAX_GAP_S
-    height_tol_m: float = 0.03
-    speed_tol_m_s: float = 1.0
-    min_phase_s: float = 0.05
-
-    def __post_init__(self) -> None:
-        if self.format != "trc":
-            raise ParamError(f"[import_markers] format = {self.format!r}: only \"trc\" is read here")
-        if self.robot not in family_names("legged"):
-            raise ParamError(f"[import_markers] robot = {self.robot!r}: one of {', '.join(family_names('legged'))}")
-        if self.time_scaling not in TIME_SCALINGS:
-            raise ParamError(f"[import_markers] time_scaling = {self.time_scaling!r}: one of {', '.join(TIME_SCALINGS)}")
-        if not isinstance(self.markers, dict) or not self.markers:
-            raise ParamError("[import_markers] markers: a table landmark → marker name(s) is needed")
-        for key in ("sigma_motion_deg", "sigma_ankle_deg", "max_gap_s", "height_tol_m", "speed_tol_m_s", "min_phase_s"):
-            if not getattr(self, key) > 0:
-                raise ParamError(f"[import_markers] {key} = {getattr(self, key)!r}: must be > 0")
-        if self.stride < 0 or self.harmonics < 1 or self.samples < 10:
-            raise ParamError("[import_markers] stride ≥ 0, harmonics ≥ 1 and samples ≥ 10")
+    sigma_motion_deg: Positive = 1.0
+    sigma_ankle_deg: Positive = 3.0
+    harmonics: Annotated[int, Field(ge=1)] = 8
+    samples: Annotated[int, Field(ge=10)] = 200
+    max_gap_s: Positive = DEFAULT_MAX_GAP_S
+    height_tol_m: Positive = 0.03
+    speed_tol_m_s: Positive = 1.0
+    min_phase_s: Positive = 0.05
 
 
 def _path(params: ImportMarkersParams) -> Path:

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Literal, Mapping
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import InputError, ParamError
+from pipeline.errors import InputError
 from pipeline.mocap.deepmimic import DEFAULT_QUAT_NORM_TOL
 from pipeline.mocap.fourier import fit_fourier, resample, stance_between, switch_times_by_feet
 from pipeline.mocap.gaps import DEFAULT_MAX_GAP_S, fill_gaps
@@ -30,6 +31,7 @@ from pipeline.mocap.strides import (DEFAULT_MIN_PHASE_S, FOOT_MARKERS, STRIDE_CH
 from pipeline.mocap.two_link import stance_agreement, two_link_angles
 from pipeline.mocap.walk_frame import to_walk_frame
 from pipeline.mocap.human_torque import human_waist_torque
+from pipeline.params import Check, Count, Fraction, Positive, Refusal, stage_params
 from pipeline.robots.registry import urdf_path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -43,17 +45,7 @@ REQUIRED_ROLES = MARKERS + ("right_heel", "left_heel")
 OPTIONAL_ROLES = ("right_hip", "left_hip")
 
 
-def _bad(key: str, value: Any, why: str) -> ParamError:
-    return ParamError(f"[import] {key} = {value!r}: {why}")
-
-
-def _positive(params: Any, key: str) -> None:
-    v = getattr(params, key)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-        raise _bad(key, v, "must be a positive number")
-
-
-@dataclass(frozen=True)
+@stage_params("import")
 class ImportParams:
     """Parameters of the ``[import]`` table.
 
@@ -87,65 +79,44 @@ class ImportParams:
             centimetres, the common convention); TRC and C3D say theirs.
     """
 
-    format: str = "deepmimic"
-    clip: str = "humanoid3d_walk"
-    samples_per_cycle: int = 200
-    harmonics: int = 8
-    human_robot: str = "human_2link"
-    quat_norm_tolerance: float = DEFAULT_QUAT_NORM_TOL
-    stride: str | int = "auto"
-    min_phase_s: float = DEFAULT_MIN_PHASE_S
-    max_turn_deg: float = 45.0
-    max_lean_deg: float = 30.0
-    min_stance_agreement: float = 0.7
-    markers: dict = field(default_factory=dict)
-    up_axis: str = ""
-    max_gap_s: float = DEFAULT_MAX_GAP_S
+    format: Literal[FORMATS] = "deepmimic"
+    clip: Annotated[str, Check("a clip name or a path relative to the repository", lambda s: bool(s.strip()))] = \
+        "humanoid3d_walk"
+    samples_per_cycle: Annotated[int, Field(ge=MIN_SAMPLES)] = 200
+    harmonics: Annotated[int, Field(ge=1)] = 8
+    human_robot: Annotated[str, Check("the name of a human model", lambda s: bool(s.strip()))] = "human_2link"
+    quat_norm_tolerance: Positive = DEFAULT_QUAT_NORM_TOL
+    stride: Literal[STRIDE_CHOICES] | Count = "auto"
+    min_phase_s: Positive = DEFAULT_MIN_PHASE_S
+    max_turn_deg: Positive = 45.0
+    max_lean_deg: Positive = 30.0
+    min_stance_agreement: Fraction = 0.7
+    markers: dict[str, str | Annotated[list[str], Field(min_length=1)]] = field(default_factory=dict)
+    up_axis: Literal["", "x", "y", "z"] = ""
+    max_gap_s: Positive = DEFAULT_MAX_GAP_S
     units: str = ""
 
-    def __post_init__(self) -> None:
-        if self.format not in FORMATS:
-            raise _bad("format", self.format, f"valid choices: {', '.join(FORMATS)}")
-        if not isinstance(self.clip, str) or not self.clip.strip():
-            raise _bad("clip", self.clip, "must be a clip name or a path relative to the repository")
-        n = self.samples_per_cycle
-        if isinstance(n, bool) or not isinstance(n, int) or n < MIN_SAMPLES:
-            raise _bad("samples_per_cycle", n, f"must be an integer ≥ {MIN_SAMPLES}")
-        h = self.harmonics
-        if isinstance(h, bool) or not isinstance(h, int) or h < 1:
-            raise _bad("harmonics", h, "must be an integer ≥ 1")
+    @model_validator(mode="after")
+    def _rules(self) -> ImportParams:
+        n, h = self.samples_per_cycle, self.harmonics
         if 2 * h >= n:
-            raise _bad("harmonics", h, f"must be < samples_per_cycle / 2 = {n / 2:g}")
-        if not isinstance(self.human_robot, str) or not self.human_robot.strip():
-            raise _bad("human_robot", self.human_robot, "must name a human model")
-        for key in ("quat_norm_tolerance", "min_phase_s", "max_turn_deg", "max_lean_deg", "max_gap_s"):
-            _positive(self, key)
-        a = self.min_stance_agreement
-        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 <= a <= 1.0:
-            raise _bad("min_stance_agreement", a, "must be a fraction in [0, 1]")
-        st = self.stride
-        if isinstance(st, bool) or not ((isinstance(st, int) and st >= 0) or st in STRIDE_CHOICES):
-            raise _bad("stride", st, f"must be one of {', '.join(STRIDE_CHOICES)} or a stride index ≥ 0")
+            raise Refusal("harmonics", f"must be < samples_per_cycle / 2 = {n / 2:g}", h)
         if self.units and self.format != "bvh":
-            raise _bad("units", self.units, f"a {self.format} file states its own unit; units is for BVH")
-        if self.up_axis not in ("", "x", "y", "z"):
-            raise _bad("up_axis", self.up_axis, "must be x, y or z (or empty for the format's convention)")
+            raise Refusal("units", f"must be empty: a {self.format} file states its own unit; units is for BVH",
+                          self.units)
         if self.format in MARKER_READERS:
             missing = [r for r in REQUIRED_ROLES if r not in self.markers]
             if missing:
-                raise _bad("markers", self.markers, f"a {self.format} file needs a [import.markers] "
-                           f"mapping for {', '.join(missing)}")
+                raise Refusal("markers", f"must map {', '.join(missing)} (a {self.format} file needs an "
+                              "[import.markers] mapping)", self.markers)
             for role, names in self.markers.items():
                 if role not in REQUIRED_ROLES + OPTIONAL_ROLES:
-                    raise _bad(f"markers.{role}", names, f"unknown marker role; valid: "
-                               f"{', '.join(REQUIRED_ROLES + OPTIONAL_ROLES)}")
-                ok = isinstance(names, str) or (isinstance(names, (list, tuple)) and names
-                                                and all(isinstance(x, str) for x in names))
-                if not ok:
-                    raise _bad(f"markers.{role}", names, "must be a marker name or a list of names")
+                    raise Refusal(f"markers.{role}", f"is not a marker role; valid: "
+                                  f"{', '.join(REQUIRED_ROLES + OPTIONAL_ROLES)}", names)
         elif self.markers:
-            raise _bad("markers", self.markers, f"only marker files ({', '.join(MARKER_READERS)}) "
-                       f"take a marker mapping; a {self.format} clip has its virtual markers")
+            raise Refusal("markers", f"must be empty: only marker files ({', '.join(MARKER_READERS)}) take a "
+                          f"marker mapping; a {self.format} clip has its virtual markers", self.markers)
+        return self
 
 
 def _clip_path(params: ImportParams) -> tuple[Path, str | None]:

@@ -3,30 +3,26 @@ URDFs through Pinocchio's ABA derivatives at the equilibrium (thesis appendix A,
 A.8–A.10, which a test compares them with)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.linear.models import LinearModels, linear_body
+from pipeline.params import Check, stage_params
 from pipeline.robots.registry import urdf_path
 from pipeline.robots.smooth_system import smooth_names
 
+SmoothBody = Annotated[str, Check(lambda: f"a smooth body; valid choices: {', '.join(smooth_names())}",
+                                  lambda name: name in smooth_names())]
+"""The name of a smooth (contact-free) body in ``assets/robots``."""
 
-@dataclass(frozen=True)
+
+@stage_params("linear_models")
 class LinearModelsParams:
     """``[linear_models]``: source, the body whose controller is designed (thesis: pendulum
     Small); target, the body it is carried to. Both must be smooth bodies of ``assets/robots``."""
 
-    source: str = "cartpole_small"
-    target: str = "cartpole_large"
-
-    def __post_init__(self) -> None:
-        for key in ("source", "target"):
-            name = getattr(self, key)
-            if name not in smooth_names():
-                raise ParamError(f"[linear_models] {key} = {name!r}: not a smooth body; valid "
-                                 f"choices: {', '.join(smooth_names())}")
+    source: SmoothBody = "cartpole_small"
+    target: SmoothBody = "cartpole_large"
 
 
 def run(params: LinearModelsParams, inputs: Mapping[str, Any], ctx: StageContext) -> LinearModels:

@@ -5,28 +5,24 @@ uncontrollable body or an unplaceable spectrum fail the stage with a ``MappingEr
 the body and the figures."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import numpy as np
+from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.linear.models import LinearModels
 from pipeline.mapping.linear_map import LinearMap, linear_map
+from pipeline.params import stage_params
 
 
-@dataclass(frozen=True)
+@stage_params("map_linear")
 class MapLinearParams:
     """``[map_linear]``: repeated_tolerance — below this relative eigenvalue separation the map is
     computed through the controllability matrices instead of the eigenvectors (a repeated
     eigenvalue has no eigenbasis in a single-input controllable system)."""
 
-    repeated_tolerance: float = 1e-6
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.repeated_tolerance < 1.0:
-            raise ParamError(f"[map_linear] repeated_tolerance = {self.repeated_tolerance!r}: must be in (0, 1)")
+    repeated_tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-6
 
 
 def run(params: MapLinearParams, inputs: Mapping[str, Any], ctx: StageContext) -> LinearMap:

@@ -11,23 +11,25 @@ a stationary point or the tolerance (the iteration limit ran out): that is a fai
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from dataclasses import fields
+from typing import Annotated, Any, Mapping
 
 import numpy as np
+from pydantic import model_validator
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError, StageFailure
+from pipeline.errors import StageFailure
 from pipeline.field.linearise import reference_points
 from pipeline.mapping.nonlinear_map import StructureMapSettings, solve_structure_map
 from pipeline.mapping.structure_map_output import StructureMapOutput
+from pipeline.params import Check, stage_params
 from pipeline.robots.model import load_robot
 from pipeline.robots.registry import robot_names, urdf_path
 
 _S = StructureMapSettings
 
 
-@dataclass(frozen=True)
+@stage_params("map_structure")
 class MapStructureParams:
     """``[map_structure]``: the target robot and the map's settings (``StructureMapSettings``:
     polynomial degree, number and transverse spread of the representative points, held-out
@@ -58,7 +60,8 @@ class MapStructureParams:
     matched at weight 10 1.038 s): per-stance matched 1.110 s at weight 1, 1.114 s at weight 10;
     unmatched Large falls within the first step. None is within 3 % of Small's 1.27 s."""
 
-    target: str = "tapdance_large"
+    target: Annotated[str, Check(lambda: f"a tap-dance robot; valid choices: {', '.join(robot_names('tapdance'))}",
+                                 lambda name: name in robot_names("tapdance"))] = "tapdance_large"
     degree: int = _S.degree
     points: int = 80
     spread: float = _S.spread
@@ -75,14 +78,10 @@ class MapStructureParams:
     impact_points: int = _S.impact_points
     per_stance: bool = _S.per_stance
 
-    def __post_init__(self) -> None:
-        if self.target not in robot_names("tapdance"):
-            raise ParamError(f"[map_structure] target = {self.target!r}: not a tap-dance robot; valid "
-                             f"choices: {', '.join(robot_names('tapdance'))}")
-        try:
-            self.settings()
-        except ValueError as exc:
-            raise ParamError(f"[map_structure] {exc}") from None
+    @model_validator(mode="after")
+    def _settings_hold(self) -> MapStructureParams:
+        self.settings()  # its ValueError (a degree, a count, a tolerance out of range) is the refusal
+        return self
 
     def settings(self) -> StructureMapSettings:
         return StructureMapSettings(**{f.name: getattr(self, f.name) for f in fields(StructureMapSettings)})

@@ -6,10 +6,11 @@ two-link formulation (``pipeline.optimise.orbit``) and report the residuals they
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Any, Mapping
+from dataclasses import field
+from typing import Annotated, Any, Literal, Mapping
 
 import numpy as np
+from pydantic import Field, field_validator, model_validator
 
 from pipeline.contact.schedule import ContactSchedule
 from pipeline.engine.stage import Stage, StageContext
@@ -25,6 +26,7 @@ from pipeline.optimise.thesis_ch5 import Ch5Params
 from pipeline.optimise.thesis_ch6 import Ch6Params
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.optimise.transcription import TranscriptionLimits, TranscriptionWeights
+from pipeline.params import Check, NonNegative, Positive, Refusal, stage_params
 from pipeline.reduce.basis import MotionBasis
 from pipeline.robots.model import load_robot
 from pipeline.robots.multibody import load_multibody
@@ -33,7 +35,7 @@ from pipeline.robots.registry import description_path, family_names, urdf_path
 METHODS = methods.names()
 
 
-@dataclass(frozen=True)
+@stage_params("optimise")
 class OptimiseParams:
     """Parameters of the conversion.
 
@@ -65,28 +67,48 @@ class OptimiseParams:
     """
 
     robot: str = "tapdance_small"
-    method: str = "sqp"
-    samples_per_cycle: int = 0
-    min_normal_force_n: float = 1.0
-    friction_mu: float = 0.8
-    torque_limit_nm: float = 0.0
-    weight_theta1: float = 1.0
-    weight_theta2: float = 0.05
-    weight_effort: float = 0.1
-    weight_torque_rate: float = 10.0
+    method: Literal[METHODS] = "sqp"
+    samples_per_cycle: Annotated[int, Check("0 (the import's N) or an integer ≥ 10",
+                                            lambda n: n == 0 or n >= 10)] = 0
+    min_normal_force_n: NonNegative = 1.0
+    friction_mu: Positive = 0.8
+    torque_limit_nm: NonNegative = 0.0
+    weight_theta1: Positive = 1.0
+    weight_theta2: NonNegative = 0.05
+    weight_effort: Positive = 0.1
+    weight_torque_rate: NonNegative = 10.0
     use_reduced_coordinates: bool = False
-    tracking_weights: tuple = ()
+    tracking_weights: tuple[NonNegative, ...] = ()
     free_period: bool = False
-    period_bounds: tuple = (0.7, 1.3)
-    com_between: tuple = ()
-    com_margin_m: float = 0.0
-    max_iterations: int = 30
-    constraint_tolerance: float = 1e-8
-    step_tolerance: float = 1e-4
-    qp_eps_abs: float = 1e-10
+    period_bounds: Annotated[tuple[float, float], Check("[low, high] with 0 < low ≤ 1 ≤ high",
+                                                        lambda b: 0.0 < b[0] <= 1.0 <= b[1])] = (0.7, 1.3)
+    com_between: Annotated[tuple[str, ...], Check("empty or two contact points (low x, high x)",
+                                                  lambda names: len(names) in (0, 2))] = ()
+    com_margin_m: NonNegative = 0.0
+    max_iterations: Annotated[int, Field(ge=1)] = 30
+    constraint_tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-8
+    step_tolerance: Positive = 1e-4
+    qp_eps_abs: Annotated[float, Field(gt=0, lt=1e-3)] = 1e-10
     thesis_ch4: Ch4Params = field(default_factory=Ch4Params)
     thesis_ch5: Ch5Params = field(default_factory=Ch5Params)
     thesis_ch6: Ch6Params = field(default_factory=Ch6Params)
+
+    @field_validator("robot")
+    @classmethod
+    def _legged_robot(cls, name: str) -> str:
+        legged = family_names("legged")
+        if name not in legged:
+            raise UnknownNameError("robot", name, legged)
+        return name
+
+    @model_validator(mode="after")
+    def _core_only(self) -> OptimiseParams:
+        if self.method != "sqp":
+            if self.com_between:
+                raise Refusal("com_between", 'must be empty unless method = "sqp"', self.com_between)
+            if self.free_period:
+                raise Refusal("free_period", 'must be false unless method = "sqp"', self.free_period)
+        return self
 
     def method_settings(self) -> Any:
         """What ``methods.solve`` takes for this method."""
@@ -99,44 +121,6 @@ class OptimiseParams:
                                step_tolerance=self.step_tolerance,
                                qp=QpSettings(eps_abs=self.qp_eps_abs, mu_eq=1e-8, mu_in=1e-8))
         return getattr(self, self.method.replace("-", "_"))
-
-    def __post_init__(self) -> None:
-        legged = family_names("legged")
-        if self.robot not in legged:
-            raise UnknownNameError("robot", self.robot, legged)
-        object.__setattr__(self, "tracking_weights", tuple(float(w) for w in self.tracking_weights))
-        object.__setattr__(self, "period_bounds", tuple(float(b) for b in self.period_bounds))
-        if len(self.period_bounds) != 2 or not 0.0 < self.period_bounds[0] <= 1.0 <= self.period_bounds[1]:
-            raise ParamError(f"[optimise] period_bounds = {list(self.period_bounds)}: must be [low ≤ 1, high ≥ 1], low > 0")
-        if any(w < 0.0 for w in self.tracking_weights):
-            raise ParamError(f"[optimise] tracking_weights = {list(self.tracking_weights)}: must be ≥ 0")
-        object.__setattr__(self, "com_between", tuple(self.com_between))
-        if self.com_between and (len(self.com_between) != 2 or self.method != "sqp"):
-            raise ParamError(f"[optimise] com_between = {list(self.com_between)}: two contact points "
-                             "(low x, high x), with method = \"sqp\"")
-        if self.com_margin_m < 0.0:
-            raise ParamError(f"[optimise] com_margin_m = {self.com_margin_m}: must be ≥ 0 m")
-        if self.free_period and self.method != "sqp":
-            raise ParamError("[optimise] free_period needs method = \"sqp\"")
-        if self.method not in METHODS:
-            raise UnknownNameError("optimise method", self.method, METHODS)
-        checks = [
-            ("samples_per_cycle", self.samples_per_cycle == 0 or self.samples_per_cycle >= 10, "0 or ≥ 10"),
-            ("min_normal_force_n", self.min_normal_force_n >= 0.0, "≥ 0 N"),
-            ("friction_mu", self.friction_mu > 0.0, "> 0"),
-            ("torque_limit_nm", self.torque_limit_nm >= 0.0, "≥ 0 (0: the robot's)"),
-            ("weight_theta1", self.weight_theta1 > 0.0, "> 0"),
-            ("weight_theta2", self.weight_theta2 >= 0.0, "≥ 0"),
-            ("weight_effort", self.weight_effort > 0.0, "> 0"),
-            ("weight_torque_rate", self.weight_torque_rate >= 0.0, "≥ 0"),
-            ("max_iterations", self.max_iterations >= 1, "≥ 1"),
-            ("constraint_tolerance", 0.0 < self.constraint_tolerance < 1.0, "in (0, 1)"),
-            ("step_tolerance", self.step_tolerance > 0.0, "> 0"),
-            ("qp_eps_abs", 0.0 < self.qp_eps_abs < 1e-3, "in (0, 1e-3)"),
-        ]
-        for key, ok, rule in checks:
-            if not ok:
-                raise ParamError(f"[optimise] {key} = {getattr(self, key)!r}: must be {rule}")
 
 
 def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: MotionBasis | None,

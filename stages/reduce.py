@@ -1,34 +1,30 @@
 """Stage ``reduce``: SVD/PCA of the human motion (thesis 4.2.2, 5.4.6)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Literal, Mapping
 
 import numpy as np
+from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.mocap.motion import HumanMotion
+from pipeline.params import stage_params
 from pipeline.reduce.basis import MotionBasis
 from pipeline.reduce.svd import principal_basis
 
 VARIABLE_SETS = {"angles": ("theta1", "theta2"),
                  "state": ("theta1", "theta2", "theta1_dot", "theta2_dot")}
+VARIABLES = tuple(VARIABLE_SETS)
+"""The names of the variable sets."""
 
 
-@dataclass(frozen=True)
+@stage_params("reduce")
 class ReduceParams:
     """variables: "angles" (θ1, θ2) or "state" (θ1, θ2, θ̇1, θ̇2, each scaled by its RMS);
     energy_threshold: fraction of Σσ² the kept directions must hold, in (0, 1]."""
 
-    variables: str = "angles"
-    energy_threshold: float = 0.99
-
-    def __post_init__(self) -> None:
-        if self.variables not in VARIABLE_SETS:
-            raise ParamError(f"[reduce] variables = {self.variables!r}; valid: {', '.join(VARIABLE_SETS)}")
-        if not 0.0 < self.energy_threshold <= 1.0:
-            raise ParamError(f"[reduce] energy_threshold = {self.energy_threshold}; must be in (0, 1]")
+    variables: Literal[VARIABLES] = "angles"
+    energy_threshold: Annotated[float, Field(gt=0, le=1)] = 0.99
 
 
 def run(params: ReduceParams, inputs: Mapping[str, Any], ctx: StageContext) -> MotionBasis:

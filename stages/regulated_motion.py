@@ -3,20 +3,20 @@
 equilibrium while an external target pattern moves its first coordinate (the cart)."""
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError, StageFailure
+from pipeline.errors import StageFailure
 from pipeline.linear.discretise import zero_order_hold
 from pipeline.linear.lqr import discrete_lqr
 from pipeline.linear.regulated_motion import RegulatedMotion, TargetPattern, regulated_motion
+from pipeline.params import Check, NonNegative, Positive, PositiveFinite, Refusal, stage_params
 
 
-@dataclass(frozen=True)
+@stage_params("regulated_motion")
 class RegulatedMotionParams:
     """``[regulated_motion]``.
 
@@ -31,30 +31,21 @@ class RegulatedMotionParams:
     θ by 0.2 %, so the linear model is what the PyBullet body does.
     """
 
-    period_s: float = 2.0
-    amplitudes: tuple = (0.1,)
-    phases_rad: tuple = ()
-    samples_per_cycle: int = 200
-    lqr_state_weights: tuple = (10.0, 10.0, 1.0, 1.0)
-    lqr_input_weight: float = 0.1
+    period_s: PositiveFinite = 2.0
+    amplitudes: Annotated[tuple[Annotated[float, Field(allow_inf_nan=False)], ...],
+                          Check("a non-empty array of finite numbers, one of them non-zero",
+                                lambda a: any(x != 0 for x in a))] = (0.1,)
+    phases_rad: tuple[float, ...] = ()
+    samples_per_cycle: Annotated[int, Field(ge=8, le=5000)] = 200
+    lqr_state_weights: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = (10.0, 10.0, 1.0, 1.0)
+    lqr_input_weight: Positive = 0.1
 
-    def __post_init__(self) -> None:
-        def bad(key: str, rule: str) -> ParamError:
-            return ParamError(f"[regulated_motion] {key} = {getattr(self, key)!r}: must be {rule}")
-
-        if not (math.isfinite(self.period_s) and self.period_s > 0):
-            raise bad("period_s", "> 0 s")
-        if not self.amplitudes or not all(math.isfinite(a) for a in self.amplitudes) or \
-                not any(a != 0 for a in self.amplitudes):
-            raise bad("amplitudes", "a list of finite numbers with one non-zero")
+    @model_validator(mode="after")
+    def _a_phase_per_harmonic_at_most(self) -> RegulatedMotionParams:
         if len(self.phases_rad) > len(self.amplitudes):
-            raise bad("phases_rad", "no longer than amplitudes")
-        if not 8 <= self.samples_per_cycle <= 5000:
-            raise bad("samples_per_cycle", "in 8..5000")
-        if len(self.lqr_state_weights) != 4 or not all(w >= 0 for w in self.lqr_state_weights):
-            raise bad("lqr_state_weights", "4 numbers ≥ 0")
-        if not self.lqr_input_weight > 0:
-            raise bad("lqr_input_weight", "> 0")
+            raise Refusal("phases_rad", f"must have at most one phase per amplitude ({len(self.amplitudes)})",
+                          self.phases_rad)
+        return self
 
 
 def run(params: RegulatedMotionParams, inputs: Mapping[str, Any], ctx: StageContext) -> RegulatedMotion:

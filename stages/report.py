@@ -6,14 +6,14 @@ A failed criterion does not fail the stage: the report records it.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
+
+from pydantic import Field
 
 from pipeline.engine.stage import FileManifest, Stage, StageContext
-from pipeline.errors import ParamError
+from pipeline.params import Count, Fraction, PositiveFinite, stage_params
 from pipeline.report.criteria import evaluate
 from pipeline.report.figures import all_figures
 from pipeline.robots.model import LEFT, RIGHT, load_robot
@@ -23,7 +23,7 @@ from pipeline.report.recording import RobotGeometry, write_recording
 from pipeline.report.publish import log_verdict, publish
 from pipeline.report.validation_files import key_figures
 
-@dataclass(frozen=True)
+@stage_params("report")
 class ReportParams:
     """Thresholds of the validation criteria (``[report]`` table of an experiment file).
 
@@ -57,63 +57,25 @@ class ReportParams:
     The robot is drawn in ``run.rrd`` with the lengths of the robot the motion was made for.
     """
 
-    eom_residual_max: float = 1e-6
-    torque_limit_nm: float = 1.5
-    torque_slack_nm: float = 1e-9
-    switch_time_tolerance_s: float = 1e-9
-    periodicity_tolerance: float = 1e-6
-    stance_drift_tolerance_m: float = 1e-9
-    swing_clearance_min_m: float = -1e-9
-    joint_limit_tolerance_rad: float = 0.0
-    min_cycles: int = 30
-    min_perturbed_survivors: int = 4
-    orbit_rms_max_fraction: float = 0.15
-    period_tolerance_fraction: float = 0.05
-    max_rate_hz: float = 200.0
-    claim_switch_tolerance_s: float = 1e-3
-    min_survival_fraction: float = 0.95
-    min_push_ns: float = 0.2
+    eom_residual_max: PositiveFinite = 1e-6
+    torque_limit_nm: PositiveFinite = 1.5
+    torque_slack_nm: Annotated[float, Field(ge=0, le=1e-9)] = 1e-9
+    switch_time_tolerance_s: PositiveFinite = 1e-9
+    periodicity_tolerance: PositiveFinite = 1e-6
+    stance_drift_tolerance_m: PositiveFinite = 1e-9
+    swing_clearance_min_m: Annotated[float, Field(allow_inf_nan=False)] = -1e-9
+    joint_limit_tolerance_rad: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    min_cycles: Annotated[int, Field(ge=1)] = 30
+    min_perturbed_survivors: Count = 4
+    orbit_rms_max_fraction: PositiveFinite = 0.15
+    period_tolerance_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.05
+    max_rate_hz: PositiveFinite = 200.0
+    claim_switch_tolerance_s: PositiveFinite = 1e-3
+    min_survival_fraction: PositiveFinite = 0.95
+    min_push_ns: PositiveFinite = 0.2
     robustness_gating: bool = True
-    max_tracking_rms_deg: tuple[float, float] = (3.0, 8.0)
-    min_stance_agreement: float = 0.7
-
-    def __post_init__(self) -> None:
-        def bad(key: str, why: str) -> ParamError:
-            return ParamError(f"[report] {key} = {getattr(self, key)!r}: {why}")
-
-        for key in ("eom_residual_max", "torque_limit_nm", "switch_time_tolerance_s",
-                    "periodicity_tolerance", "stance_drift_tolerance_m", "orbit_rms_max_fraction",
-                    "period_tolerance_fraction", "max_rate_hz", "claim_switch_tolerance_s",
-                    "min_survival_fraction", "min_push_ns"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise bad(key, "must be a positive finite number")
-        for key in ("torque_slack_nm", "joint_limit_tolerance_rad"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise bad(key, "must be a finite number ≥ 0")
-        if self.torque_slack_nm > 1e-9:
-            raise bad("torque_slack_nm", "the slack over the torque limit is at most 1e-9 N·m")
-        v = self.swing_clearance_min_m
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise bad("swing_clearance_min_m", "must be a finite number")
-        if self.period_tolerance_fraction >= 1:
-            raise bad("period_tolerance_fraction", "must be below 1 (a fraction of the period)")
-        for key in ("min_cycles", "min_perturbed_survivors"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise bad(key, "must be an integer ≥ 0")
-        if self.min_cycles < 1:
-            raise bad("min_cycles", "must be at least 1")
-        if not isinstance(self.robustness_gating, bool):
-            raise bad("robustness_gating", "must be true or false")
-        if len(self.max_tracking_rms_deg) != 2 or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
-                for v in self.max_tracking_rms_deg):
-            raise bad("max_tracking_rms_deg", "must be two positive numbers [deg] (θ1, θ2)")
-        a = self.min_stance_agreement
-        if isinstance(a, bool) or not isinstance(a, (int, float)) or not 0.0 <= a <= 1.0:
-            raise bad("min_stance_agreement", "must be a fraction in [0, 1]")
+    max_tracking_rms_deg: tuple[PositiveFinite, PositiveFinite] = (3.0, 8.0)
+    min_stance_agreement: Fraction = 0.7
 
 
 def _geometry(robot_name: str) -> RobotGeometry:

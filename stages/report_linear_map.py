@@ -6,14 +6,12 @@ Writes into ``ctx.report_dir``: ``report.md``, ``figures/*.png``, ``validation.j
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Mapping
 
 from pipeline.engine.stage import FileManifest, Stage, StageContext
-from pipeline.errors import ParamError
+from pipeline.params import Count, PositiveFinite, stage_params
 from pipeline.report.linear_map_criteria import evaluate_linear_map
 from pipeline.report.linear_map_figures import linear_map_figures
 from pipeline.report.linear_map_markdown import linear_map_key_figures, write_linear_map_report
@@ -22,7 +20,7 @@ from pipeline.report.markdown import FIGURES_DIR
 from pipeline.report.publish import log_verdict, publish
 
 
-@dataclass(frozen=True)
+@stage_params("report_linear_map")
 class ReportLinearMapParams:
     """``[report_linear_map]`` thresholds.
 
@@ -38,24 +36,13 @@ class ReportLinearMapParams:
         max_rate_hz: sample rate cap of ``run.rrd`` [Hz].
     """
 
-    map_residual_max: float = 1e-9
-    min_cycles: int = 30
-    period_tolerance_fraction: float = 0.02
-    orbit_rms_max_fraction: float = 0.05
-    converged_distance: float = 0.05
-    min_perturbed_converged: int = 4
-    max_rate_hz: float = 100.0
-
-    def __post_init__(self) -> None:
-        for key in ("map_residual_max", "period_tolerance_fraction", "orbit_rms_max_fraction",
-                    "converged_distance", "max_rate_hz"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ParamError(f"[report_linear_map] {key} = {v!r}: must be a positive finite number")
-        for key in ("min_cycles", "min_perturbed_converged"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ParamError(f"[report_linear_map] {key} = {v!r}: must be an integer ≥ 0")
+    map_residual_max: PositiveFinite = 1e-9
+    min_cycles: Count = 30
+    period_tolerance_fraction: PositiveFinite = 0.02
+    orbit_rms_max_fraction: PositiveFinite = 0.05
+    converged_distance: PositiveFinite = 0.05
+    min_perturbed_converged: Count = 4
+    max_rate_hz: PositiveFinite = 100.0
 
 
 def run(params: ReportLinearMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> FileManifest:

@@ -3,14 +3,12 @@ recording and the Markdown report of a nonlinear-map experiment. Writes ``report
 ``figures/*.png``, ``validation.json``, ``validation.xml`` and ``run.rrd`` into the report directory."""
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Mapping
 
 from pipeline.engine.stage import FileManifest, Stage, StageContext
-from pipeline.errors import ParamError
+from pipeline.params import Count, PositiveFinite, stage_params
 from pipeline.report.markdown import FIGURES_DIR
 from pipeline.report.structure_map_criteria import evaluate_structure_map
 from pipeline.report.structure_map_figures import structure_map_figures
@@ -19,7 +17,7 @@ from pipeline.report.structure_map_recording import write_structure_map_recordin
 from pipeline.report.publish import log_verdict, publish
 
 
-@dataclass(frozen=True)
+@stage_params("report_structure_map")
 class ReportStructureMapParams:
     """``[report_structure_map]`` thresholds.
 
@@ -36,25 +34,14 @@ class ReportStructureMapParams:
         max_rate_hz: sample rate cap of ``run.rrd`` [Hz].
     """
 
-    residual_max: float = 0.01
-    min_residual_reduction: float = 10.0
-    round_trip_max: float = 0.02
-    min_cycles: int = 30
-    orbit_rms_max_fraction: float = 0.15
-    min_perturbed_survivors: int = 3
-    claim_period_tolerance: float = 0.03
-    max_rate_hz: float = 100.0
-
-    def __post_init__(self) -> None:
-        for key in ("residual_max", "min_residual_reduction", "round_trip_max", "orbit_rms_max_fraction",
-                    "claim_period_tolerance", "max_rate_hz"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ParamError(f"[report_structure_map] {key} = {v!r}: must be a positive finite number")
-        for key in ("min_cycles", "min_perturbed_survivors"):
-            v = getattr(self, key)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ParamError(f"[report_structure_map] {key} = {v!r}: must be an integer ≥ 0")
+    residual_max: PositiveFinite = 0.01
+    min_residual_reduction: PositiveFinite = 10.0
+    round_trip_max: PositiveFinite = 0.02
+    min_cycles: Count = 30
+    orbit_rms_max_fraction: PositiveFinite = 0.15
+    min_perturbed_survivors: Count = 3
+    claim_period_tolerance: PositiveFinite = 0.03
+    max_rate_hz: PositiveFinite = 100.0
 
 
 def run(params: ReportStructureMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> FileManifest:

@@ -15,15 +15,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import numpy as np
+from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.field.attractor import AttractorField, FieldOutput
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
+from pipeline.params import Check, Count, PositiveFinite, stage_params
 from pipeline.robots.registry import family_names, urdf_path
 from pipeline.sim.bullet import BulletSettings, simulate_pybullet
 from pipeline.sim.robustness import RobustnessPlan, measure
@@ -35,7 +35,7 @@ CONTROLLERS = (("optimised", "optimised"), ("baseline", "human-unoptimised"))
 """(field of FieldOutput / OptimiseOutput, the name its rollouts carry)."""
 
 
-@dataclass(frozen=True)
+@stage_params("simulate")
 class SimulateParams:
     """Parameters of the ``[simulate]`` table.
 
@@ -64,71 +64,28 @@ class SimulateParams:
         log_rate_hz: largest logging rate [Hz]; samples are every ⌈1 / (rate · step)⌉ physics steps.
     """
 
-    cycles: int = 34
-    perturbations: int = 5
-    perturbation_fraction: float = 0.10
-    seed: int = 0
-    hybrid_starts: int = 100
-    pybullet_starts: int = 20
+    cycles: Annotated[int, Field(ge=2)] = 34
+    perturbations: Annotated[int, Field(ge=0, le=CORNERS)] = 5
+    perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.10
+    seed: Count = 0
+    hybrid_starts: Count = 100
+    pybullet_starts: Count = 20
     corners: bool = True
-    hybrid_substeps: int = 3
-    push_phases: tuple = (0.1, 0.25, 0.4, 0.75)
-    push_max_ns: float = 0.5
-    push_iterations: int = 6
-    push_after_switch: int = 3
-    push_recovery_cycles: int = 10
-    mass_fraction: float = 0.10
-    friction_fraction: float = 0.30
-    map_points: int = 21
-    map_fraction: float = 0.3
-    map_cycles: int = 10
-    substeps: int = 6
-    solver_iterations: int = 100
-    tilt_limit_rad: float = 0.35
-    log_rate_hz: float = 200.0
-
-    TABLE = "simulate"  # the experiment-file table named in errors (not a field)
-
-    def __post_init__(self) -> None:
-        def integer(v: Any) -> bool:
-            return isinstance(v, int) and not isinstance(v, bool)
-
-        checks = [
-            ("cycles", integer(self.cycles) and self.cycles >= 2, "an integer ≥ 2"),
-            ("perturbations", integer(self.perturbations) and 0 <= self.perturbations <= CORNERS,
-             f"an integer in [0, {CORNERS}] (the distinct sign patterns)"),
-            ("perturbation_fraction", 0.0 < self.perturbation_fraction <= 1.0, "in (0, 1]"),
-            ("seed", integer(self.seed) and self.seed >= 0, "an integer ≥ 0"),
-            ("hybrid_starts", integer(self.hybrid_starts) and self.hybrid_starts >= 0, "an integer ≥ 0"),
-            ("pybullet_starts", integer(self.pybullet_starts) and self.pybullet_starts >= 0,
-             "an integer ≥ 0"),
-            ("corners", isinstance(self.corners, bool), "true or false"),
-            ("hybrid_substeps", integer(self.hybrid_substeps) and self.hybrid_substeps >= 1,
-             "an integer ≥ 1"),
-            ("push_phases", all(isinstance(v, (int, float)) and 0.0 <= v < 1.0 for v in self.push_phases),
-             "a list of cycle fractions in [0, 1)"),
-            ("push_max_ns", self.push_max_ns > 0.0 and math.isfinite(self.push_max_ns), "> 0 N·s"),
-            ("push_iterations", integer(self.push_iterations) and self.push_iterations >= 0,
-             "an integer ≥ 0"),
-            ("push_after_switch", integer(self.push_after_switch) and self.push_after_switch >= 1,
-             "an integer ≥ 1"),
-            ("push_recovery_cycles", integer(self.push_recovery_cycles) and self.push_recovery_cycles >= 1,
-             "an integer ≥ 1"),
-            ("mass_fraction", 0.0 <= self.mass_fraction < 1.0, "in [0, 1)"),
-            ("friction_fraction", 0.0 <= self.friction_fraction < 1.0, "in [0, 1)"),
-            ("map_points", integer(self.map_points) and (self.map_points == 0 or self.map_points >= 2),
-             "0 or an integer ≥ 2"),
-            ("map_fraction", 0.0 < self.map_fraction <= 2.0, "in (0, 2]"),
-            ("map_cycles", integer(self.map_cycles) and self.map_cycles >= 2, "an integer ≥ 2"),
-            ("substeps", integer(self.substeps) and self.substeps >= 1, "an integer ≥ 1"),
-            ("solver_iterations", integer(self.solver_iterations) and self.solver_iterations >= 1,
-             "an integer ≥ 1"),
-            ("tilt_limit_rad", 0.0 < self.tilt_limit_rad < math.pi / 2, "in (0, π/2) rad"),
-            ("log_rate_hz", self.log_rate_hz > 0.0 and math.isfinite(self.log_rate_hz), "> 0 Hz"),
-        ]
-        for key, ok, rule in checks:
-            if not ok:
-                raise ParamError(f"[{self.TABLE}] {key} = {getattr(self, key)!r}: must be {rule}")
+    hybrid_substeps: Annotated[int, Field(ge=1)] = 3
+    push_phases: tuple[Annotated[float, Field(ge=0, lt=1)], ...] = (0.1, 0.25, 0.4, 0.75)
+    push_max_ns: PositiveFinite = 0.5
+    push_iterations: Count = 6
+    push_after_switch: Annotated[int, Field(ge=1)] = 3
+    push_recovery_cycles: Annotated[int, Field(ge=1)] = 10
+    mass_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.10
+    friction_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.30
+    map_points: Annotated[int, Check("0 or an integer ≥ 2", lambda n: n == 0 or n >= 2)] = 21
+    map_fraction: Annotated[float, Field(gt=0, le=2)] = 0.3
+    map_cycles: Annotated[int, Field(ge=2)] = 10
+    substeps: Annotated[int, Field(ge=1)] = 6
+    solver_iterations: Annotated[int, Field(ge=1)] = 100
+    tilt_limit_rad: Annotated[float, Field(gt=0, lt=math.pi / 2)] = 0.35
+    log_rate_hz: PositiveFinite = 200.0
 
 
 def bullet_settings(params: SimulateParams, trajectory: RobotTrajectory,

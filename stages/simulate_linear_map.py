@@ -4,22 +4,22 @@ the source's field unchanged; plus the exact check of the map on the linear mode
 (``pipeline.linear.map_runs``)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import numpy as np
+from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.errors import ParamError
 from pipeline.linear.map_runs import (LinearMapSimulation, MappedRun, figures_of, mapped_controller,
                                       model_check)
+from pipeline.params import Fraction, stage_params
 from pipeline.robots.registry import urdf_path
 from pipeline.robots.smooth_system import smooth_names
 from pipeline.sim.smooth_bullet import SmoothBulletSettings, simulate_smooth_pybullet
 from pipeline.sim.starts import initial_states
 
 
-@dataclass(frozen=True)
+@stage_params("simulate_linear_map")
 class SimulateLinearMapParams:
     """``[simulate_linear_map]``.
 
@@ -32,19 +32,11 @@ class SimulateLinearMapParams:
         model_check_cycles: periods of the exact linear-model check.
     """
 
-    cycles: int = 40
-    perturbations: int = 4
-    fraction: float = 0.10
-    substeps: int = 10
-    model_check_cycles: int = 10
-
-    def __post_init__(self) -> None:
-        rules = [("cycles", self.cycles >= 2, "≥ 2"), ("perturbations", 0 <= self.perturbations <= 16, "in 0..16"),
-                 ("fraction", 0.0 <= self.fraction <= 1.0, "in [0, 1]"), ("substeps", self.substeps >= 1, "≥ 1"),
-                 ("model_check_cycles", self.model_check_cycles >= 1, "≥ 1")]
-        for key, ok, rule in rules:
-            if not ok:
-                raise ParamError(f"[simulate_linear_map] {key} = {getattr(self, key)!r}: must be {rule}")
+    cycles: Annotated[int, Field(ge=2)] = 40
+    perturbations: Annotated[int, Field(ge=0, le=16)] = 4
+    fraction: Fraction = 0.10
+    substeps: Annotated[int, Field(ge=1)] = 10
+    model_check_cycles: Annotated[int, Field(ge=1)] = 10
 
 
 def run(params: SimulateLinearMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> LinearMapSimulation:

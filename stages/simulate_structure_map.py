@@ -12,28 +12,27 @@ start, each state the target's controller sees — by the map of that state's st
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import numpy as np
+from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.mapping.structure_runs import StructureMapSimulation, mapped_field
+from pipeline.params import stage_params
 from pipeline.robots.registry import robot_names, urdf_path
 from pipeline.sim.bullet import simulate_pybullet
-from pipeline.sim.starts import initial_states
+from pipeline.sim.starts import CORNERS, initial_states
 from stages.simulate import SimulateParams, bullet_settings
 
 
-@dataclass(frozen=True)
+@stage_params("simulate_structure_map")
 class SimulateStructureMapParams(SimulateParams):
     """``[simulate_structure_map]``: the ``[simulate]`` scenario (``stages.simulate.SimulateParams``:
     cycles, perturbations — here mapped through T for the target —, perturbation_fraction, seed,
     substeps, solver_iterations, tilt_limit_rad, log_rate_hz), with 3 perturbed starts by default."""
 
-    perturbations: int = 3
-
-    TABLE = "simulate_structure_map"
+    perturbations: Annotated[int, Field(ge=0, le=CORNERS)] = 3
 
 
 def run(params: SimulateStructureMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> StructureMapSimulation:

@@ -184,7 +184,7 @@ def test_a_bad_parameter_names_the_file_the_table_and_the_key(env, clips, cached
     exp = experiment_file(clips, "bad-samples", "[import]\nsamples_per_cycle = -3\n")
     proc = pipeline(env, "run", str(exp))
     assert proc.returncode == 2
-    assert f"{exp}: table [import]: [import] samples_per_cycle = -3: must be an integer ≥ 20" in proc.stderr, proc.stderr
+    assert f"{exp}: table [import]: key 'samples_per_cycle' must be an integer ≥ 20, got -3 (int)" in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr + proc.stdout
     assert cache_snapshot(env) == cached_good_import
 

@@ -99,7 +99,7 @@ def test_under_the_mapped_controller_the_target_model_is_the_image_of_the_source
 def test_every_smooth_body_is_controllable_and_tap_dance_bodies_are_refused():
     for name in ("cartpole_small", "cartpole_large", "two_mass_spring"):
         assert is_controllable(linear_body(name))
-    with pytest.raises(ParamError, match=r"\[linear_models\] target = 'tapdance_large': not a smooth body; "
+    with pytest.raises(ParamError, match=r"\[linear_models\] target = 'tapdance_large': must be a smooth body; "
                                          r"valid choices: cartpole_large, cartpole_small, two_mass_spring"):
         LinearModelsParams(target="tapdance_large")
 

@@ -45,8 +45,8 @@ class Stage:
     Attributes:
         name: the stage's name, also its table in experiment files (``[optimise]``).
         version: bump when the stage's code changes what it computes (part of the cache key).
-        params: a frozen dataclass type; every field has a default; ``__post_init__`` raises
-            ``ParamError`` on a bad value.
+        params: a frozen dataclass type; every field has a default; a bad value raises
+            ``ParamError`` (the project's stages declare theirs with ``pipeline.params.stage_params``).
         inputs: names of upstream stages whose outputs are passed to ``run`` by name.
         output: the output dataclass type (fields: ndarray, int, float, bool, str, None,
             JSON-able dict/list/tuple, nested dataclasses, tuples of dataclasses).

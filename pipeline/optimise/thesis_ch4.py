@@ -49,17 +49,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Annotated, Callable, Literal
 
 import numpy as np
 import pinocchio as pin
+from pydantic import Field
 
-from pipeline.errors import ParamError
 from pipeline.mocap.motion import HumanMotion
 from pipeline.optimise import orbit
 from pipeline.optimise.orbit import OrbitProblem
 from pipeline.optimise.state_map import StateMap, state_map
 from pipeline.optimise.trajectory import RobotTrajectory
+from pipeline.params import Count, NonNegative, Positive, stage_params
 from pipeline.robots.inverse_dynamics import least_squares_inverse_dynamics
 from pipeline.robots.model import LEFT, RIGHT, RobotModel
 
@@ -67,18 +68,18 @@ METHOD = "thesis-ch4"
 INITIAL_INPUTS = ("robot_inverse_dynamics", "human")
 
 
-@dataclass(frozen=True)
+@stage_params("optimise.thesis_ch4.weights")
 class Ch4Weights:
     """Weights of the four terms of (4.25); the thesis' cost is all ones. Each multiplies a sum of
     squares in its own units: w1 on (rad/s)², w2 on (rad/s)² and (rad/s²)², w3 on rad², w4 on J²."""
 
-    velocity: float = 1.0
-    acceleration: float = 1.0
-    key_pose: float = 1.0
-    energy: float = 1.0
+    velocity: NonNegative = 1.0
+    acceleration: NonNegative = 1.0
+    key_pose: NonNegative = 1.0
+    energy: NonNegative = 1.0
 
 
-@dataclass(frozen=True)
+@stage_params("optimise.thesis_ch4")
 class Ch4Params:
     """Parameters of the thesis-ch4 conversion.
 
@@ -96,36 +97,15 @@ class Ch4Params:
         gradient_tolerance: stop (and report converged) once |∇J| ≤ this × |∇J| at the start.
     """
 
-    order: int = 5
-    reduced_dimension: int = 2
-    representative_points: int = 20
-    step: float = 2e-7
-    iterations: int = 8000
-    reference_energy_j: float = 0.1
+    order: Annotated[int, Field(ge=1)] = 5
+    reduced_dimension: Annotated[int, Field(ge=1, le=4)] = 2
+    representative_points: Annotated[int, Field(ge=2)] = 20
+    step: Positive = 2e-7
+    iterations: Count = 8000
+    reference_energy_j: NonNegative = 0.1
     weights: Ch4Weights = field(default_factory=Ch4Weights)
-    initial_inputs: str = "robot_inverse_dynamics"
-    gradient_tolerance: float = 1e-6
-
-    def __post_init__(self) -> None:
-        w = self.weights
-        checks = [
-            ("order", isinstance(self.order, int) and self.order >= 1, "an integer ≥ 1"),
-            ("reduced_dimension", isinstance(self.reduced_dimension, int) and 1 <= self.reduced_dimension <= 4,
-             "an integer in 1..4"),
-            ("representative_points", isinstance(self.representative_points, int)
-             and self.representative_points >= 2, "an integer ≥ 2"),
-            ("step", self.step > 0.0, "> 0"),
-            ("iterations", isinstance(self.iterations, int) and self.iterations >= 0, "an integer ≥ 0"),
-            ("reference_energy_j", self.reference_energy_j >= 0.0, "≥ 0 J"),
-            ("weights", min(w.velocity, w.acceleration, w.key_pose, w.energy) >= 0.0, "all ≥ 0"),
-            ("gradient_tolerance", self.gradient_tolerance >= 0.0, "≥ 0"),
-        ]
-        for key, ok, rule in checks:
-            if not ok:
-                raise ParamError(f"[optimise] thesis-ch4 {key} = {getattr(self, key)!r}: must be {rule}")
-        if self.initial_inputs not in INITIAL_INPUTS:
-            raise ParamError(f"[optimise] thesis-ch4 initial_inputs = {self.initial_inputs!r}: valid "
-                             f"choices: {', '.join(INITIAL_INPUTS)}")
+    initial_inputs: Literal[INITIAL_INPUTS] = "robot_inverse_dynamics"
+    gradient_tolerance: NonNegative = 1e-6
 
 
 @dataclass(frozen=True)

@@ -43,16 +43,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Annotated, Callable, Literal
 
 import numpy as np
+from pydantic import Field
 
-from pipeline.errors import InputError, ParamError, UnknownNameError
+from pipeline.errors import InputError, UnknownNameError
 from pipeline.mocap.motion import HumanMotion
 from pipeline.optimise.orbit import OrbitProblem, trajectory_from_motion
 from pipeline.optimise.periodic_filters import (PeriodicFilters, periodic_filters,
                                                 periodic_interpolation)
 from pipeline.optimise.trajectory import RobotTrajectory
+from pipeline.params import Count, NonNegative, Positive, stage_params
 from pipeline.robots import stance
 from pipeline.robots.inverse_dynamics import least_squares_inverse_dynamics
 from pipeline.robots.model import RobotModel
@@ -60,7 +62,7 @@ from pipeline.robots.model import RobotModel
 METHOD = "thesis-ch5"
 
 
-@dataclass(frozen=True)
+@stage_params("optimise.thesis_ch5")
 class Ch5Params:
     """Parameters of the chapter-5 conversion (F_min and τ_max come from the ``OrbitProblem``'s limits).
 
@@ -87,32 +89,16 @@ class Ch5Params:
             with every λ_n ≥ F_min [rad/s²] (0.01 ≈ 0.1 % of the walk's peak θ̈1).
     """
 
-    cutoff_rad_s: float = 200.0
-    weight_theta1: float = 1.0
-    weight_theta2: float = 1.0
-    tracking_weight: float = 0.0
-    step_scale: float = 0.9
-    iterations: int = 1000
-    force_step_gain: float = 1.0
-    torque_gain: float = 1.0
-    acceleration_tolerance_rad_s2: float = 0.01
-    step_metric: str = "spectral"
-
-    def __post_init__(self) -> None:
-        checks = [("cutoff_rad_s", self.cutoff_rad_s > 0.0, "> 0"),
-                  ("weight_theta1", self.weight_theta1 > 0.0, "> 0"),
-                  ("weight_theta2", self.weight_theta2 > 0.0, "> 0"),
-                  ("tracking_weight", self.tracking_weight >= 0.0, "≥ 0"),
-                  ("step_scale", 0.0 < self.step_scale <= 2.0, "in (0, 2]"),
-                  ("iterations", self.iterations >= 0, "≥ 0"),
-                  ("force_step_gain", self.force_step_gain >= 0.0, "≥ 0"),
-                  ("torque_gain", 0.0 < self.torque_gain <= 1.0, "in (0, 1]"),
-                  ("acceleration_tolerance_rad_s2", self.acceleration_tolerance_rad_s2 > 0.0, "> 0"),
-                  ("step_metric", self.step_metric in ("spectral", "euclidean"),
-                   "'spectral' or 'euclidean'")]
-        bad = [f"{name} must be {rule} (got {getattr(self, name)!r})" for name, ok, rule in checks if not ok]
-        if bad:
-            raise ParamError("Ch5Params: " + "; ".join(bad))
+    cutoff_rad_s: Positive = 200.0
+    weight_theta1: Positive = 1.0
+    weight_theta2: Positive = 1.0
+    tracking_weight: NonNegative = 0.0
+    step_scale: Annotated[float, Field(gt=0, le=2)] = 0.9
+    iterations: Count = 1000
+    force_step_gain: NonNegative = 1.0
+    torque_gain: Annotated[float, Field(gt=0, le=1)] = 1.0
+    acceleration_tolerance_rad_s2: Positive = 0.01
+    step_metric: Literal["spectral", "euclidean"] = "spectral"
 
 
 @dataclass(frozen=True)

@@ -63,15 +63,17 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Callable
+from typing import Annotated, Callable, Literal
 
 import numpy as np
+from pydantic import Field
 
 from pipeline.errors import ParamError
 from pipeline.mocap.motion import HumanMotion
 from pipeline.optimise.integration_matrices import SCHEMES, IntegrationMatrices, integration_matrices
 from pipeline.optimise.orbit import OrbitProblem, trajectory_from_motion
 from pipeline.optimise.trajectory import RobotTrajectory
+from pipeline.params import Count, NonNegative, Positive, stage_params
 from pipeline.robots import stance
 from pipeline.robots.inverse_dynamics import least_squares_inverse_dynamics
 from pipeline.robots.model import RobotModel
@@ -79,7 +81,7 @@ from pipeline.robots.model import RobotModel
 METHOD = "thesis-ch6"
 
 
-@dataclass(frozen=True)
+@stage_params("optimise.thesis_ch6")
 class Ch6Params:
     """Settings of the ch. 6 gradient method.
 
@@ -107,34 +109,17 @@ class Ch6Params:
         cost_tolerance: stop (converged) when one step lowers J by less than this fraction.
     """
 
-    weight_eom: tuple[float, float] = (1.0, 1.0)
-    weight_tracking: tuple[float, float] = (1e3, 1e2)
-    iterations: int = 250
-    step_fraction: float = 0.8
-    max_backtracks: int = 4
-    correction_gain: float = 1.0
-    torque_gain: float = 1.0
+    weight_eom: tuple[Positive, Positive] = (1.0, 1.0)
+    weight_tracking: tuple[NonNegative, NonNegative] = (1e3, 1e2)
+    iterations: Count = 250
+    step_fraction: Annotated[float, Field(gt=0, le=1)] = 0.8
+    max_backtracks: Count = 4
+    correction_gain: Annotated[float, Field(gt=0, le=1)] = 1.0
+    torque_gain: Annotated[float, Field(gt=0, le=1)] = 1.0
     min_normal_force_n: float | None = None
     stance_sign: bool = False
-    scheme: str = "linear"
-    cost_tolerance: float = 1e-10
-
-    def __post_init__(self) -> None:
-        checks = [
-            ("weight_eom", len(self.weight_eom) == 2 and min(self.weight_eom) > 0.0, "two weights > 0"),
-            ("weight_tracking", len(self.weight_tracking) == 2 and min(self.weight_tracking) >= 0.0,
-             "two weights ≥ 0"),
-            ("iterations", self.iterations >= 0, "≥ 0"),
-            ("step_fraction", 0.0 < self.step_fraction <= 1.0, "in (0, 1]"),
-            ("max_backtracks", self.max_backtracks >= 0, "≥ 0"),
-            ("correction_gain", 0.0 < self.correction_gain <= 1.0, "in (0, 1]"),
-            ("torque_gain", 0.0 < self.torque_gain <= 1.0, "in (0, 1]"),
-            ("scheme", self.scheme in SCHEMES, f"one of {', '.join(SCHEMES)}"),
-            ("cost_tolerance", self.cost_tolerance >= 0.0, "≥ 0"),
-        ]
-        for key, ok, rule in checks:
-            if not ok:
-                raise ParamError(f"Ch6Params.{key} = {getattr(self, key)!r}: must be {rule}")
+    scheme: Literal[SCHEMES] = "linear"
+    cost_tolerance: NonNegative = 1e-10
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,32 @@
+"""``pipeline run EXP --until A --force B`` with B after A would not rerun B: the command refuses it,
+saying why and what to do instead, before any stage runs or anything is written."""
+from __future__ import annotations
+
+from typer.testing import CliRunner
+
+from pipeline import cli
+
+EXPERIMENT = "tapdance-small-quick"
+
+
+def test_forcing_a_stage_after_until_is_refused_before_anything_runs(tmp_path, monkeypatch):
+    monkeypatch.setenv("PIPELINE_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PIPELINE_REPORTS_DIR", str(tmp_path / "reports"))
+    monkeypatch.setenv("COLUMNS", "1000")
+    result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "simulate"])
+    assert result.exit_code == 2, result.output
+    assert ("--force simulate has no effect with --until reduce: simulate runs after reduce; drop --force "
+            "simulate or run --until simulate") in result.output
+    assert "▶" not in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "reports").exists()
+    assert not any(p.is_file() for p in (tmp_path / "cache").rglob("*"))
+
+
+def test_a_misspelt_forced_stage_lists_the_stages(tmp_path, monkeypatch):
+    monkeypatch.setenv("PIPELINE_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PIPELINE_REPORTS_DIR", str(tmp_path / "reports"))
+    monkeypatch.setenv("COLUMNS", "1000")
+    result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "simulat"])
+    assert result.exit_code == 2, result.output
+    assert ("unknown stage 'simulat'; valid choices: contact_schedule, fit_field, import, optimise, reduce, "
+            "report, simulate") in result.output
