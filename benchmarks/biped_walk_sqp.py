@@ -12,6 +12,7 @@ the worst rows at the end, max |τ| [N·m] and min normal force [N].
     .venv/bin/python benchmarks/biped_walk_sqp.py [--samples 12] [--iterations 30]
         [--torque-limit-nm 0 (the robot's)] [--free-period] [--tracking-scale 1.0]
         [--flat-stick heel|toe (the experiment's)] [--min-mode-s (the experiment's, human clock)]
+        [--acceleration-weight (the experiment's weight_acceleration)]
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ import numpy as np
 
 from pipeline.experiment import load_experiment
 from pipeline.optimise import hybrid_orbit
-from pipeline.optimise.sqp import SqpSettings, solve_sqp
+from pipeline.optimise.sqp import solve_sqp
 from pipeline.optimise.transcription import (Layout, TranscriptionLimits, TranscriptionWeights,
                                              build_transcription)
 from pipeline.robots.multibody import load_multibody
@@ -47,6 +48,7 @@ def main() -> None:
     parser.add_argument("--tracking-scale", type=float, default=1.0)
     parser.add_argument("--flat-stick", choices=("heel", "toe"), default=None)
     parser.add_argument("--min-mode-s", type=float, default=None)
+    parser.add_argument("--acceleration-weight", type=float, default=None)
     args = parser.parse_args()
     experiment = load_experiment("biped-walk", PIPELINES["biped"])
     cycle = import_markers.run(experiment.params["import_markers"], {}, _Context())
@@ -63,7 +65,9 @@ def main() -> None:
         torque_limit_nm=(np.full(robot.nu, args.torque_limit_nm) if args.torque_limit_nm
                          else robot.torque_limit), period_bounds=p.period_bounds)
     weights = TranscriptionWeights(tracking=tuple(args.tracking_scale * w for w in p.tracking_weights),
-                                   effort=p.weight_effort, torque_rate=p.weight_torque_rate)
+                                   effort=p.weight_effort, torque_rate=p.weight_torque_rate,
+                                   acceleration=(p.weight_acceleration if args.acceleration_weight is None
+                                                 else args.acceleration_weight))
     reference = hybrid_orbit.MotionReference(evaluate=cycle.evaluate, period_s=cycle.period_s,
                                              switch_times_s=schedule.switch_times_s)
     problem, ref_d, ref_dd = hybrid_orbit.build_problem(robot, schedule, reference, weights, limits,
@@ -84,7 +88,8 @@ def main() -> None:
               f"γ {it.elastic_penalty:.0e}  ‖s‖₁ {it.elastic_slack:.3e}  {time.perf_counter() - start:6.1f} s",
               flush=True)
 
-    result = solve_sqp(nlp, SqpSettings(max_iterations=args.iterations), report)
+    # the optimise stage's own SQP settings (ProxQP's μ among them), at this run's iteration cap
+    result = solve_sqp(nlp, replace(p.method_settings(), max_iterations=args.iterations), report)
     print(result.message)
     for name, value in nlp.worst_constraints(result.x, 8):
         print(f"  {name}: {value:.3e}")

@@ -53,6 +53,11 @@ class OptimiseParams:
             Hessian ill-conditioned and the SQP slow (measured at N = 200: 0.1 → 7 iterations, 0.01 → 23).
         weight_torque_rate: weight on ((τ_{k+1} − τ_k)/τ_max)². Default 10: a smooth input is what the
             polynomial field can reproduce (at 0 the optimal torque changes sign many times a cycle).
+        weight_acceleration: weight on (a/10)² over every coordinate's acceleration (sqp only;
+            a = [m/s², rad/s²]). Default 0. Coordinates the cost tracks nowhere else (the biped's
+            ankles: their feet weigh 0.1 kg) otherwise cost nothing to accelerate, and the QP's
+            steps in them are unbounded but for the proximal term (measured on the biped walk at
+            N = 12: steps of 600 rad/s² in an ankle, line search cut to α = 0.001).
         use_reduced_coordinates: keep the angles in the ``reduce`` stage's subspace (needs
             ``[reduce] variables = "angles"``).
         tracking_weights: one weight per motion coordinate of the robot (its description's
@@ -77,6 +82,7 @@ class OptimiseParams:
     weight_theta2: NonNegative = 0.05
     weight_effort: Positive = 0.1
     weight_torque_rate: NonNegative = 10.0
+    weight_acceleration: NonNegative = 0.0
     use_reduced_coordinates: bool = False
     tracking_weights: tuple[NonNegative, ...] = ()
     free_period: bool = False
@@ -115,11 +121,15 @@ class OptimiseParams:
         if self.method == "sqp":
             # ProxQP's μ held at 1e-8 on the core's QPs (tap dancer, N = 200): at the two-link
             # formulation's 1e-5 ProxQP crawled (26 000 iterations, no convergence); at 1e-9 a QP
-            # took 0.1–5 s; at 1e-8, 2–7 iterations and about 70 ms
+            # took 0.1–5 s; at 1e-8, 2–7 iterations and about 70 ms. Its primal-infeasibility
+            # test at 1e-8, not its default 1e-4: on the biped walk (N = 12) the default declared
+            # feasible QPs infeasible after 20–40 iterations (HiGHS finds them feasible, ProxQP
+            # solves them at 1e-8 in 250–300 iterations), and every such QP became an elastic step
             return SqpSettings(max_iterations=self.max_iterations,
                                constraint_tolerance=self.constraint_tolerance,
                                step_tolerance=self.step_tolerance,
-                               qp=QpSettings(eps_abs=self.qp_eps_abs, mu_eq=1e-8, mu_in=1e-8))
+                               qp=QpSettings(eps_abs=self.qp_eps_abs, mu_eq=1e-8, mu_in=1e-8,
+                                             eps_primal_inf=1e-8))
         return getattr(self, self.method.replace("-", "_"))
 
 
@@ -162,7 +172,8 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
     problem, ref_d, ref_dd = hybrid_orbit.build_problem(
         robot, schedule, reference,
         TranscriptionWeights(tracking=tuple(weights), effort=params.weight_effort,
-                             torque_rate=params.weight_torque_rate),
+                             torque_rate=params.weight_torque_rate,
+                             acceleration=params.weight_acceleration),
         limits, samples=params.samples_per_cycle or int(human.t_s.shape[0]),
         free_period=params.free_period, subspace=subspace,
         com_between=params.com_between or None, com_margin_m=params.com_margin_m)

@@ -29,16 +29,24 @@ Constraints (all hard):
   leave free (without those rows they are free directions of every QP; fixing them instead by
   dropping γ from the first interval made the QPs ill-conditioned: singular values of O(Δt²));
 - at each switch: positions continuous (the last switch closes the cycle: q(T) = q(0) + d e_x,
-  the cycle ends d further along world x),
-  an inelastic impact M(q)(v⁺ − v⁻) = Σ_h J_h(q)ᵀ Λ_h over the holds after it, with J v⁺ = 0
-  (the new phase's velocity holds), normal impulses ≥ 0 and in the cone, points that leave the
-  floor lifting (ż⁺ ≥ 0);
+  the cycle ends d further along world x); at a touchdown (the mode after it holds something the
+  mode before did not) an inelastic impact M(q)(v⁺ − v⁻) = Σ_h J_h(q)ᵀ Λ_h over the holds after
+  it, with J v⁺ = 0 (the new phase's velocity holds), normal impulses ≥ 0 and in the cone, points
+  that leave the floor lifting (ż⁺ ≥ 0); at a lift-off (a switch that only releases holds) no
+  impact: v⁺ = v⁻ and Λ = 0;
+- a hold the previous mode also had (a foot that stays down across a switch, a closed loop) is
+  not repeated at the phase's first knot at position level, nor at velocity level after a
+  lift-off: continuity implies it there, and the repeated rows made every QP's equality rows
+  rank-deficient with right-hand sides that disagree off the solution (measured on the biped
+  walk at N = 12: the first QP's linearised rows inconsistent by 9.8e-4 in ℓ1, HiGHS; after the
+  change consistent);
 - inactive contact points above the floor (z ≥ 0); a sliding point sliding its way;
 - optionally the centre of mass's x between two contact points by a margin (against tipping);
 - force limits (normal ≥ f_min, friction cone), |u| ≤ the motors' limits, joint limits.
 
 Cost (dimensionless): (1/K) Σ_k [Σ_j w_j ((q_kj − r_kj)/A_j)² + w_u Σ (u_k/u_max)²
-+ w_du Σ ((u_{k+1} − u_k)/u_max)²] over the motion joints j with reference r and amplitude A.
++ w_du Σ ((u_{k+1} − u_k)/u_max)² + w_a Σ (a_k/A_REF)²] over the motion joints j with reference r
+and amplitude A.
 
 The constraint Jacobians are exact (Pinocchio RNEA derivatives, frame Jacobians and their
 derivatives from ``point_kinematics``); their sparsity pattern is built once and each evaluation
@@ -62,16 +70,20 @@ from pipeline.optimise.nlp import NonlinearProgram
 from pipeline.robots.multibody import Multibody
 
 INF = np.inf
+# the acceleration's reference magnitude [m/s², rad/s²] (its cost weight's unit, its step scale)
+A_REF = 10.0
 
 
 @dataclass(frozen=True)
 class TranscriptionWeights:
     """Cost weights: ``tracking`` (one per motion joint, per squared amplitude), ``effort`` on
-    (u/u_max)², ``torque_rate`` on ((u_{k+1} − u_k)/u_max)² inside a phase."""
+    (u/u_max)², ``torque_rate`` on ((u_{k+1} − u_k)/u_max)² inside a phase, ``acceleration`` on
+    (a/A_REF)² over every coordinate (A_REF = 10 m/s², rad/s²)."""
 
     tracking: tuple[float, ...]
     effort: float = 0.1
     torque_rate: float = 0.0
+    acceleration: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -115,6 +127,11 @@ class HybridProblem:
     com_margin_m: float = 0.0
 
 
+def _hold_keys(terms: ModeTerms) -> set[tuple[int, int, int, str]]:
+    """What a mode holds: (point a, point b, axis, rule) of each of its holds."""
+    return {(h.a, h.b, h.axis, h.rule) for h in terms.holds}
+
+
 class Layout:
     """Where every variable lives in x (offsets computed once)."""
 
@@ -138,6 +155,10 @@ class Layout:
             off += nq + 2 * nv + nu + t.n_lambda
             self.gam.append(off if self.has_gamma[k] else -1)
             off += len(t.holds) if self.has_gamma[k] else 0
+        # a switch is a touchdown when the mode after it holds something the mode before did not;
+        # any other switch only releases holds (a lift-off): no impact, the velocity carries on
+        self.touchdown = np.array([bool(_hold_keys(problem.terms[(s + 1) % self.P])
+                                        - _hold_keys(problem.terms[s])) for s in range(self.P)])
         self.Lam = []
         for s in range(self.P):
             self.Lam.append(off)
@@ -330,6 +351,7 @@ class HybridConstraints:
             if nl:
                 eq.add(r, span(L.lam[ks], nl), dlam)
             # holds at position level (stick: p_k = p_{k−1} from the second knot on)
+            previous = _hold_keys(P.terms[(p - 1) % L.P])
             for h in T.holds:
                 ph, Jh, _ = hold(h)
                 tag = f"{h.contact}.{'xyz'[h.axis]}"
@@ -340,17 +362,23 @@ class HybridConstraints:
                     eq.add(r, span(L.q[kk], nq), Jh[kk][:, None, :])
                     eq.add(r, span(L.q[kk - 1], nq), -Jh[kk - 1][:, None, :])
                 else:
-                    r = rows.eq(n, 1, lambda i, j: f"hold[k={ks[i]},{tag},{h.rule}]")
-                    rows.c.append(ph[ks][:, None])
-                    eq.add(r, span(L.q[ks], nq), Jh[ks][:, None, :])
-            # ... and at velocity level
+                    # a floor or loop hold the previous mode also had is implied at this phase's
+                    # first knot by the positions' continuity across the switch: its row there
+                    # would repeat the previous phase's last one (module docstring)
+                    kk = ks[1:] if (h.a, h.b, h.axis, h.rule) in previous else ks
+                    r = rows.eq(kk.shape[0], 1, lambda i, j: f"hold[k={kk[i]},{tag},{h.rule}]")
+                    rows.c.append(ph[kk][:, None])
+                    eq.add(r, span(L.q[kk], nq), Jh[kk][:, None, :])
+            # ... and at velocity level (after a lift-off the velocity carries on across the
+            # switch, so the first knot's rows would repeat the previous phase's last ones)
+            kv = ks if L.touchdown[(p - 1) % L.P] else ks[1:]
             for h in T.holds:
                 _, Jh, dJh = hold(h)
                 tag = f"{h.contact}.{'xyz'[h.axis]}"
-                r = rows.eq(n, 1, lambda i, j: f"hold_velocity[k={ks[i]},{tag}]")
-                rows.c.append(np.einsum("ki,ki->k", Jh[ks], V[ks])[:, None])
-                eq.add(r, span(L.q[ks], nq), np.einsum("ki,kij->kj", V[ks], dJh[ks])[:, None, :])
-                eq.add(r, span(L.v[ks], nv), Jh[ks][:, None, :])
+                r = rows.eq(kv.shape[0], 1, lambda i, j: f"hold_velocity[k={kv[i]},{tag}]")
+                rows.c.append(np.einsum("ki,ki->k", Jh[kv], V[kv])[:, None])
+                eq.add(r, span(L.q[kv], nq), np.einsum("ki,kij->kj", V[kv], dJh[kv])[:, None, :])
+                eq.add(r, span(L.v[kv], nv), Jh[kv][:, None, :])
             # ... and at acceleration level at the phase's first knot
             k0 = int(ks[0])
             acc: dict = {}
@@ -401,11 +429,13 @@ class HybridConstraints:
             eq.add(r, span(L.v[kk], 2 * nv), np.broadcast_to(np.hstack([I_q, -0.5 * dt * I_q]), (m, nv, 2 * nv)))
             if L.T >= 0:
                 eq.add(r, span(np.full(m, L.T + p), 1), (-0.5 * (A[kk - 1] + A[kk]) * ddt)[:, :, None])
-            # the impact at the phase's end
+            # the impact at the phase's end (after a lift-off: none, the velocity carries on, a
+            # linear row of ``build_transcription``)
             k, s = int(ks[-1]), p
             post = int(g.start[(p + 1) % L.P])
             Tn = P.terms[(p + 1) % L.P]
             Lam = x[L.Lam[s]:L.Lam[s] + len(Tn.holds)]
+            touchdown = bool(L.touchdown[s])
             w = V[post] - V[k]
             ri = rn.M[k] @ w
             dqi = mass_times_dq(robot, self.data, Q[k], w)
@@ -415,16 +445,18 @@ class HybridConstraints:
                 ri = ri - Jh[k] * Lam[i]
                 dqi -= Lam[i] * dJh[k]
                 JL[:, i] = -Jh[k]
-            r = rows.eq(1, nv, lambda i, j: f"impact[switch={s},{names[j]}]")
-            rows.c.append(ri[None])
-            eq.add(r, span([L.q[k]], nq), dqi[None])
-            eq.add(r, span([L.v[k]], nv), -rn.M[k][None])
-            eq.add(r, span([L.v[post]], nv), rn.M[k][None])
-            if len(Tn.holds):
-                eq.add(r, span([L.Lam[s]], len(Tn.holds)), JL[None])
-            # points that leave the floor lift off
+            if touchdown:
+                r = rows.eq(1, nv, lambda i, j: f"impact[switch={s},{names[j]}]")
+                rows.c.append(ri[None])
+                eq.add(r, span([L.q[k]], nq), dqi[None])
+                eq.add(r, span([L.v[k]], nv), -rn.M[k][None])
+                eq.add(r, span([L.v[post]], nv), rn.M[k][None])
+                if len(Tn.holds):
+                    eq.add(r, span([L.Lam[s]], len(Tn.holds)), JL[None])
+            # points that leave the floor lift off (at a touchdown; after a plain lift-off the
+            # leaving point's vertical velocity is held 0 up to the switch and carries on)
             for c in T.active_points:
-                if c in Tn.active_points:
+                if c in Tn.active_points or not touchdown:
                     continue
                 Jz, dJz = kJ[post, c, Z], kdJ[post, c, Z]
                 r = rows.ineq(1, f"lift_off[switch={s},{self._point_name(c)}]", 0.0, INF)
@@ -534,6 +566,7 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
         h[idx] += 2.0 * w / amp ** 2 / K
         lin[idx] += -2.0 * w / amp ** 2 / K * problem.reference[k]
         h[L.u[k] + np.arange(nu)] += 2.0 * problem.weights.effort / ulim ** 2 / K
+        h[L.a[k] + np.arange(nv)] += 2.0 * problem.weights.acceleration / A_REF ** 2 / K
     H = sp.diags(h, format="csc")
     if problem.weights.torque_rate > 0.0:
         rr, rc, rv, row = [], [], [], 0
@@ -566,6 +599,13 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
             if wrap and L.d >= 0 and i == base_x:
                 terms.append((L.d, 1.0))   # q(T) = q(0) + d e_x: the cycle ends d further on
             eq(terms, 0.0, f"continuity[switch={s},{robot.joint_names[i]}]")
+        if not L.touchdown[s]:
+            # a lift-off: no impact, the velocity carries on and no impulse acts
+            for i in range(nv):
+                eq([(L.v[post] + i, 1.0), (L.v[pre] + i, -1.0)], 0.0,
+                   f"velocity_continuity[switch={s},{robot.joint_names[i]}]")
+            for j in range(len(problem.terms[(s + 1) % L.P].holds)):
+                eq([(L.Lam[s] + j, 1.0)], 0.0, f"no_impulse[switch={s}][{j}]")
     if base_x is not None:
         eq([(L.q[0] + base_x, 1.0)], float(x0[L.q[0] + base_x]), "gauge[base x at knot 0]")
     if problem.subspace is not None:
@@ -600,7 +640,7 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
             ineq([(L.q[k] + i, 1.0)], robot.lower[i], robot.upper[i], f"joint_limit[k={k},{robot.joint_names[i]}]")
     for s in range(L.P):
         Tn = problem.terms[(s + 1) % L.P]
-        for r in range(Tn.impulse_rows.shape[0]):
+        for r in range(Tn.impulse_rows.shape[0] if L.touchdown[s] else 0):
             ineq([(L.Lam[s] + j, Tn.impulse_rows[r, j]) for j in range(len(Tn.holds)) if Tn.impulse_rows[r, j]],
                  Tn.impulse_lo[r], Tn.impulse_hi[r], f"{Tn.impulse_row_labels[r]}[switch={s}]")
     if problem.travel == "forward":
@@ -618,7 +658,7 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
     scale = np.ones(L.n)
     for k in range(K):
         scale[L.q[k]:L.q[k] + nq] = 0.1
-        scale[L.a[k]:L.a[k] + nv] = 10.0
+        scale[L.a[k]:L.a[k] + nv] = A_REF
         scale[L.u[k]:L.u[k] + nu] = ulim
         scale[L.lam[k]:L.lam[k] + problem.terms[g.phase[k]].n_lambda] = 10.0
         if L.gam[k] >= 0:

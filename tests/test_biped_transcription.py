@@ -1,0 +1,134 @@
+"""Claims about the core's transcription of the recorded walk on biped7 (N = 12, the baseline
+point the SQP starts from):
+
+- of the five switches only the first (the left toe leaves; the other toe-offs fall on a
+  touchdown) adds no hold: it is a lift-off, with no impact rows, the velocity carrying on
+  (v⁺ = v⁻) and no impulse (Λ = 0);
+- a hold that stays across a switch (the right heel through the first three modes) has no
+  position row at the new phase's first knot, and after a lift-off no velocity row there either;
+- with those rows gone, the first QP's linearised constraints are consistent: the smallest ℓ1
+  violation HiGHS can leave them is 0 (with the repeated rows it was 9.8e-4);
+- the equality rows have full row rank at the baseline.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+from pipeline.contact.from_gait import gait_schedule
+from pipeline.experiment import load_experiment
+from pipeline.optimise import hybrid_orbit
+from pipeline.optimise.transcription import (Layout, TranscriptionLimits, TranscriptionWeights,
+                                             build_transcription)
+from pipeline.robots.multibody import load_multibody
+from stages import import_markers
+
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mocap" / "motion_capture_walk.trc"
+pytestmark = pytest.mark.skipif(not DATA.exists(), reason="../shared/data/mocap is not on this machine")
+
+
+class _Ctx:
+    experiment, report_dir = "test", Path(".")
+
+    def log(self, message):
+        pass
+
+
+@pytest.fixture(scope="module")
+def walk():
+    from stages import PIPELINES
+    experiment = load_experiment("biped-walk", PIPELINES["biped"])
+    cycle = import_markers.run(experiment.params["import_markers"], {}, _Ctx())
+    s = experiment.params["gait_schedule"]
+    schedule = gait_schedule(cycle.frame_t_s, cycle.frame_contact, cycle.contact_points, cycle.period_s,
+                             s.min_mode_s * cycle.time_scale, s.flat_stick, "test")
+    p = experiment.params["optimise"]
+    robot = load_multibody(p.robot)
+    limits = TranscriptionLimits(min_normal_force_n=p.min_normal_force_n, friction_mu=p.friction_mu,
+                                 torque_limit_nm=robot.torque_limit, period_bounds=p.period_bounds)
+    weights = TranscriptionWeights(tracking=tuple(p.tracking_weights), effort=p.weight_effort,
+                                   torque_rate=p.weight_torque_rate)
+    reference = hybrid_orbit.MotionReference(evaluate=cycle.evaluate, period_s=cycle.period_s,
+                                             switch_times_s=schedule.switch_times_s)
+    problem, ref_d, ref_dd = hybrid_orbit.build_problem(robot, schedule, reference, weights, limits,
+                                                        samples=12)
+    t = np.mod(problem.grid.t0_s + problem.grid.t_s, cycle.period_s)
+    prior = tuple(cycle.configuration(t, d) for d in (0, 1, 2))
+    x0 = hybrid_orbit.pack(problem, Layout(problem), hybrid_orbit.baseline(problem, ref_d, ref_dd, prior))
+    nlp, layout = build_transcription(problem, x0)
+    return problem, nlp, layout, x0
+
+
+def test_switches_that_only_release_a_foot_are_lift_offs_without_impact(walk):
+    problem, nlp, layout, x0 = walk
+    # modes: right heel + left toe | right heel | right flat | right toe + left heel | left flat
+    assert layout.touchdown.tolist() == [False, True, True, True, True]
+    assert not [label for label in nlp.nl_labels if label.startswith("impact[switch=0,")]
+    assert len([label for label in nlp.nl_labels if label.startswith("impact[switch=1,")]) == layout.nv
+    v_rows = [label for label in nlp.eq_labels if label.startswith("velocity_continuity[switch=0,")]
+    assert len(v_rows) == layout.nv
+    assert len([label for label in nlp.eq_labels if label.startswith("no_impulse[switch=0]")]) == 2
+    assert not [label for label in nlp.ineq_labels if label.endswith("[switch=0]")]
+
+
+def test_a_foot_that_stays_down_is_not_held_twice_at_a_switch(walk):
+    problem, nlp, layout, x0 = walk
+    g = problem.grid
+    first_of_right_heel_phase = int(g.start[1])   # after the lift-off of the left toe
+    labels = set(nlp.nl_labels)
+    assert f"hold[k={first_of_right_heel_phase},right_heel.z,floor]" not in labels
+    assert f"hold_velocity[k={first_of_right_heel_phase},right_heel.z]" not in labels
+    assert f"hold_velocity[k={first_of_right_heel_phase},right_heel.x]" not in labels
+    # the right toe's touchdown: the heel's velocity is held again after the impact
+    first_of_flat = int(g.start[2])
+    assert f"hold[k={first_of_flat},right_heel.z,floor]" not in labels
+    assert f"hold_velocity[k={first_of_flat},right_heel.z]" in labels
+    assert f"hold[k={first_of_flat},right_toe.z,floor]" in labels
+    # the acceleration-level rows stay at every phase's first knot
+    assert f"hold_acceleration[k={first_of_right_heel_phase},right_heel.z]" in labels
+
+
+def _min_l1_slack(nlp, x) -> float:
+    """The smallest ℓ1 violation of the linearised nonlinear rows at x with every linear row
+    held exactly (an LP, HiGHS)."""
+    n = nlp.n
+    c, jc = nlp.constraints(x)
+    d, jd = nlp.inequalities(x)
+    me, mi = c.size, d.size
+    Z = sp.csc_matrix
+    cost = np.r_[np.zeros(n), np.ones(2 * me + 2 * mi)]
+    A_eq = sp.vstack([sp.hstack([nlp.A, Z((nlp.A.shape[0], 2 * me + 2 * mi))]),
+                      sp.hstack([jc, sp.identity(me), -sp.identity(me), Z((me, 2 * mi))])]).tocsc()
+    b_eq = np.r_[nlp.b - nlp.A @ x, -c]
+    nC = nlp.C.shape[0]
+    A_ub = sp.vstack([sp.hstack([nlp.C, Z((nC, 2 * me + 2 * mi))]),
+                      sp.hstack([-nlp.C, Z((nC, 2 * me + 2 * mi))]),
+                      sp.hstack([jd, Z((mi, 2 * me)), -sp.identity(mi), Z((mi, mi))]),
+                      sp.hstack([-jd, Z((mi, 2 * me)), Z((mi, mi)), -sp.identity(mi)])]).tocsc()
+    cx = nlp.C @ x
+    b_ub = np.r_[nlp.u - cx, -(nlp.l - cx), nlp.d_upper - d, -(nlp.d_lower - d)]
+    finite = np.flatnonzero(np.isfinite(b_ub))
+    result = linprog(cost, A_ub=A_ub[finite], b_ub=b_ub[finite], A_eq=A_eq, b_eq=b_eq,
+                     bounds=[(None, None)] * n + [(0, None)] * (2 * me + 2 * mi), method="highs")
+    assert result.status == 0, result.message
+    return float(result.fun)
+
+
+def test_the_first_qp_of_the_walk_is_consistent(walk):
+    problem, nlp, layout, x0 = walk
+    assert nlp.max_violation(x0) > 100.0            # the baseline is far from feasible (forces)
+    assert _min_l1_slack(nlp, x0) < 1e-9
+
+
+def test_the_equality_rows_have_full_row_rank_at_the_baseline(walk):
+    problem, nlp, layout, x0 = walk
+    _, jc = nlp.constraints(x0)
+    E = sp.vstack([nlp.A, jc]).toarray()
+    E /= np.linalg.norm(E, axis=1, keepdims=True)
+    s = np.linalg.svd(E, compute_uv=False)
+    assert E.shape[0] < E.shape[1]
+    assert s[-1] > 1e-7 * s[0]
