@@ -1,6 +1,13 @@
-"""Multibody quantities the core needs, batched over knots: point kinematics with exact Jacobian
-derivatives (``point_kinematics``), the equations of motion and their derivatives (``eom``), and
-the retargeting of a recorded pose onto a robot with its contacts held (``retarget``)."""
+"""Multibody quantities the core needs, batched over knots.
+
+Modules, and the names a user imports from them (all but ``retarget_frames`` also from here):
+
+- ``point_kinematics``  point positions, Jacobians and their exact derivatives: ``PointEvaluator``,
+  ``PointKinematics``
+- ``eom``               the equations of motion by RNEA, and their derivatives: ``rnea_batch``, ``RneaBatch``,
+  ``mass_matrix``, ``mass_times_dq``
+- ``retarget``          a recorded pose onto a robot's body with its feet held: ``retarget_frames``
+"""
 from pipeline.dynamics.eom import RneaBatch, mass_matrix, mass_times_dq, rnea_batch
 from pipeline.dynamics.point_kinematics import PointEvaluator, PointKinematics
 

@@ -1,0 +1,12 @@
+"""The trajectory-attractor feedback field u = h(x) (thesis ch. 2).
+
+Modules, and the names a user imports from them:
+
+- ``attractor``  the fitted field u = Θ φ(x) and the fit_field artefact: ``AttractorField``, ``FieldOutput``
+- ``linearise``  the hybrid dynamics linearised along a reference cycle: ``linearise_cycle``, ``LinearisedCycle``
+- ``pullback``   input sequences that pull perturbed states back (eqs. 2.14–2.22): ``pullback``, ``pullback_law``
+- ``build``      training pairs and the fit, on any linearised cycle: ``fit_field``, ``fit_field_on_cycle``,
+  ``FieldSettings``
+- ``selection``  degree and gain weight chosen by closed-loop trials on the hybrid model: ``select_field``
+"""
+__all__ = ["attractor", "build", "linearise", "pullback", "selection"]

@@ -26,7 +26,7 @@ from pipeline.errors import UnknownNameError
 from pipeline.mocap.importer import MotionClip
 from pipeline.mocap.marker_set import MarkerTrajectories
 from pipeline.mocap.motion import MARKERS
-from pipeline.sim.native_output import native_stdout_silenced
+from pipeline.native_output import native_stdout_silenced
 
 MARKER_LINKS: dict[str, dict[str, tuple[str, tuple[float, float, float]]]] = {
     "humanoid/humanoid.urdf": {

@@ -1,8 +1,35 @@
 """Motion conversion as optimisation.
 
-The core (any robot description and contact schedule): ``transcription`` (the NLP:
-``HybridProblem``, ``build_transcription``), ``hybrid_orbit`` (``build_problem``, ``baseline``,
-``solve``, ``decode``), ``motion_checks`` (independent checks), solved by ``sqp`` on ``qp``
-(ProxSuite) over the ``nlp`` value; the artefact is ``trajectory.RobotTrajectory``.
-The thesis' methods (``methods``: thesis-ch4/5/6) pose their problem in the two-link
-formulation (``grid``, ``orbit_transcription``, ``orbit``, ``verify``)."""
+The core (any robot description and contact schedule) is ``transcription`` + ``hybrid_orbit``,
+solved by ``sqp`` on ``qp``; the thesis' methods (``methods``: thesis-ch4/5/6) pose their
+problem in the two-link formulation. Modules, and the names a user imports from them:
+
+- ``transcription``         the core's one hybrid transcription: ``build_transcription``, ``HybridProblem``,
+  ``TranscriptionWeights``, ``TranscriptionLimits``
+- ``hybrid_orbit``          a motion → a hybrid periodic orbit on the core: ``build_problem``, ``baseline``,
+  ``solve``, ``decode``, ``MotionReference``
+- ``motion_checks``         independent checks of a core motion: ``check_motion``
+- ``nlp``                   the nonlinear program as a value: ``NonlinearProgram``
+- ``qp``                    one ProxSuite QP, status checked, residuals recomputed: ``solve_qp``, ``QpSettings``,
+  ``QpFailure``
+- ``sqp``                   SQP with an ℓ1 merit line search: ``solve_sqp``, ``SqpSettings``, ``SqpFailure``
+- ``trajectory``            the artefact every optimiser produces: ``RobotTrajectory``, ``OptimiseOutput``
+- ``methods``               the optimise stage's methods by name: ``SOLVERS``, ``names``, ``solve``
+- ``grid``                  the two-link knot grid on the human's switches: ``hybrid_grid``, ``HybridGrid``
+- ``orbit_transcription``   the two-link orbit as an NLP: ``build_orbit_problem``, ``OrbitWeights``,
+  ``OrbitLimits``
+- ``orbit``                 the two-link orbit: problem, solve, result: ``build``, ``solve_orbit``,
+  ``human_baseline``
+- ``verify``                independent checks of a two-link trajectory: ``check_trajectory``
+- ``thesis_ch4``            mapping-based conversion by gradient descent (thesis-ch4): ``solve_ch4``, ``Ch4Params``
+- ``state_map``             its polynomial state map ξ = T(x): ``state_map``, ``StateMap``
+- ``thesis_ch5``            time-series optimisation with differential relations (thesis-ch5): ``solve_ch5``,
+  ``Ch5Params``
+- ``periodic_filters``      its periodic filters as circulant matrices: ``periodic_filters``
+- ``thesis_ch6``            the acceleration series as the design variable (thesis-ch6): ``solve_ch6``,
+  ``Ch6Params``
+- ``integration_matrices``  its integration as matrix products: ``integration_matrices``
+"""
+__all__ = ["grid", "hybrid_orbit", "integration_matrices", "methods", "motion_checks", "nlp", "orbit",
+           "orbit_transcription", "periodic_filters", "qp", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
+           "thesis_ch6", "trajectory", "transcription", "verify"]

@@ -1,0 +1,29 @@
+"""Validation: criteria, figures, the Rerun recording and the Markdown report of a run.
+
+Modules, and the names a user imports from them:
+
+- ``criteria``                 validation criteria as data: ``Criterion``, ``evaluate``, ``all_gating_passed``
+- ``robustness_criteria``      the criteria on the controller's robustness: ``robustness_criteria``
+- ``claims``                   the thesis' claims judged from a run's numbers: ``single_robot_claims``,
+  ``compare_small_and_large``
+- ``figures``                  the report's figures, captioned with their thesis figures: ``all_figures``
+- ``basin_figure``             the basin-map figure: ``fig_basin_map``
+- ``recording``                the Rerun recording ``run.rrd``: ``write_recording``
+- ``markdown``                 ``report.md``: ``write_report``
+- ``robustness_markdown``      its robustness section: ``robustness_section``
+- ``validation_files``         ``validation.json`` and JUnit ``validation.xml``: ``write_validation_json``,
+  ``write_validation_xml``
+- ``publish``                  what every report stage writes, and its manifest: ``publish``, ``log_verdict``
+- ``linear_map_criteria``      a linear-map experiment's criteria: ``evaluate_linear_map``
+- ``linear_map_figures``       its figures: ``linear_map_figures``
+- ``linear_map_recording``     its recording: ``write_linear_map_recording``
+- ``linear_map_markdown``      its report: ``write_linear_map_report``
+- ``structure_map_criteria``   a nonlinear-map experiment's criteria: ``evaluate_structure_map``
+- ``structure_map_figures``    its figures: ``structure_map_figures``
+- ``structure_map_recording``  its recording: ``write_structure_map_recording``
+- ``structure_map_markdown``   its report: ``write_structure_map_report``
+"""
+__all__ = ["basin_figure", "claims", "criteria", "figures", "linear_map_criteria", "linear_map_figures",
+           "linear_map_markdown", "linear_map_recording", "markdown", "publish", "recording",
+           "robustness_criteria", "robustness_markdown", "structure_map_criteria", "structure_map_figures",
+           "structure_map_markdown", "structure_map_recording", "validation_files"]

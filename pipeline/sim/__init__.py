@@ -1,0 +1,35 @@
+"""Closed-loop simulation: the Pinocchio hybrid model, PyBullet, and the trials run on them.
+
+Modules, and the names a user imports from them:
+
+- ``flow``              the stance flow, its RK4 step with exact Jacobians, the impact reset: ``flow``,
+  ``rk4_step``, ``impact_reset``
+- ``hybrid``            the closed loop on the Pinocchio hybrid model: ``simulate_hybrid``, ``HybridSimSettings``
+- ``batch_flow``        the stance flow of many states at once: ``BatchFlow``
+- ``batch_hybrid``      many hybrid-model trials in lockstep: ``simulate_batch``
+- ``bullet``            the closed loop of the two-link bodies in PyBullet: ``simulate_pybullet``, ``BulletSettings``
+- ``multibody_bullet``  the PyBullet world of any robot description: ``BulletWorld``, ``WorldSettings``,
+  ``simulate``
+- ``tracking``          the phase-indexed tracking controller (feed-forward + joint PD): ``track``, ``PDGains``,
+  ``hold``
+- ``smooth_bullet``     the closed loops of the contact-free bodies in PyBullet: ``simulate_smooth_pybullet``
+- ``smooth_model``      the same loops on their Pinocchio models: ``simulate_smooth_model``
+- ``oscillation``       clock-free figures of a smooth run: ``oscillation_figures``
+- ``timing``            the control period and physics substeps both simulators share: ``SampledTiming``
+- ``starts``            the reference start and its perturbations: ``initial_states``, ``random_starts``,
+  ``corner_starts``
+- ``metrics``           cycles, step period, distance to the orbit: ``cycles_and_period``, ``orbit_rms_fraction``
+- ``rollout``           one run and the simulate artefact: ``Rollout``, ``SimulationOutput``
+- ``outcome``           what one trial of a sweep keeps: ``TrialOutcome``
+- ``sweep``             trials in parallel, on a process pool or Ray: ``run_tasks``, ``SweepBackend``,
+  ``backend_from_environment``
+- ``trials``            the tasks a sweep hands its workers: ``hybrid_sweep``, ``bullet_sweep``
+- ``disturbances``      a push, scaled masses and friction: ``Push``, ``ModelScale``
+- ``pushes``            the largest push recovered, by bisection: ``run_push_search``
+- ``model_errors``      the runs with masses off by ±10 % and friction by ±30 %: ``model_errors``
+- ``basin_map``         slices of the basin on the hybrid model: ``basin_map``, ``BasinMap``
+- ``robustness``        the controller's robustness, measured: ``measure``, ``Robustness``, ``RobustnessPlan``
+"""
+__all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "disturbances", "flow", "hybrid", "metrics",
+           "model_errors", "multibody_bullet", "oscillation", "outcome", "pushes", "robustness", "rollout",
+           "smooth_bullet", "smooth_model", "starts", "sweep", "timing", "tracking", "trials"]

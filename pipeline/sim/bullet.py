@@ -33,12 +33,12 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from pipeline.native_output import native_stdout_silenced
 from pipeline.robots import stance
 from pipeline.robots.model import LEFT, RIGHT, load_robot
 from pipeline.robots.registry import urdf_path
 from pipeline.sim.disturbances import ModelScale, Push
 from pipeline.sim.metrics import cycles_and_period, orbit_rms_fraction, rising_crossings
-from pipeline.sim.native_output import native_stdout_silenced
 from pipeline.sim.timing import SampledTiming
 from pipeline.sim.rollout import Rollout
 

@@ -73,9 +73,9 @@ import pybullet as p
 import pybullet_data
 
 from pipeline.contact.kinds import kind as contact_kind
+from pipeline.native_output import native_stdout_silenced
 from pipeline.robots.description import RobotDescriptionError
 from pipeline.robots.multibody import Multibody, load_multibody
-from pipeline.sim.native_output import native_stdout_silenced
 
 ENGINE = "pybullet"
 GRAVITY_M_S2 = 9.81

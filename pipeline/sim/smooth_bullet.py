@@ -28,9 +28,9 @@ from typing import Callable
 import numpy as np
 import pybullet as p
 
+from pipeline.native_output import native_stdout_silenced
 from pipeline.robots.registry import urdf_path
 from pipeline.robots.smooth_system import SmoothSystem, generalised_force, load_smooth_system
-from pipeline.sim.native_output import native_stdout_silenced
 from pipeline.sim.timing import SampledTiming
 
 ENGINE = "pybullet"
