@@ -1,11 +1,13 @@
 """The pipeline's stages, one module each, and the stage chains (pipelines) experiments run.
 
-    tapdance:    import → reduce → contact_schedule → optimise → fit_field → simulate → report
+    tapdance:    import → reduce → contact_schedule → optimise → fit_field → simulate → track
+                 → report
     linear-map:  linear_models → regulated_motion → fit_smooth_field → map_linear
                  → simulate_linear_map → report_linear_map
     tapdance-map: import → reduce → contact_schedule → optimise → fit_field → map_structure
                  → simulate_structure_map → report_structure_map
-    biped:       import_markers → gait_schedule → optimise (a recorded walk on a legged robot)
+    biped:       import_markers → gait_schedule → optimise → track (a recorded walk on a legged
+                 robot; ``track`` is the tracking yardstick in PyBullet, any robot description)
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
 Each module declares ``STAGE`` (``pipeline.engine.stage.Stage``): its name (the table of its
@@ -15,10 +17,10 @@ A stage shared by two chains is the same object, so its cached artefacts serve b
 from pipeline.experiment import DEFAULT_PIPELINE
 from stages import (contact_schedule, gait_schedule, import_markers, fit_field, fit_smooth_field, import_motion, linear_models, map_linear,
                     map_structure, optimise, reduce, regulated_motion, report, report_linear_map, report_structure_map,
-                    simulate, simulate_linear_map, simulate_structure_map)
+                    simulate, simulate_linear_map, simulate_structure_map, track)
 
 TAPDANCE = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, simulate.STAGE,
-            report.STAGE)
+            track.STAGE, report.STAGE)
 
 LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAGE, map_linear.STAGE,
               simulate_linear_map.STAGE, report_linear_map.STAGE)
@@ -26,7 +28,7 @@ LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAG
 TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, map_structure.STAGE,
                 simulate_structure_map.STAGE, report_structure_map.STAGE)
 
-BIPED = (import_markers.STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE)
+BIPED = (import_markers.STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE, track.STAGE)
 
 PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP, "biped": BIPED}
 DEFAULT = DEFAULT_PIPELINE  # "tapdance": what an experiment without a ``pipeline`` key runs

@@ -96,12 +96,13 @@ def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> F
     optimise_output = inputs["optimise"]
     field_output = inputs.get("fit_field")
     simulation_output = inputs.get("simulate")
+    tracking_output = inputs.get("track")
     out = Path(ctx.report_dir)
     fig_dir = out / FIGURES_DIR
     fig_dir.mkdir(parents=True, exist_ok=True)
     created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
-    criteria = evaluate(params, human, optimise_output, field_output, simulation_output)
+    criteria = evaluate(params, human, optimise_output, field_output, simulation_output, tracking_output)
     log_verdict("report", criteria, ctx.log)
 
     with ctx.progress("report figures", total=None) as bar:
@@ -123,5 +124,5 @@ def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> F
 
 
 STAGE = Stage(name="report", version=2, params=ReportParams,
-              inputs=("import", "reduce", "optimise", "fit_field", "simulate"),
+              inputs=("import", "reduce", "optimise", "fit_field", "simulate", "track"),
               output=FileManifest, run=run, sink=True)

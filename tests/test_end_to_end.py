@@ -24,7 +24,7 @@ from pipeline.experiment import experiments_dir, load_experiment
 pytestmark = pytest.mark.slow
 
 EXPERIMENT = "tapdance-small-quick"
-STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_field", "simulate", "report")
+STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_field", "simulate", "track", "report")
 UPSTREAM_OF_SIMULATE = ("import", "reduce", "contact_schedule", "optimise", "fit_field")
 PARAMS = load_experiment(EXPERIMENT).params
 CYCLES = PARAMS["simulate"].cycles
@@ -160,6 +160,15 @@ def test_the_optimised_motion_solves_the_equations_of_motion_and_is_periodic(val
     assert validation["figures"]["optimiser"]["converged"] is True
 
 
+def test_the_tracking_yardstick_holds_the_motion_in_pybullet_and_does_not_gate(validation):
+    by_id = {c["id"]: c for c in validation["criteria"]}
+    yardstick = by_id["pybullet.tracking.cycles"]
+    assert yardstick["gating"] is False and yardstick["group"] == "pybullet"
+    # feed-forward + PD on the phase clock: 12 phase-clock cycles in 12 periods, no fall (measured)
+    assert yardstick["value"] >= PARAMS["track"].cycles and yardstick["passed"]
+    assert "no fall" in yardstick["description"]
+
+
 def test_the_optimised_controller_keeps_stepping_in_pybullet_and_the_baseline_does_not(validation):
     py = validation["figures"]["pybullet"]
     n = PARAMS["simulate"].perturbations
@@ -217,8 +226,8 @@ def test_forcing_simulate_reruns_only_it_and_an_identical_result_keeps_the_repor
     forced = runs["forced"]
     assert forced.returncode == 0
     assert forced.running() == {"simulate": "forced"}
-    assert forced.cached() == set(UPSTREAM_OF_SIMULATE) | {"report"}
-    assert "recomputed 1 of 7 stages" in forced.stdout
+    assert forced.cached() == set(UPSTREAM_OF_SIMULATE) | {"track", "report"}
+    assert "recomputed 1 of 8 stages" in forced.stdout
     # PyBullet runs are deterministic: the same artefact, no new index entry
     assert runs["index_after_force"] == runs["index_before_force"]
 
@@ -226,7 +235,7 @@ def test_forcing_simulate_reruns_only_it_and_an_identical_result_keeps_the_repor
 def test_changing_a_simulate_parameter_reruns_simulate_and_report_only(runs, report_dir):
     changed = runs["changed"]
     assert changed.returncode == 0, changed.stderr[-2000:]
-    assert changed.cached() == set(UPSTREAM_OF_SIMULATE)
+    assert changed.cached() == set(UPSTREAM_OF_SIMULATE) | {"track"}
     assert changed.running() == {"simulate": f"params changed (cycles {CYCLES}→{CYCLES + 1})",
                                  "report": "input simulate changed"}
     states = dict(re.findall(r"│\s*(\w+)\s*│\s*(fresh|stale)\s*│", runs["status_changed"].stdout))

@@ -269,7 +269,7 @@ def test_params_reject_bad_values():
 
 def test_stage_declaration():
     assert STAGE.name == "report" and STAGE.sink and STAGE.output is FileManifest
-    assert STAGE.inputs == ("import", "reduce", "optimise", "fit_field", "simulate")
+    assert STAGE.inputs == ("import", "reduce", "optimise", "fit_field", "simulate", "track")
 
 
 # ----------------------------------------------------------------------------- files

@@ -284,11 +284,30 @@ def hybrid_criteria(params: Any, rollouts: Iterable[Rollout], reference_period_s
     return out
 
 
+def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
+    """The tracking yardstick's row (``stages.track``), informational: the project's controller
+    is the clock-free field; this is what a phase-clocked feed-forward + PD law does with the same
+    motion in the same engine."""
+    r = tracking_output.result
+    fell = f"fell at {r.run.fall_time_s:.2f} s: {r.run.fall_reason}" if r.run.fell else "no fall"
+    return [criterion(
+        "pybullet.tracking.cycles",
+        f"PyBullet, tracking yardstick (the motion's feed-forward torques + joint PD, kp "
+        f"{tracking_output.kp_nm_per_rad:g} N·m/rad, kd {tracking_output.kd_nm_s_per_rad:g} N·m·s/rad, "
+        f"on a phase clock that restarts at early touchdowns; not the project's controller): whole "
+        f"phase-clock cycles completed in {tracking_output.cycles_asked} periods of run time ({fell}; "
+        f"informational)",
+        int(r.cycles), int(min(params.min_cycles, tracking_output.cycles_asked)), ">=", "cycles",
+        GROUP_PYBULLET, False)]
+
+
 def evaluate(params: Any, human: HumanMotion | None, optimise_output: OptimiseOutput,
-             field_output: FieldOutput | None, simulation_output: SimulationOutput) -> list[Criterion]:
+             field_output: FieldOutput | None, simulation_output: SimulationOutput,
+             tracking_output: Any = None) -> list[Criterion]:
     """Every criterion of the run, in report order (motion, pybullet, baseline, hybrid).
 
-    ``params`` is a ``stages.report.ReportParams`` (any object with its threshold attributes).
+    ``params`` is a ``stages.report.ReportParams`` (any object with its threshold attributes);
+    ``tracking_output`` a ``stages.track.TrackingOutput`` or None.
     """
     period = float(simulation_output.reference_period_s)
     out = motion_criteria(params, optimise_output.optimised, human, GROUP_MOTION, "motion.", True)
@@ -296,6 +315,8 @@ def evaluate(params: Any, human: HumanMotion | None, optimise_output: OptimiseOu
         out.append(stance_agreement_criterion(params, human))
     out += closed_loop_criteria(params, simulation_output.optimised, period, GROUP_PYBULLET,
                                 "pybullet.", True, "PyBullet, optimised controller")
+    if tracking_output is not None:
+        out += yardstick_criteria(params, tracking_output)
     out += motion_criteria(params, optimise_output.baseline, human, GROUP_BASELINE,
                            "baseline.motion.", False)
     out += closed_loop_criteria(params, simulation_output.baseline, period, GROUP_BASELINE,
