@@ -283,3 +283,23 @@ def test_the_stage_runs_every_start_for_both_controllers():
     assert sum("cycles" in line for line in ctx.lines) == 5    # one line per logged run
     assert np.all(np.diff(out.optimised[0].t_s) > 0.0)
     assert out.optimised[0].t_s[-1] == pytest.approx(2 * period, abs=2 * period / 200)
+
+
+@pytest.mark.parametrize("friction_scale", [0.7, 1.0, 1.3])
+def test_pybullet_meets_the_floor_at_the_settings_friction_times_the_scale(friction_scale):
+    """PyBullet multiplies the two bodies' coefficients: the plane holds 1, each link μ·scale."""
+    import pybullet as pb
+
+    from pipeline.sim.bullet import _build_world
+    from pipeline.sim.disturbances import ModelScale
+
+    client = pb.connect(pb.DIRECT)
+    try:
+        body, plane = _build_world(client, "tapdance_small", BulletSettings(duration_s=1.0, control_period_s=0.01, friction_mu=0.8),
+                                   ModelScale(friction=friction_scale))
+        floor = pb.getDynamicsInfo(plane, -1, physicsClientId=client)[1]
+        for link in range(-1, pb.getNumJoints(body, physicsClientId=client)):
+            link_mu = pb.getDynamicsInfo(body, link, physicsClientId=client)[1]
+            assert floor * link_mu == pytest.approx(0.8 * friction_scale, rel=1e-6)
+    finally:
+        pb.disconnect(client)

@@ -129,13 +129,15 @@ def _build_world(client: int, robot_name: str, settings: BulletSettings,
         body = p.loadURDF(str(urdf_path(robot_name)), useFixedBase=True,
                           flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
     scale = scale or ModelScale()
-    contact = dict(lateralFriction=settings.friction_mu * scale.friction,
-                   restitution=settings.restitution,
-                   rollingFriction=0.0, spinningFriction=0.0, physicsClientId=client)
-    p.changeDynamics(plane, -1, **contact)
+    # PyBullet's contact friction is the product of the two bodies' coefficients: the plane holds
+    # 1 and the robot's links μ, so the feet meet the floor at μ (both at μ gave μ², measured
+    # 0.64 for μ = 0.8, and a friction scale s acted as s²)
+    contact = dict(restitution=settings.restitution, rollingFriction=0.0, spinningFriction=0.0,
+                   physicsClientId=client)
+    p.changeDynamics(plane, -1, lateralFriction=1.0, **contact)
     for link in range(-1, p.getNumJoints(body, physicsClientId=client)):
         p.changeDynamics(body, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
-                         **contact)
+                         lateralFriction=settings.friction_mu * scale.friction, **contact)
     for link, factor in ((LEG_LINK, scale.leg_mass), (HEAD_LINK, scale.head_mass)):
         if factor != 1.0:
             info = p.getDynamicsInfo(body, link, physicsClientId=client)
