@@ -6,7 +6,7 @@
                  → simulate_linear_map → report_linear_map
     tapdance-map: import → reduce → contact_schedule → optimise → fit_field → map_structure
                  → simulate_structure_map → report_structure_map
-    biped:       import_markers → gait_schedule → optimise → track (a recorded walk on a legged
+    biped:       import_markers → reduce → gait_schedule → optimise → track (a recorded walk on a legged
                  robot; ``track`` is the tracking yardstick in PyBullet, any robot description)
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
@@ -28,7 +28,7 @@ LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAG
 TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, map_structure.STAGE,
                 simulate_structure_map.STAGE, report_structure_map.STAGE)
 
-BIPED = (import_markers.STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE, track.STAGE)
+BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE, track.STAGE)
 
 PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP, "biped": BIPED}
 DEFAULT = DEFAULT_PIPELINE  # "tapdance": what an experiment without a ``pipeline`` key runs

@@ -59,7 +59,8 @@ class OptimiseParams:
             steps in them are unbounded but for the proximal term (measured on the biped walk at
             N = 12: steps of 600 rad/s² in an ankle, line search cut to α = 0.001).
         use_reduced_coordinates: keep the angles in the ``reduce`` stage's subspace (needs
-            ``[reduce] variables = "angles"``).
+            ``[reduce] variables = "angles"``; on a recorded stride its motion joints, thesis
+            §5.4.6's Θ = Q1 Θ̃).
         tracking_weights: one weight per motion coordinate of the robot (its description's
             ``[motion] joints``); empty: (weight_theta1, weight_theta2).
         free_period: each contact phase's duration is a decision variable (sqp only) inside
@@ -161,11 +162,13 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
         torque_limit_nm=(np.full(robot.nu, params.torque_limit_nm) if params.torque_limit_nm
                          else robot.torque_limit), period_bounds=params.period_bounds)
     subspace = None
+    recorded = isinstance(human, RecordedCycle)
     if params.use_reduced_coordinates:
-        if basis is None or basis.variables != ("theta1", "theta2"):
+        angles = tuple(human.joints) if recorded else ("theta1", "theta2")
+        if basis is None or tuple(basis.variables) != angles:
             raise ParamError("[optimise] use_reduced_coordinates needs [reduce] variables = \"angles\"")
         subspace = (basis.basis, basis.mean)
-    recorded = isinstance(human, RecordedCycle)   # a recorded stride: switches are the schedule's
+    # a recorded stride: the switches are the schedule's
     switches = schedule.switch_times_s if recorded else human.switch_times_s
     reference = hybrid_orbit.MotionReference(evaluate=human.evaluate, period_s=human.period_s,
                                              switch_times_s=switches)
@@ -255,9 +258,9 @@ def run_recorded(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageCo
     schedule, on the core (sqp only)."""
     if params.method != "sqp":
         raise ParamError(f"[optimise] method = {params.method!r}: a recorded stride runs on the core (\"sqp\")")
-    return _core(params, inputs["import_markers"], None, inputs["gait_schedule"], ctx)
+    return _core(params, inputs["import_markers"], inputs["reduce"], inputs["gait_schedule"], ctx)
 
 
-RECORDED_STAGE = Stage(name="optimise", version=4, params=OptimiseParams,
-                       inputs=("import_markers", "gait_schedule"), output=OptimiseOutput,
+RECORDED_STAGE = Stage(name="optimise", version=5, params=OptimiseParams,
+                       inputs=("import_markers", "reduce", "gait_schedule"), output=OptimiseOutput,
                        run=run_recorded, files=data_files)

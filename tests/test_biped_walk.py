@@ -78,3 +78,42 @@ def test_the_heel_and_toe_tracks_give_five_modes_travelling_forward(cycle, exper
     assert schedule.modes[2].kinds == ("point", "roller") and schedule.travel == "forward"
     np.testing.assert_allclose(schedule.durations_s, [0.101, 0.039, 0.168, 0.101, 0.224], atol=0.001)
     assert schedule.durations_s.sum() == pytest.approx(cycle.period_s)
+
+
+@needs_data
+def test_pca_keeps_three_of_the_five_motion_joints_as_the_thesis_does(cycle, experiment):
+    from stages import reduce
+    basis = reduce.run_recorded(experiment.params["reduce"], {"import_markers": cycle}, _Ctx())
+    assert basis.variables == ("right_knee", "right_hip", "pitch", "left_hip", "left_knee")
+    assert basis.rank == 3 and basis.basis.shape == (5, 3)
+    np.testing.assert_allclose(basis.energy, [0.384, 0.714, 0.9957, 0.9997, 1.0], atol=5e-4)
+    # the rank-3 reconstruction of the stride: measured max 2.84°, the 0.43 % of energy left out
+    rebuilt = basis.mean + basis.coordinates @ basis.basis.T
+    assert np.max(np.abs(rebuilt - cycle.theta_rad)) < np.radians(3.0)
+
+
+@needs_data
+def test_the_reduced_walk_experiment_constrains_the_angles_to_the_subspace(cycle):
+    from pipeline.optimise import hybrid_orbit
+    from stages import PIPELINES, reduce
+    e = load_experiment("biped-walk-reduced", PIPELINES["biped"])
+    assert e.params["optimise"].use_reduced_coordinates
+    basis = reduce.run_recorded(e.params["reduce"], {"import_markers": cycle}, _Ctx())
+    s = e.params["gait_schedule"]
+    schedule = gait_schedule(cycle.frame_t_s, cycle.frame_contact, cycle.contact_points, cycle.period_s,
+                             s.min_mode_s * cycle.time_scale, s.flat_stick, "test")
+    from pipeline.optimise.transcription import (Layout, TranscriptionLimits, TranscriptionWeights,
+                                                 build_transcription)
+    from pipeline.robots.multibody import load_multibody
+    robot = load_multibody("biped7")
+    problem, ref_d, ref_dd = hybrid_orbit.build_problem(
+        robot, schedule, hybrid_orbit.MotionReference(cycle.evaluate, cycle.period_s, schedule.switch_times_s),
+        TranscriptionWeights(tracking=(1.0,) * 5),
+        TranscriptionLimits(1.0, 0.8, robot.torque_limit), samples=12,
+        subspace=(basis.basis, basis.mean))
+    x0 = hybrid_orbit.pack(problem, Layout(problem), hybrid_orbit.baseline(problem, ref_d, ref_dd))
+    nlp, _ = build_transcription(problem, x0)
+    rows = [label for label in nlp.eq_labels if label.startswith("subspace[k=0,")]
+    # 5 angles in a 3-D subspace: the projector onto its complement has rank 2, written as 5 rows
+    assert 2 <= len(rows) <= 5
+    assert sum(label.startswith("subspace[") for label in nlp.eq_labels) == len(rows) * problem.grid.knots
