@@ -208,7 +208,8 @@ def test_model_scales_change_pybullet_masses_inertias_and_friction():
         p.disconnect(client)
     assert leg[0] == pytest.approx(1.1 * m_leg) and head[0] == pytest.approx(0.9 * m_head)
     assert np.allclose(leg[2], 1.1 * np.array(i_leg))
-    assert floor[1] == pytest.approx(0.7 * settings.friction_mu)
+    # PyBullet multiplies the two coefficients: the plane holds 1, the links μ × the scale
+    assert floor[1] == 1.0 and leg[1] == pytest.approx(0.7 * settings.friction_mu)
     cases = model_errors(0.1, 0.3)
     assert {c.label for c in cases} == {"masses ×0.9", "masses ×1.1", "masses ×1.1/×0.9 (leg/head)",
                                         "masses ×0.9/×1.1 (leg/head)", "friction ×0.7", "friction ×1.3"}
