@@ -69,7 +69,12 @@ class OptimiseParams:
             of mass's x must stay by ``com_margin_m`` [m] at every knot — a margin against
             tipping over the stance foot (sqp only; empty: no such rows).
         max_iterations, constraint_tolerance, step_tolerance: SQP settings (see ``SqpSettings``).
-        qp_eps_abs: ProxQP absolute tolerance.
+        qp_eps_abs: the QP solver's absolute tolerance.
+        qp_solver: "proxqp" (ProxQP's sparse backend, μ held at 1e-8) or "clarabel" (an
+            interior-point method, ``pipeline.optimise.qp.solve_qp_clarabel``), for QPs ProxQP
+            does not solve: on the biped walk at N = 12 ProxQP ran warm-started QPs to its
+            iteration caps, the SQP took elastic steps and stalled at a violation of 2e-4;
+            with Clarabel it converges (``assets/experiments/biped-walk.toml``).
     """
 
     robot: str = "tapdance_small"
@@ -96,6 +101,7 @@ class OptimiseParams:
     constraint_tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-8
     step_tolerance: Positive = 1e-4
     qp_eps_abs: Annotated[float, Field(gt=0, lt=1e-3)] = 1e-10
+    qp_solver: Literal["proxqp", "clarabel"] = "proxqp"
     thesis_ch4: Ch4Params = field(default_factory=Ch4Params)
     thesis_ch5: Ch5Params = field(default_factory=Ch5Params)
     thesis_ch6: Ch6Params = field(default_factory=Ch6Params)
@@ -130,6 +136,7 @@ class OptimiseParams:
                                constraint_tolerance=self.constraint_tolerance,
                                step_tolerance=self.step_tolerance,
                                qp=QpSettings(eps_abs=self.qp_eps_abs, mu_eq=1e-8, mu_in=1e-8,
+                                             solver=self.qp_solver,
                                              eps_primal_inf=1e-8))
         return getattr(self, self.method.replace("-", "_"))
 

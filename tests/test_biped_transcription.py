@@ -8,7 +8,10 @@ point the SQP starts from):
   position row at the new phase's first knot, and after a lift-off no velocity row there either;
 - with those rows gone, the first QP's linearised constraints are consistent: the smallest ℓ1
   violation HiGHS can leave them is 0 (with the repeated rows it was 9.8e-4);
-- the equality rows have full row rank at the baseline.
+- the equality rows have full row rank at the baseline;
+- the core's SQP with the experiment's settings (Clarabel's QPs, weight_acceleration 1e-3)
+  converges from the baseline: violation ≤ 1e-8 in at most 40 iterations (32, 1.6 s measured),
+  normal forces ≥ f_min, torques within the motors' limits.
 """
 from __future__ import annotations
 
@@ -51,7 +54,7 @@ def walk():
     limits = TranscriptionLimits(min_normal_force_n=p.min_normal_force_n, friction_mu=p.friction_mu,
                                  torque_limit_nm=robot.torque_limit, period_bounds=p.period_bounds)
     weights = TranscriptionWeights(tracking=tuple(p.tracking_weights), effort=p.weight_effort,
-                                   torque_rate=p.weight_torque_rate)
+                                   torque_rate=p.weight_torque_rate, acceleration=p.weight_acceleration)
     reference = hybrid_orbit.MotionReference(evaluate=cycle.evaluate, period_s=cycle.period_s,
                                              switch_times_s=schedule.switch_times_s)
     problem, ref_d, ref_dd = hybrid_orbit.build_problem(robot, schedule, reference, weights, limits,
@@ -60,11 +63,11 @@ def walk():
     prior = tuple(cycle.configuration(t, d) for d in (0, 1, 2))
     x0 = hybrid_orbit.pack(problem, Layout(problem), hybrid_orbit.baseline(problem, ref_d, ref_dd, prior))
     nlp, layout = build_transcription(problem, x0)
-    return problem, nlp, layout, x0
+    return problem, nlp, layout, x0, p
 
 
 def test_switches_that_only_release_a_foot_are_lift_offs_without_impact(walk):
-    problem, nlp, layout, x0 = walk
+    problem, nlp, layout, x0, _ = walk
     # modes: right heel + left toe | right heel | right flat | right toe + left heel | left flat
     assert layout.touchdown.tolist() == [False, True, True, True, True]
     assert not [label for label in nlp.nl_labels if label.startswith("impact[switch=0,")]
@@ -76,7 +79,7 @@ def test_switches_that_only_release_a_foot_are_lift_offs_without_impact(walk):
 
 
 def test_a_foot_that_stays_down_is_not_held_twice_at_a_switch(walk):
-    problem, nlp, layout, x0 = walk
+    problem, nlp, layout, x0, _ = walk
     g = problem.grid
     first_of_right_heel_phase = int(g.start[1])   # after the lift-off of the left toe
     labels = set(nlp.nl_labels)
@@ -119,16 +122,36 @@ def _min_l1_slack(nlp, x) -> float:
 
 
 def test_the_first_qp_of_the_walk_is_consistent(walk):
-    problem, nlp, layout, x0 = walk
+    problem, nlp, layout, x0, _ = walk
     assert nlp.max_violation(x0) > 100.0            # the baseline is far from feasible (forces)
     assert _min_l1_slack(nlp, x0) < 1e-9
 
 
 def test_the_equality_rows_have_full_row_rank_at_the_baseline(walk):
-    problem, nlp, layout, x0 = walk
+    problem, nlp, layout, x0, _ = walk
     _, jc = nlp.constraints(x0)
     E = sp.vstack([nlp.A, jc]).toarray()
     E /= np.linalg.norm(E, axis=1, keepdims=True)
     s = np.linalg.svd(E, compute_uv=False)
     assert E.shape[0] < E.shape[1]
     assert s[-1] > 1e-7 * s[0]
+
+
+def test_the_sqp_converges_on_the_walk_with_the_experiments_settings(walk):
+    from dataclasses import replace
+
+    from pipeline.optimise.sqp import solve_sqp
+    problem, nlp, layout, x0, p = walk
+    settings = p.method_settings()
+    assert settings.qp.solver == "clarabel"
+    result = solve_sqp(nlp, replace(settings, max_iterations=40))
+    assert result.converged, result.message
+    assert nlp.max_violation(result.x) <= settings.constraint_tolerance
+    robot = problem.robot
+    for k in range(layout.K):
+        u = result.x[layout.u[k]:layout.u[k] + robot.nu]
+        assert np.all(np.abs(u) <= robot.torque_limit + 1e-9)
+        terms = problem.terms[problem.grid.phase[k]]
+        lam = result.x[layout.lam[k]:layout.lam[k] + terms.n_lambda]
+        normal = [f for label, f in zip(terms.lambda_labels, lam) if label.endswith(".z")]
+        assert min(normal) >= p.min_normal_force_n - 1e-8

@@ -77,6 +77,26 @@ def test_solve_qp_warm_started_from_the_answer_returns_it():
     np.testing.assert_allclose(sol.x, x_star, atol=1e-9)
 
 
+def test_clarabel_finds_the_hand_computed_projection_with_its_multipliers():
+    problem, x_star, y_star, z_star = projection_qp()
+    sol = solve_qp(problem, QpSettings(solver="clarabel"))
+    assert sol.status == "Solved"
+    np.testing.assert_allclose(sol.x, x_star, atol=1e-8)
+    np.testing.assert_allclose(sol.y, y_star, atol=1e-7)
+    np.testing.assert_allclose(sol.z, z_star, atol=1e-7)
+    assert sol.primal_residual <= 1e-8 and sol.dual_residual <= 1e-8
+
+
+def test_clarabel_reports_an_infeasible_qp_as_a_qp_failure_the_sqp_takes_elastic():
+    from pipeline.optimise.sqp import ELASTIC_STATUSES
+    problem = QpProblem(H=sp.identity(2, format="csc"), g=np.zeros(2), A=csc([[1, 0]]), b=np.array([2.0]),
+                        C=sp.identity(2, format="csc"), l=np.zeros(2), u=np.ones(2))
+    with pytest.raises(QpFailure) as info:
+        solve_qp(problem, QpSettings(solver="clarabel"))
+    assert info.value.problem is problem
+    assert info.value.solution.status in ELASTIC_STATUSES
+
+
 def test_infeasible_qp_raises_qp_failure_carrying_the_problem_and_a_status():
     # x0 = 2 contradicts 0 ≤ x0 ≤ 1
     problem = QpProblem(H=sp.identity(2, format="csc"), g=np.zeros(2), A=csc([[1, 0]]), b=np.array([2.0]),

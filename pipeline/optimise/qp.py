@@ -4,6 +4,8 @@
 
 Matrices are scipy CSC (ProxQP's sparse backend). The caller recomputes nothing: ``solve_qp``
 returns residuals measured here from the returned x, y, z, never the solver's own claim.
+With ``QpSettings.solver = "clarabel"`` the QP goes to Clarabel instead (``solve_qp_clarabel``,
+an interior-point method, for the QPs ProxQP does not solve; what follows is about ProxQP).
 
 What ProxQP is given is an equivalent QP with the same solution (x, y, z), shaped for how
 ProxQP 0.8's sparse backend works; on the orbit problem this turned its time per QP from
@@ -43,6 +45,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import clarabel
 import numpy as np
 import proxsuite
 import scipy.sparse as sp
@@ -95,6 +98,8 @@ class QpSettings:
     fixed_mu_max_iter_in: int = 10    # and inner iterations per outer one (then the fallback solves)
     fallback: bool = True        # a failed solve is retried (fixed μ at plain eps_abs, then every row and ProxQP's schedule)
     eps_primal_inf: float = 1e-4  # ProxQP's primal-infeasibility test (its default)
+    solver: str = "proxqp"        # "proxqp", or "clarabel" (``solve_qp_clarabel``)
+    clarabel_max_iter: int = 200  # Clarabel's iteration cap (it takes 15–60 on the core's QPs)
 
 
 @dataclass(frozen=True)
@@ -267,6 +272,10 @@ def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
     (the error raised is then the last one's). The middle retry is for large cold QPs:
     on the core's tap dancer at N = 800 the first QP stalled at a primal residual of 1e-10
     against the fixed-μ test's 1e-12 and the μ-schedule fallback then took 145 s."""
+    if settings.solver == "clarabel":
+        return solve_qp_clarabel(problem, settings)
+    if settings.solver != "proxqp":
+        raise ValueError(f"QP solver {settings.solver!r}: one of proxqp, clarabel")
     split = split_hessian(problem.H) if split is None else split
     try:
         return solve_qp_once(problem, settings, warm_start, split)
@@ -360,3 +369,49 @@ def _lift_guess(form: ProxqpForm, x: np.ndarray, y: np.ndarray, z: np.ndarray):
         x2 = np.concatenate([x, w])
         y2 = np.concatenate([y, -form.split.pivots * w])
     return x2, y2[form.eq_order], np.asarray(z, dtype=float)
+
+
+# Clarabel's statuses that are solutions: "AlmostSolved" is its reduced-accuracy stop (residuals
+# of about 1e-8 on the core's QPs), taken as a step like any other: the SQP judges convergence on
+# the nonlinear program's own violation and step, not on one QP's residuals
+CLARABEL_SOLVED = ("Solved", "AlmostSolved")
+
+
+def solve_qp_clarabel(problem: QpProblem, settings: QpSettings = QpSettings()) -> QpSolution:
+    """Solve with Clarabel (an interior-point method: no warm start, nor screening of the rows).
+
+    For the QPs ProxQP handles badly: nearly singular H (free directions that cost almost nothing)
+    with degenerate rows (multipliers of 1e6). Measured on the biped walk at N = 12 (weight_acceleration
+    1e-3): the second SQP iteration's QP, warm-started, ran ProxQP to its iteration caps (27 271
+    iterations, primal residual 2.5e-5) and into an elastic step; Clarabel solves each of that
+    solve's QPs (N = 12: 14–114 iterations, 0.03–0.17 s; N = 40: 16–37, 0.6–1.4 s). Rows: A x = b as a zero cone, l ≤ C x ≤ u as the
+    finite sides of a non-negative cone. Raises ``QpFailure`` with Clarabel's status (e.g.
+    "PrimalInfeasible", "MaxIterations") unless it is one of ``CLARABEL_SOLVED``."""
+    n_eq = problem.A.shape[0]
+    C = sp.csr_matrix(problem.C)
+    upper, lower = np.isfinite(problem.u), np.isfinite(problem.l)
+    rows = sp.vstack([sp.csr_matrix(problem.A), C[upper], -C[lower]], format="csc")
+    rhs = np.concatenate([problem.b, problem.u[upper], -problem.l[lower]])
+    cones = [clarabel.ZeroConeT(n_eq), clarabel.NonnegativeConeT(int(upper.sum() + lower.sum()))]
+    options = clarabel.DefaultSettings()
+    options.verbose = False
+    options.max_iter = settings.clarabel_max_iter
+    options.tol_gap_abs = options.tol_gap_rel = options.tol_feas = settings.eps_abs
+    out = clarabel.DefaultSolver(sp.triu(sp.csc_matrix(problem.H), format="csc"), np.asarray(problem.g, dtype=float),
+                                 rows, rhs, cones, options).solve()
+    x, dual = np.array(out.x), np.array(out.z)
+    y = dual[:n_eq]
+    z = np.zeros(problem.C.shape[0])
+    n_up = int(upper.sum())
+    z[upper] += dual[n_eq:n_eq + n_up]
+    z[lower] -= dual[n_eq + n_up:]
+    status = str(out.status)
+    primal, dual_res = residuals(problem, x, y, z) if np.all(np.isfinite(x)) else (np.inf, np.inf)
+    sol = QpSolution(x=x, y=y, z=z, status=status, iterations=int(out.iterations),
+                     primal_residual=primal, dual_residual=dual_res)
+    if status not in CLARABEL_SOLVED or not np.all(np.isfinite(x)):
+        raise QpFailure(f"QP not solved: Clarabel status {status} after {sol.iterations} iterations "
+                        f"(primal residual {primal:.3e}, dual residual {dual_res:.3e})", problem, sol,
+                        {"qp_status": status, "qp_iterations": sol.iterations,
+                         "primal_residual": primal, "dual_residual": dual_res})
+    return sol

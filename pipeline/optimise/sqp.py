@@ -127,8 +127,10 @@ class SqpResult:
 
 # the plain QP's failures that switch the iteration to an elastic step: infeasible, and not
 # solved within ProxQP's iterations (measured on the biped walk at N = 24: a nearly inconsistent
-# QP ran 27 112 iterations to a primal residual of 6.6e-6)
-ELASTIC_STATUSES = ("PROXQP_PRIMAL_INFEASIBLE", "PROXQP_MAX_ITER_REACHED")
+# QP ran 27 112 iterations to a primal residual of 6.6e-6); Clarabel's statuses of the same meaning
+# (``qp.solve_qp_clarabel``)
+ELASTIC_STATUSES = ("PROXQP_PRIMAL_INFEASIBLE", "PROXQP_MAX_ITER_REACHED",
+                    "PrimalInfeasible", "AlmostPrimalInfeasible", "MaxIterations")
 
 
 class SqpFailure(StageFailure):
