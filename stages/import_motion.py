@@ -26,7 +26,7 @@ from pipeline.mocap.marker_readers import MARKER_READERS, read_markers
 from pipeline.mocap.marker_set import MarkerTrajectories
 from pipeline.mocap.markers import VIRTUAL_MARKERS, virtual_marker_set
 from pipeline.mocap.motion import MARKERS, HumanMotion
-from pipeline.mocap.strides import (DEFAULT_MIN_PHASE_S, FOOT_MARKERS, STRIDE_CHOICES, choose_stride,
+from pipeline.mocap.strides import (DEFAULT_MIN_PHASE_S, STRIDE_CHOICES, choose_stride,
                                     closing_gap_m, find_strides, heading_yaw_rad)
 from pipeline.mocap.two_link import stance_agreement, two_link_angles
 from pipeline.mocap.walk_frame import to_walk_frame

@@ -59,7 +59,8 @@ class TrackingOutput:
 
 
 def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> TrackingOutput:
-    motion = inputs["optimise"].optimised
+    optimised: OptimiseOutput = inputs["optimise"]
+    motion = optimised.optimised
     gains = PDGains(kp=params.kp_nm_per_rad, kd=params.kd_nm_s_per_rad)
     with ctx.progress(f"PyBullet tracking of the optimised motion, {motion.robot}, {params.cycles} cycles",
                       total=None):

@@ -15,55 +15,23 @@ point the SQP starts from):
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from pipeline.contact.from_gait import gait_schedule
-from pipeline.experiment import load_experiment
-from pipeline.optimise import hybrid_orbit
-from pipeline.optimise.transcription import (Layout, TranscriptionLimits, TranscriptionWeights,
-                                             build_transcription)
-from pipeline.robots.multibody import load_multibody
-from stages import import_markers
+import recorded_walk
+from pipeline.optimise.transcription import build_transcription
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mocap" / "motion_capture_walk.trc"
-pytestmark = pytest.mark.skipif(not DATA.exists(), reason="../shared/data/mocap is not on this machine")
-
-
-class _Ctx:
-    experiment, report_dir = "test", Path(".")
-
-    def log(self, message):
-        pass
+pytestmark = recorded_walk.needs_data
 
 
 @pytest.fixture(scope="module")
 def walk():
-    from stages import PIPELINES
-    experiment = load_experiment("biped-walk", PIPELINES["biped"])
-    cycle = import_markers.run(experiment.params["import_markers"], {}, _Ctx())
-    s = experiment.params["gait_schedule"]
-    schedule = gait_schedule(cycle.frame_t_s, cycle.frame_contact, cycle.contact_points, cycle.period_s,
-                             s.min_mode_s * cycle.time_scale, s.flat_stick, "test")
-    p = experiment.params["optimise"]
-    robot = load_multibody(p.robot)
-    limits = TranscriptionLimits(min_normal_force_n=p.min_normal_force_n, friction_mu=p.friction_mu,
-                                 torque_limit_nm=robot.torque_limit, period_bounds=p.period_bounds)
-    weights = TranscriptionWeights(tracking=tuple(p.tracking_weights), effort=p.weight_effort,
-                                   torque_rate=p.weight_torque_rate, acceleration=p.weight_acceleration)
-    reference = hybrid_orbit.MotionReference(evaluate=cycle.evaluate, period_s=cycle.period_s,
-                                             switch_times_s=schedule.switch_times_s)
-    problem, ref_d, ref_dd = hybrid_orbit.build_problem(robot, schedule, reference, weights, limits,
-                                                        samples=12)
-    t = np.mod(problem.grid.t0_s + problem.grid.t_s, cycle.period_s)
-    prior = tuple(cycle.configuration(t, d) for d in (0, 1, 2))
-    x0 = hybrid_orbit.pack(problem, Layout(problem), hybrid_orbit.baseline(problem, ref_d, ref_dd, prior))
+    experiment = recorded_walk.experiment()
+    problem, x0 = recorded_walk.problem(experiment, recorded_walk.stride(experiment), samples=12)
     nlp, layout = build_transcription(problem, x0)
-    return problem, nlp, layout, x0, p
+    return problem, nlp, layout, x0, experiment.params["optimise"]
 
 
 def test_switches_that_only_release_a_foot_are_lift_offs_without_impact(walk):

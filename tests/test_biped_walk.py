@@ -10,35 +10,21 @@
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from pipeline.contact.from_gait import gait_schedule
-from pipeline.experiment import load_experiment
-from stages import import_markers
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mocap" / "motion_capture_walk.trc"
-needs_data = pytest.mark.skipif(not DATA.exists(), reason="../shared/data/mocap is not on this machine")
-
-
-class _Ctx:
-    experiment, report_dir = "test", Path(".")
-
-    def log(self, message):
-        pass
+import recorded_walk
+from recorded_walk import Ctx, needs_data
 
 
 @pytest.fixture(scope="module")
 def experiment():
-    from stages import PIPELINES
-    return load_experiment("biped-walk", PIPELINES["biped"])
+    return recorded_walk.experiment()
 
 
 @pytest.fixture(scope="module")
 def cycle(experiment):
-    return import_markers.run(experiment.params["import_markers"], {}, _Ctx())
+    return recorded_walk.stride(experiment)
 
 
 @needs_data
@@ -70,9 +56,7 @@ def test_the_retargeting_keeps_the_down_points_on_the_floor_and_the_angles_near_
 
 @needs_data
 def test_the_heel_and_toe_tracks_give_five_modes_travelling_forward(cycle, experiment):
-    s = experiment.params["gait_schedule"]
-    schedule = gait_schedule(cycle.frame_t_s, cycle.frame_contact, cycle.contact_points, cycle.period_s,
-                             s.min_mode_s * cycle.time_scale, s.flat_stick, "test")
+    schedule = recorded_walk.schedule(experiment, cycle)
     assert [m.name for m in schedule.modes] == ["right heel + left toe", "right heel", "right flat",
                                                 "right toe + left heel", "left flat"]
     assert schedule.modes[2].kinds == ("point", "roller") and schedule.travel == "forward"
@@ -83,7 +67,7 @@ def test_the_heel_and_toe_tracks_give_five_modes_travelling_forward(cycle, exper
 @needs_data
 def test_pca_keeps_three_of_the_five_motion_joints_as_the_thesis_does(cycle, experiment):
     from stages import reduce
-    basis = reduce.run_recorded(experiment.params["reduce"], {"import_markers": cycle}, _Ctx())
+    basis = reduce.run_recorded(experiment.params["reduce"], {"import_markers": cycle}, Ctx())
     assert basis.variables == ("right_knee", "right_hip", "pitch", "left_hip", "left_knee")
     assert basis.rank == 3 and basis.basis.shape == (5, 3)
     np.testing.assert_allclose(basis.energy, [0.384, 0.714, 0.9957, 0.9997, 1.0], atol=5e-4)
@@ -94,24 +78,12 @@ def test_pca_keeps_three_of_the_five_motion_joints_as_the_thesis_does(cycle, exp
 
 @needs_data
 def test_the_reduced_walk_experiment_constrains_the_angles_to_the_subspace(cycle):
-    from pipeline.optimise import hybrid_orbit
-    from stages import PIPELINES, reduce
-    e = load_experiment("biped-walk-reduced", PIPELINES["biped"])
+    from pipeline.optimise.transcription import build_transcription
+    from stages import reduce
+    e = recorded_walk.experiment("biped-walk-reduced")
     assert e.params["optimise"].use_reduced_coordinates
-    basis = reduce.run_recorded(e.params["reduce"], {"import_markers": cycle}, _Ctx())
-    s = e.params["gait_schedule"]
-    schedule = gait_schedule(cycle.frame_t_s, cycle.frame_contact, cycle.contact_points, cycle.period_s,
-                             s.min_mode_s * cycle.time_scale, s.flat_stick, "test")
-    from pipeline.optimise.transcription import (Layout, TranscriptionLimits, TranscriptionWeights,
-                                                 build_transcription)
-    from pipeline.robots.multibody import load_multibody
-    robot = load_multibody("biped7")
-    problem, ref_d, ref_dd = hybrid_orbit.build_problem(
-        robot, schedule, hybrid_orbit.MotionReference(cycle.evaluate, cycle.period_s, schedule.switch_times_s),
-        TranscriptionWeights(tracking=(1.0,) * 5),
-        TranscriptionLimits(1.0, 0.8, robot.torque_limit), samples=12,
-        subspace=(basis.basis, basis.mean))
-    x0 = hybrid_orbit.pack(problem, Layout(problem), hybrid_orbit.baseline(problem, ref_d, ref_dd))
+    basis = reduce.run_recorded(e.params["reduce"], {"import_markers": cycle}, Ctx())
+    problem, x0 = recorded_walk.problem(e, cycle, samples=12, subspace=(basis.basis, basis.mean))
     nlp, _ = build_transcription(problem, x0)
     rows = [label for label in nlp.eq_labels if label.startswith("subspace[k=0,")]
     # 5 angles in a 3-D subspace: the projector onto its complement has rank 2, written as 5 rows
