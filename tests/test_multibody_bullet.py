@@ -197,3 +197,15 @@ def test_the_biped_held_by_pd_stands_two_seconds_on_both_flat_feet():
     assert run.max_penetration_m <= 0.2e-3
     assert (run.normal_force_n[-1] > 1.0).all()                    # every point bears weight
     assert abs(run.normal_force_n[-1].sum() - 3.5 * 9.81) <= 0.05 * 3.5 * 9.81
+
+
+def test_per_motor_gains_override_the_uniform_ones_by_name_and_refuse_an_unknown_motor():
+    from pipeline.sim.tracking import PDGains
+    gains = PDGains(kp=50.0, kd=0.18, per_motor=(("left_ankle", 5.0, 0.02),))
+    kp, kd = gains.vectors(("left_hip", "left_knee", "left_ankle"))
+    np.testing.assert_array_equal(kp, [50.0, 50.0, 5.0])
+    np.testing.assert_array_equal(kd, [0.18, 0.18, 0.02])
+    with pytest.raises(ValueError, match="no motor 'left_ankel'; the motors: left_hip, left_knee"):
+        PDGains(kp=1.0, kd=0.1, per_motor=(("left_ankel", 1.0, 0.1),)).vectors(("left_hip", "left_knee"))
+    with pytest.raises(ValueError, match="finite and ≥ 0"):
+        PDGains(kp=1.0, kd=0.1, per_motor=(("left_hip", -1.0, 0.1),))

@@ -290,10 +290,11 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
     motion in the same engine."""
     r = tracking_output.result
     fell = f"fell at {r.run.fall_time_s:.2f} s: {r.run.fall_reason}" if r.run.fell else "no fall"
+    own = "".join(f", {name} {kp:g} / {kd:g}" for name, (kp, kd) in tracking_output.motor_gains.items())
     return [criterion(
         "pybullet.tracking.cycles",
         f"PyBullet, tracking yardstick (the motion's feed-forward torques + joint PD, kp "
-        f"{tracking_output.kp_nm_per_rad:g} N·m/rad, kd {tracking_output.kd_nm_s_per_rad:g} N·m·s/rad, "
+        f"{tracking_output.kp_nm_per_rad:g} N·m/rad, kd {tracking_output.kd_nm_s_per_rad:g} N·m·s/rad{own}, "
         f"on a phase clock that restarts at early touchdowns; not the project's controller): whole "
         f"phase-clock cycles completed in {tracking_output.cycles_asked} periods of run time ({fell}; "
         f"informational)",

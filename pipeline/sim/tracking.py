@@ -57,14 +57,27 @@ from pipeline.sim.multibody_bullet import BulletRun, BulletWorld, Controller, si
 @dataclass(frozen=True)
 class PDGains:
     """Joint PD gains on every motor joint: kp [N·m/rad] (N/m on a slider), kd [N·m·s/rad]
-    (N·s/m on a slider)."""
+    (N·s/m on a slider); ``per_motor`` overrides them for named motors, as (kp, kd) pairs (the
+    biped's ankles drive 0.1 kg feet, about a thousandth of a thigh's inertia)."""
 
     kp: float
     kd: float
+    per_motor: tuple[tuple[str, float, float], ...] = ()
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.kp) and self.kp >= 0.0 and math.isfinite(self.kd) and self.kd >= 0.0):
-            raise ValueError(f"PDGains(kp={self.kp}, kd={self.kd}): both must be finite and ≥ 0")
+        pairs = [(self.kp, self.kd)] + [(kp, kd) for _, kp, kd in self.per_motor]
+        for kp, kd in pairs:
+            if not (math.isfinite(kp) and kp >= 0.0 and math.isfinite(kd) and kd >= 0.0):
+                raise ValueError(f"PDGains: kp = {kp}, kd = {kd}: both must be finite and ≥ 0")
+
+    def vectors(self, motors: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """(kp, kd) per motor, in ``motors`` order; a ``per_motor`` name not among them raises."""
+        kp, kd = np.full(len(motors), float(self.kp)), np.full(len(motors), float(self.kd))
+        for name, p_, d_ in self.per_motor:
+            if name not in motors:
+                raise ValueError(f"PDGains: no motor {name!r}; the motors: {', '.join(motors)}")
+            kp[motors.index(name)], kd[motors.index(name)] = p_, d_
+        return kp, kd
 
 
 class PhaseReference:
@@ -152,6 +165,7 @@ class TrackingController:
         self.touchdown_height_m, self.liftoff_height_m = touchdown_height_m, liftoff_height_m
         self.max_wait_fraction = max_wait_fraction
         self.motor_index = np.asarray(multibody.motor_index, dtype=int)
+        self.kp, self.kd = gains.vectors(tuple(multibody.joint_names[i] for i in multibody.motor_index))
         self.log_t_s: list[float] = []
         self.log_r_s: list[float] = []
         self.log_phase: list[int] = []
@@ -208,12 +222,15 @@ class TrackingController:
         self.log_phase.append(p)
         q_ref, v_ref, u_ff = self.reference.at(r, phase=p)
         m = self.motor_index
-        u = self.gains.kp * (q_ref[m] - q[m]) + self.gains.kd * (v_ref[m] - v[m])
+        u = self.kp * (q_ref[m] - q[m]) + self.kd * (v_ref[m] - v[m])
         return u + u_ff if self.feedforward else u
 
 
 def hold(q_ref: np.ndarray, motor_index: tuple[int, ...], gains: PDGains) -> Controller:
-    """The PD law holding the motor joints at q_ref (zero velocity, no feed-forward)."""
+    """The PD law holding the motor joints at q_ref (zero velocity, no feed-forward), with the
+    uniform gains (``per_motor`` needs the motors' names: ``TrackingController``)."""
+    if gains.per_motor:
+        raise ValueError("hold: per-motor gains need the motors' names; use uniform gains")
     m = np.asarray(motor_index, dtype=int)
     target = np.asarray(q_ref, dtype=float)[m]
 
