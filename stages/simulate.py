@@ -24,7 +24,7 @@ from pipeline.engine.stage import Stage, StageContext
 from pipeline.field.attractor import AttractorField, FieldOutput
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
 from pipeline.params import Check, Count, PositiveFinite, stage_params
-from pipeline.robots.registry import family_names, urdf_path
+from pipeline.robots.registry import family_files
 from pipeline.sim.bullet import BulletSettings, simulate_pybullet
 from pipeline.sim.robustness import RobustnessPlan, measure
 from pipeline.sim.rollout import Rollout, SimulationOutput
@@ -165,9 +165,9 @@ def run(params: SimulateParams, inputs: Mapping[str, Any], ctx: StageContext) ->
 
 
 def data_files(params: SimulateParams) -> dict:
-    """Every robot URDF (PyBullet reads collision shapes and limits the optimiser never sees; the
-    robot itself is named by the input, so all are declared)."""
-    return {f"robot {name}": urdf_path(name) for name in family_names("legged")}
+    """Every legged robot's URDF and description (PyBullet reads collision shapes and limits the
+    optimiser never sees; the robot itself is named by the input, so all are declared)."""
+    return family_files("legged")
 
 
 STAGE = Stage(name="simulate", version=2, params=SimulateParams, inputs=("optimise", "fit_field"),

@@ -20,7 +20,7 @@ from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.params import NonNegative, PositiveFinite, stage_params
-from pipeline.robots.registry import family_names, urdf_path
+from pipeline.robots.registry import family_files
 from pipeline.sim.multibody_bullet import BulletWorld
 from pipeline.sim.tracking import PDGains, TrackingRun, track
 
@@ -92,8 +92,9 @@ def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> Tr
 
 
 def data_files(params: TrackParams) -> dict:
-    """Every legged robot's URDF (PyBullet reads collision shapes the optimiser never sees)."""
-    return {f"robot {name}": urdf_path(name) for name in family_names("legged")}
+    """Every legged robot's URDF and description (the world reads collision shapes, contact kinds,
+    the floor's μ and damping; the robot itself is named by the input, so all are declared)."""
+    return family_files("legged")
 
 
 STAGE = Stage(name="track", version=1, params=TrackParams, inputs=("optimise",),

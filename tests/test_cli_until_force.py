@@ -2,6 +2,7 @@
 saying why and what to do instead, before any stage runs or anything is written."""
 from __future__ import annotations
 
+import pytest
 from typer.testing import CliRunner
 
 from pipeline import cli
@@ -9,10 +10,15 @@ from pipeline import cli
 EXPERIMENT = "tapdance-small-quick"
 
 
-def test_forcing_a_stage_after_until_is_refused_before_anything_runs(tmp_path, monkeypatch):
+@pytest.fixture(autouse=True)
+def empty_cache(tmp_path, monkeypatch):
+    """A fresh cache and reports folder, and a console wide enough for one-line messages."""
     monkeypatch.setenv("PIPELINE_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setenv("PIPELINE_REPORTS_DIR", str(tmp_path / "reports"))
     monkeypatch.setenv("COLUMNS", "1000")
+
+
+def test_forcing_a_stage_after_until_is_refused_before_anything_runs(tmp_path):
     result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "simulate"])
     assert result.exit_code == 2, result.output
     assert ("--force simulate has no effect with --until reduce: simulate runs after reduce; drop --force "
@@ -22,11 +28,8 @@ def test_forcing_a_stage_after_until_is_refused_before_anything_runs(tmp_path, m
     assert not any(p.is_file() for p in (tmp_path / "cache").rglob("*"))
 
 
-def test_a_misspelt_forced_stage_lists_the_stages(tmp_path, monkeypatch):
-    monkeypatch.setenv("PIPELINE_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.setenv("PIPELINE_REPORTS_DIR", str(tmp_path / "reports"))
-    monkeypatch.setenv("COLUMNS", "1000")
+def test_a_misspelt_forced_stage_lists_the_stages(tmp_path):
     result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "simulat"])
     assert result.exit_code == 2, result.output
     assert ("unknown stage 'simulat'; valid choices: contact_schedule, fit_field, import, optimise, reduce, "
-            "report, simulate") in result.output
+            "report, simulate, track") in result.output

@@ -86,6 +86,16 @@ def robot_names(kind: str | None = None) -> tuple[str, ...]:
     return tuple(sorted(_KINDS[kind][0]))
 
 
+def family_files(family: str) -> dict[str, Path]:
+    """{"robot <name>": URDF, "robot <name> description": TOML} of every robot of ``family``: the
+    data files a stage declares when its robot comes from its input (a stage's ``files``)."""
+    out = {}
+    for name in family_names(family):
+        out[f"robot {name}"] = urdf_path(name)
+        out[f"robot {name} description"] = description_path(name)
+    return out
+
+
 def family_names(family: str) -> tuple[str, ...]:
     """Robots whose description says ``family = "<family>"`` ("legged" or "smooth")."""
     return tuple(sorted(name for name, path in _described().items()
