@@ -8,6 +8,12 @@ of its robot (``pipeline.sim.multibody_bullet``: the same URDF, contact kinds as
 resynchronised at early touchdowns unless ``resync_at_touchdown`` is off), for ``cycles``
 periods. The output keeps the logged run (every ``log_every``-th physics step) and the measured
 cycles and per-cycle errors; the report shows them beside the field's runs, informational.
+
+With ``perturbed_starts`` > 0 the same controller also runs from that many random starts around
+the first knot (``pipeline.sim.perturbed_starts``: uniform within ± ``perturbation_fraction`` of
+each coordinate's amplitude, from ``perturbation_seed``, put back on the active contacts), in
+parallel on the sweep backend (``pipeline.sim.sweep``); the output keeps every run and the count
+of draws discarded as starting inside the floor.
 """
 from __future__ import annotations
 
@@ -19,9 +25,12 @@ from pydantic import Field
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError
 from pipeline.optimise.trajectory import OptimiseOutput
-from pipeline.params import NonNegative, PositiveFinite, stage_params
+from pipeline.params import Count, NonNegative, PositiveFinite, stage_params
+from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
 from pipeline.sim.multibody_bullet import BulletWorld
+from pipeline.sim.perturbed_starts import PerturbedStart, draw_perturbed_starts
+from pipeline.sim.sweep import backend_from_environment, run_tasks
 from pipeline.sim.tracking import PDGains, TrackingRun, track
 
 
@@ -39,6 +48,9 @@ class TrackParams:
         resync_at_touchdown: restart the next phase at an early touchdown (the default clock,
             ``pipeline.sim.tracking``); false: plain time.
         log_every: physics steps between logged samples.
+        perturbed_starts: random perturbed starts run besides the first knot (0: none).
+        perturbation_fraction: each coordinate's draw bound, as a fraction of its amplitude.
+        perturbation_seed: the seed of the draws (``numpy.random.default_rng``).
     """
 
     kp_nm_per_rad: PositiveFinite = 5.0
@@ -47,12 +59,17 @@ class TrackParams:
     cycles: Annotated[int, Field(ge=1, le=1000)] = 30
     resync_at_touchdown: bool = True
     log_every: Annotated[int, Field(ge=1)] = 10
+    perturbed_starts: Count = 0
+    perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
+    perturbation_seed: int = 0
 
 
 @dataclass(frozen=True)
 class TrackingOutput:
     """The tracking yardstick's run: the robot, the controller's gains, the cycles asked for and
-    the measured run (``TrackingRun``: cycles completed, fall, per-cycle errors, the log)."""
+    the measured run (``TrackingRun``: cycles completed, fall, per-cycle errors, the log); then
+    the perturbed starts (``PerturbedRun``: start and run, in draw order), their seed and
+    fraction, and the draws discarded as starting inside the floor."""
 
     robot: str
     kp_nm_per_rad: float
@@ -61,6 +78,41 @@ class TrackingOutput:
     cycles_asked: int
     resync_at_touchdown: bool
     result: TrackingRun
+    perturbed: tuple = ()
+    perturbation_seed: int = 0
+    perturbation_fraction: float = 0.0
+    perturbation_discarded: int = 0
+
+    def perturbed_survivors(self, min_cycles: int) -> int:
+        """How many perturbed starts completed ``min_cycles`` phase-clock cycles."""
+        return sum(int(p.result.cycles >= min_cycles) for p in self.perturbed)
+
+
+@dataclass(frozen=True)
+class PerturbedRun:
+    """One perturbed start and the tracking run from it."""
+
+    start: PerturbedStart
+    result: TrackingRun
+
+
+@dataclass(frozen=True)
+class _Task:
+    robot: str
+    motion: Any
+    gains: PDGains
+    cycles: float
+    resync: bool
+    log_every: int
+    start: PerturbedStart
+
+
+def _run_perturbed(task: _Task) -> PerturbedRun:
+    """One perturbed start in its own world (a sweep task: module level, picklable)."""
+    with BulletWorld(task.robot) as world:
+        result = track(world, task.motion, task.gains, task.cycles, resync_at_touchdown=task.resync,
+                       log_every=task.log_every, start=(task.start.q0, task.start.v0))
+    return PerturbedRun(start=task.start, result=result)
 
 
 def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> TrackingOutput:
@@ -79,6 +131,22 @@ def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> Tr
                                  f"of {motion.robot}; its motors: {', '.join(motors)}")
             result = track(world, motion, gains, float(params.cycles),
                            resync_at_touchdown=params.resync_at_touchdown, log_every=params.log_every)
+    drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.perturbed_starts,
+                                  params.perturbation_fraction, params.perturbation_seed)
+    tasks = [_Task(motion.robot, motion, gains, float(params.cycles), params.resync_at_touchdown,
+                   params.log_every, start) for start in drawn.starts]
+    perturbed: tuple = ()
+    if tasks:
+        with ctx.progress(f"PyBullet tracking from {len(tasks)} perturbed starts (seed "
+                          f"{params.perturbation_seed}, ±{params.perturbation_fraction:g} of the "
+                          f"amplitudes)", total=len(tasks)) as bar:
+            perturbed = tuple(run_tasks(_run_perturbed, tasks, backend_from_environment(),
+                                        on_result=lambda i, r: bar.advance(1)))
+        cycles = [p.result.cycles for p in perturbed]
+        ctx.log(f"track: perturbed starts (seed {params.perturbation_seed}, ±"
+                f"{params.perturbation_fraction:g} of the amplitudes, {drawn.discarded} draws "
+                f"discarded inside the floor): cycles {cycles}, "
+                f"{sum(not p.result.run.fell for p in perturbed)} of {len(perturbed)} without a fall")
     run_ = result.run
     ctx.log(f"track: {result.cycles} phase-clock cycles in {params.cycles} periods of run time"
             + (f", fell at {run_.fall_time_s:.2f} s ({run_.fall_reason})" if run_.fell else ", no fall")
@@ -88,7 +156,10 @@ def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> Tr
                           kd_nm_s_per_rad=params.kd_nm_s_per_rad,
                           motor_gains={k: list(v) for k, v in sorted(params.motor_gains.items())},
                           cycles_asked=params.cycles,
-                          resync_at_touchdown=params.resync_at_touchdown, result=result)
+                          resync_at_touchdown=params.resync_at_touchdown, result=result,
+                          perturbed=perturbed, perturbation_seed=params.perturbation_seed,
+                          perturbation_fraction=params.perturbation_fraction,
+                          perturbation_discarded=drawn.discarded)
 
 
 def data_files(params: TrackParams) -> dict:
@@ -97,5 +168,5 @@ def data_files(params: TrackParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage(name="track", version=1, params=TrackParams, inputs=("optimise",),
+STAGE = Stage(name="track", version=2, params=TrackParams, inputs=("optimise",),
               output=TrackingOutput, run=run, files=data_files)

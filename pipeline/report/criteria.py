@@ -299,6 +299,26 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
         f"phase-clock cycles completed in {tracking_output.cycles_asked} periods of run time ({fell}; "
         f"informational)",
         int(r.cycles), int(min(params.min_cycles, tracking_output.cycles_asked)), ">=", "cycles",
+        GROUP_PYBULLET, False)] + perturbed_yardstick_criteria(params, tracking_output)
+
+
+def perturbed_yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
+    """The tracking yardstick from its random perturbed starts (none when the track stage ran
+    none), informational: how many completed the cycles the reference start is asked for."""
+    runs = getattr(tracking_output, "perturbed", ())
+    if not runs:
+        return []
+    need = int(min(params.min_cycles, tracking_output.cycles_asked))
+    cycles = ", ".join(str(int(p.result.cycles)) for p in runs)
+    return [criterion(
+        "pybullet.tracking.perturbed_survivors",
+        f"PyBullet, tracking yardstick from {len(runs)} random starts (seed "
+        f"{tracking_output.perturbation_seed}, every coordinate within ±"
+        f"{tracking_output.perturbation_fraction:g} of its amplitude, put back on the stance "
+        f"contacts; {tracking_output.perturbation_discarded} draws discarded inside the floor): "
+        f"starts completing {need} cycles (cycles per start: {cycles}; informational)",
+        int(tracking_output.perturbed_survivors(need)),
+        int(min(getattr(params, "min_perturbed_survivors", len(runs)), len(runs))), ">=", "starts",
         GROUP_PYBULLET, False)]
 
 

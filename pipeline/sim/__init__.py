@@ -18,6 +18,8 @@ Modules, and the names a user imports from them:
 - ``timing``            the control period and physics substeps both simulators share: ``SampledTiming``
 - ``starts``            the reference start and its perturbations: ``initial_states``, ``random_starts``,
   ``corner_starts``
+- ``perturbed_starts``  random starts of a core motion, kept on its contacts: ``draw_perturbed_starts``,
+  ``project_on_contacts``
 - ``metrics``           cycles, step period, distance to the orbit: ``cycles_and_period``, ``orbit_rms_fraction``
 - ``rollout``           one run and the simulate artefact: ``Rollout``, ``SimulationOutput``
 - ``outcome``           what one trial of a sweep keeps: ``TrialOutcome``
@@ -31,5 +33,5 @@ Modules, and the names a user imports from them:
 - ``robustness``        the controller's robustness, measured: ``measure``, ``Robustness``, ``RobustnessPlan``
 """
 __all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "disturbances", "flow", "hybrid", "metrics",
-           "model_errors", "multibody_bullet", "oscillation", "outcome", "pushes", "robustness", "rollout",
+           "model_errors", "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "pushes", "robustness", "rollout",
            "smooth_bullet", "smooth_model", "starts", "sweep", "timing", "tracking", "trials"]

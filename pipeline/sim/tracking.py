@@ -306,16 +306,17 @@ def measure(world: BulletWorld, run: BulletRun, reference: PhaseReference,
 
 def track(world: BulletWorld, trajectory: RobotTrajectory, gains: PDGains, cycles: float, *,
           resync_at_touchdown: bool = True, controller: Controller | None = None,
-          log_every: int = 1) -> TrackingRun:
-    """Run ``cycles`` periods of run time [×period s] from the trajectory's first knot (q, v)
-    with a fresh ``TrackingController`` (or ``controller`` instead, e.g. a deliberately wrong
-    one, measured on the plain clock) and measure the run."""
+          log_every: int = 1, start: tuple[np.ndarray, np.ndarray] | None = None) -> TrackingRun:
+    """Run ``cycles`` periods of run time [×period s] from the trajectory's first knot (q, v), or
+    from ``start`` = (q₀, v₀) (a perturbed start, ``pipeline.sim.perturbed_starts``; the clock
+    still starts at the first knot), with a fresh ``TrackingController`` (or ``controller``
+    instead, e.g. a deliberately wrong one, measured on the plain clock) and measure the run."""
     mb = world.multibody
     if trajectory.robot != mb.name:
         raise ValueError(f"trajectory is for {trajectory.robot!r}, the world holds {mb.name!r}")
     reference = PhaseReference(trajectory, mb.base_index[0] if mb.base_index else None)
     law = controller or TrackingController(reference, mb, gains,
                                            resync_at_touchdown=resync_at_touchdown)
-    run = simulate(world, law, trajectory.q[0], trajectory.v[0], cycles * reference.period_s,
-                   log_every=log_every)
+    q0, v0 = (trajectory.q[0], trajectory.v[0]) if start is None else start
+    run = simulate(world, law, q0, v0, cycles * reference.period_s, log_every=log_every)
     return measure(world, run, reference, law if isinstance(law, TrackingController) else None)

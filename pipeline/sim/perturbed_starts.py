@@ -1,0 +1,205 @@
+"""Random perturbed starts of a core motion, consistent with its contacts, for any robot description.
+
+A start is the motion's first knot (q₀, v₀) with every coordinate moved by a uniform draw within
+± ``fraction`` of that coordinate's amplitude (half its peak-to-peak over the cycle's knots),
+drawn by ``numpy.random.default_rng(seed)`` — independent coordinates, as the tap dancer's random
+starts (``pipeline.sim.starts.random_starts``) — then made consistent with the contacts active
+at the first knot, so that the run starts on the floor rather than in it or above it:
+
+- positions (each contact's kind is its description's default: a schedule that uses a point as
+  another kind at the start is not read here): the nearest configuration to the draw (weighted least squares, the base's coordinates
+  ``BASE_WEIGHT`` times cheaper to move than a joint) that puts every active contact point back
+  where the motion holds it at the first knot — x and z for a ``point`` (it sticks), z alone for
+  a ``roller`` or ``slide`` (they slide) — solved by Gauss–Newton on the exact frame Jacobians;
+- velocities: the nearest velocity in the same metric with those points' velocities zero in the
+  same rows (J v = 0).
+
+A contact point not active at the first knot may rest on the floor there (a walk's trailing heel
+at the leading heel's strike): when a draw takes such a point below the floor, it is held at the
+floor's height as well (a resting contact, z = 0) and the projection repeated. A draw after which
+an inactive point would still be more than ``FLOOR_TOLERANCE_M`` below the floor (a start inside
+the floor, which no controller could be blamed for) is discarded and the next draw taken; the count of such
+draws is reported beside the starts, so nothing is chosen by how the runs turn out.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pipeline.optimise.trajectory import RobotTrajectory
+from pipeline.robots.multibody import Multibody
+
+X, Z = 0, 2
+"""World rows of a point's position (planar robots move in x–z)."""
+
+FLOOR_TOLERANCE_M = 1e-4
+"""How far an inactive contact point may start below the floor [m]: PyBullet's contact slop in
+``pipeline.sim.multibody_bullet`` (0.1 mm)."""
+
+
+@dataclass(frozen=True)
+class PerturbedStart:
+    """One start: its label, state (q₀ [m, rad], v₀ [m/s, rad/s]), the uniform draw in units of
+    ``fraction`` × amplitude (each entry in [−1, 1]) and the realised offset from the first knot
+    after the contact projection (q₀ − q_ref, v₀ − v_ref); ``resting``: the inactive points held
+    at the floor's height (module docstring)."""
+
+    label: str
+    q0: np.ndarray
+    v0: np.ndarray
+    draw: np.ndarray
+    dq: np.ndarray
+    dv: np.ndarray
+    resting: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class PerturbedStarts:
+    """The starts drawn, the settings that drew them, and the draws discarded as starting inside
+    the floor (module docstring)."""
+
+    starts: tuple[PerturbedStart, ...]
+    seed: int
+    fraction: float
+    discarded: int
+
+
+def active_at_start(trajectory: RobotTrajectory) -> np.ndarray:
+    """(C,) bool: the contacts carrying a normal force anywhere in the motion's first phase."""
+    forces = np.asarray(trajectory.contact_forces_n)
+    if forces.size == 0:
+        return np.zeros(len(trajectory.contact_names), dtype=bool)
+    a, b = int(trajectory.phase_start[0]), int(trajectory.phase_end[0])
+    return np.abs(forces[a:b + 1, :, 1]).max(axis=0) > 0.0
+
+
+def _points(mb: Multibody, data: pin.Data, q: np.ndarray, frames: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """World positions (F, 3) [m] and their Jacobians (F, 3, nv) at q."""
+    pin.computeJointJacobians(mb.model, data, q)
+    pin.updateFramePlacements(mb.model, data)
+    p = np.array([data.oMf[f].translation for f in frames]).reshape(len(frames), 3)
+    J = np.array([pin.getFrameJacobian(mb.model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3]
+                  for f in frames]).reshape(len(frames), 3, mb.nv)
+    return p, J
+
+
+def _rows(trajectory: RobotTrajectory, mb: Multibody, active: np.ndarray,
+          resting: tuple[str, ...] = ()) -> tuple[list[int], list[int]]:
+    """(frame of each held row, world axis of each held row) for the active contacts, then z for
+    the ``resting`` ones."""
+    kinds = {c.name: c.kind for c in mb.description.contacts}
+    frames, axes = [], []
+    for name, on in zip(trajectory.contact_names, active):
+        if not on:
+            continue
+        for axis in ((X, Z) if kinds[name] == "point" else (Z,)):
+            frames.append(mb.contact_frame[name])
+            axes.append(axis)
+    for name in resting:
+        frames.append(mb.contact_frame[name])
+        axes.append(Z)
+    return frames, axes
+
+
+BASE_WEIGHT = 100.0
+"""How much cheaper the projection moves a base coordinate than a joint (W⁻¹ on the base)."""
+
+
+def project_on_contacts(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray, v: np.ndarray,
+                        base_weight: float = BASE_WEIGHT, tolerance_m: float = 1e-10,
+                        max_iterations: int = 30, resting: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """(q, v) moved the least (module docstring) to hold the first phase's active contacts where
+    the motion holds them at its first knot, and the ``resting`` contacts at the floor's height
+    (z = 0, velocity zero along z). Raises ValueError when Gauss–Newton does not reach
+    ``tolerance_m`` (a perturbation too large for the contacts to be kept)."""
+    data = mb.new_data()
+    active = active_at_start(trajectory)
+    frames, axes = _rows(trajectory, mb, active, resting)
+    if not frames:
+        return np.asarray(q, float).copy(), np.asarray(v, float).copy()
+    unique = sorted(set(frames))
+    anchors, _ = _points(mb, data, np.asarray(trajectory.q[0], float), unique)
+    n_held = len(frames) - len(resting)
+    target = np.array([anchors[unique.index(f), a] if r < n_held else 0.0
+                       for r, (f, a) in enumerate(zip(frames, axes))])
+    w_inv = np.ones(mb.nv)
+    w_inv[list(mb.base_index)] = base_weight          # W⁻¹: the base moves base_weight × cheaper
+    drawn = np.asarray(q, dtype=float)
+    q = drawn.copy()
+    residual, step = np.inf, np.inf
+    for _ in range(max_iterations):
+        p, J = _points(mb, data, q, unique)
+        rows = [unique.index(f) for f in frames]
+        r = np.array([p[i, a] for i, a in zip(rows, axes)]) - target
+        residual = float(np.max(np.abs(r)))
+        if residual <= tolerance_m and step <= 1e-9:
+            break
+        A = np.array([J[i, a] for i, a in zip(rows, axes)])            # (R, nv)
+        # the step of min ‖W (q + dq − drawn)‖² s.t. r + A dq = 0 (Gauss–Newton on the Lagrangian)
+        d = q - drawn
+        dq = -d + w_inv * (A.T @ np.linalg.lstsq((A * w_inv) @ A.T, A @ d - r, rcond=1e-12)[0])
+        q += dq
+        step = float(np.max(np.abs(dq)))
+    if residual > tolerance_m:
+        raise ValueError(f"perturbed start of {mb.name}: the active contacts "
+                         f"({', '.join(n for n, on in zip(trajectory.contact_names, active) if on)}) "
+                         f"could not be put back within {tolerance_m:g} m ({residual:.3g} m left "
+                         f"after {max_iterations} Gauss–Newton steps): the perturbation is too large")
+    _, J = _points(mb, data, q, unique)
+    A = np.array([J[unique.index(f), a] for f, a in zip(frames, axes)])
+    v = np.asarray(v, dtype=float)
+    v = v - w_inv * (A.T @ np.linalg.lstsq((A * w_inv) @ A.T, A @ v, rcond=1e-12)[0])
+    return q, v
+
+
+def _below_floor(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray,
+                 tolerance_m: float) -> tuple[str, ...]:
+    """The contact points not active at the start that are more than ``tolerance_m`` below the
+    floor at q."""
+    active = active_at_start(trajectory)
+    data = mb.new_data()
+    pin.framesForwardKinematics(mb.model, data, q)
+    return tuple(n for n, on in zip(trajectory.contact_names, active)
+                 if not on and data.oMf[mb.contact_frame[n]].translation[Z] < -tolerance_m)
+
+
+def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int, fraction: float,
+                          seed: int, max_draws: int | None = None) -> PerturbedStarts:
+    """``count`` starts around the motion's first knot (module docstring), labelled
+    ``perturbed-1`` … Raises ValueError when ``max_draws`` (default 20 × count) draws do not
+    give ``count`` starts outside the floor."""
+    if count < 0:
+        raise ValueError(f"{count} perturbed starts asked; must be ≥ 0")
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"perturbation fraction {fraction}: must be in (0, 1]")
+    if trajectory.robot != mb.name:
+        raise ValueError(f"trajectory is for {trajectory.robot!r}, the model is {mb.name!r}")
+    q_ref, v_ref = np.asarray(trajectory.q, float), np.asarray(trajectory.v, float)
+    amp = 0.5 * np.concatenate([q_ref.max(0) - q_ref.min(0), v_ref.max(0) - v_ref.min(0)])
+    rng = np.random.default_rng(seed)
+    data = mb.new_data()
+    pin.framesForwardKinematics(mb.model, data, q_ref[0])
+    on_floor = {n for n in trajectory.contact_names
+                if abs(data.oMf[mb.contact_frame[n]].translation[Z]) <= FLOOR_TOLERANCE_M}
+    limit = 20 * count if max_draws is None else max_draws
+    starts, discarded = [], 0
+    while len(starts) < count:
+        if len(starts) + discarded >= limit:
+            raise ValueError(f"perturbed starts of {mb.name}: {discarded} of {limit} draws (seed "
+                             f"{seed}, ±{fraction:g} of the amplitudes) put a contact point into the "
+                             f"floor; only {len(starts)} of {count} starts found")
+        draw = rng.uniform(-1.0, 1.0, 2 * mb.nv)
+        x = np.concatenate([q_ref[0], v_ref[0]]) + fraction * amp * draw
+        q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:])
+        resting = tuple(n for n in _below_floor(mb, trajectory, q0, 0.0) if n in on_floor)
+        if resting:
+            q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], resting=resting)
+        if _below_floor(mb, trajectory, q0, FLOOR_TOLERANCE_M):
+            discarded += 1
+            continue
+        starts.append(PerturbedStart(label=f"perturbed-{len(starts) + 1}", q0=q0, v0=v0, draw=draw,
+                                     dq=q0 - q_ref[0], dv=v0 - v_ref[0], resting=resting))
+    return PerturbedStarts(starts=tuple(starts), seed=int(seed), fraction=float(fraction),
+                           discarded=discarded)
