@@ -6,8 +6,9 @@
                  → simulate_linear_map → report_linear_map
     tapdance-map: import → reduce → contact_schedule → optimise → fit_field → map_structure
                  → simulate_structure_map → report_structure_map
-    biped:       import_markers → reduce → gait_schedule → optimise → track (a recorded walk on a legged
-                 robot; ``track`` is the tracking yardstick in PyBullet, any robot description)
+    biped:       import_markers → reduce → gait_schedule → optimise → fit_core_field → validate_field
+                 → track (a recorded walk on a legged robot: the clock-free field of any robot
+                 description and its PyBullet validation; ``track`` is the tracking yardstick)
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
 Each module declares ``STAGE`` (``pipeline.engine.stage.Stage``): its name (the table of its
@@ -15,9 +16,9 @@ params in experiment files), version, params dataclass, inputs, output type and 
 A stage shared by two chains is the same object, so its cached artefacts serve both.
 """
 from pipeline.experiment import DEFAULT_PIPELINE
-from stages import (contact_schedule, gait_schedule, import_markers, fit_field, fit_smooth_field, import_motion, linear_models, map_linear,
+from stages import (contact_schedule, fit_core_field, gait_schedule, import_markers, fit_field, fit_smooth_field, import_motion, linear_models, map_linear,
                     map_structure, optimise, reduce, regulated_motion, report, report_linear_map, report_structure_map,
-                    simulate, simulate_linear_map, simulate_structure_map, track)
+                    simulate, simulate_linear_map, simulate_structure_map, track, validate_field)
 
 TAPDANCE = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, simulate.STAGE,
             track.STAGE, report.STAGE)
@@ -28,7 +29,8 @@ LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAG
 TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, map_structure.STAGE,
                 simulate_structure_map.STAGE, report_structure_map.STAGE)
 
-BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE, track.STAGE)
+BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE,
+         fit_core_field.STAGE, validate_field.STAGE, track.STAGE)
 
 PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP, "biped": BIPED}
 DEFAULT = DEFAULT_PIPELINE  # "tapdance": what an experiment without a ``pipeline`` key runs

@@ -65,3 +65,26 @@ def problem(e: Experiment, cycle: RecordedCycle, samples: int, subspace=None):
     prior = tuple(cycle.configuration(t, d) for d in (0, 1, 2))
     x0 = hybrid_orbit.pack(prob, Layout(prob), hybrid_orbit.baseline(prob, ref_d, ref_dd, prior))
     return prob, x0
+
+
+def optimised_walk(root: Path, samples: int = 12):
+    """The engine's run of ``biped-walk`` up to optimise at ``samples`` intervals per cycle, in an
+    empty cache under ``root`` (about 5 s at 12): its ``RunResult`` (``.output(stage)``)."""
+    import io
+    import os
+
+    from rich.console import Console
+
+    from pipeline.engine import runner
+    walk_file = Path(__file__).resolve().parents[1] / "assets" / "experiments" / "biped-walk.toml"
+    exp = root / f"walk{samples}.toml"
+    exp.write_text(f'extends = "{walk_file.as_posix()}"\npipeline = "biped"\n'
+                   f'[optimise]\nsamples_per_cycle = {samples}\n')
+    saved = {k: os.environ.get(k) for k in ("PIPELINE_CACHE_DIR", "PIPELINE_REPORTS_DIR")}
+    try:
+        os.environ["PIPELINE_CACHE_DIR"] = str(root / "cache")
+        os.environ["PIPELINE_REPORTS_DIR"] = str(root / "reports")
+        return runner.run(load_experiment(exp), until="optimise", console=Console(file=io.StringIO()))
+    finally:
+        for k, v in saved.items():
+            os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)

@@ -6,18 +6,12 @@ The motion is the recorded walk on biped7 at N = 12 (``biped-walk`` with ``sampl
 """
 from __future__ import annotations
 
-import io
-import os
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from rich.console import Console
 
 import recorded_walk
-from pipeline.engine import runner
-from pipeline.experiment import load_experiment
 from pipeline.robots.multibody import load_multibody
 from pipeline.sim.perturbed_starts import (BASE_WEIGHT, FLOOR_TOLERANCE_M, active_at_start, draw_perturbed_starts,
                                            project_on_contacts)
@@ -29,20 +23,7 @@ SEED = 20261221
 @pytest.fixture(scope="module")
 def walk(tmp_path_factory):
     """(the optimised walk at N = 12, biped7's model)."""
-    root = tmp_path_factory.mktemp("walk")
-    exp = root / "walk12.toml"
-    walk_file = Path(__file__).resolve().parents[1] / "assets" / "experiments" / "biped-walk.toml"
-    exp.write_text(f'extends = "{walk_file.as_posix()}"\npipeline = "biped"\n'
-                   '[optimise]\nsamples_per_cycle = 12\n')
-    saved = {k: os.environ.get(k) for k in ("PIPELINE_CACHE_DIR", "PIPELINE_REPORTS_DIR")}
-    try:
-        os.environ["PIPELINE_CACHE_DIR"] = str(root / "cache")
-        os.environ["PIPELINE_REPORTS_DIR"] = str(root / "reports")
-        result = runner.run(load_experiment(exp), until="optimise", console=Console(file=io.StringIO()))
-    finally:
-        for k, v in saved.items():
-            os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)
-    motion = result.output("optimise").optimised
+    motion = recorded_walk.optimised_walk(tmp_path_factory.mktemp("walk")).output("optimise").optimised
     assert motion.converged
     return motion, load_multibody(motion.robot)
 

@@ -8,5 +8,9 @@ Modules, and the names a user imports from them:
 - ``build``      training pairs and the fit, on any linearised cycle: ``fit_field``, ``fit_field_on_cycle``,
   ``FieldSettings``
 - ``selection``  degree and gain weight chosen by closed-loop trials on the hybrid model: ``select_field``
+- ``core_linearise``  any robot description's hybrid dynamics linearised along a core motion:
+  ``linearise_core_cycle``, ``CoreLinearisedCycle``, ``ContactDynamics``, ``without``
+- ``local_affine``  the clock-free field of any robot description, the pull-back law's pieces blended
+  by distance: ``fit_local_field``, ``LocalAffineField``, ``LocalFieldSettings``
 """
-__all__ = ["attractor", "build", "linearise", "pullback", "selection"]
+__all__ = ["attractor", "build", "core_linearise", "linearise", "local_affine", "pullback", "selection"]

@@ -18,6 +18,8 @@ Modules, and the names a user imports from them:
 - ``timing``            the control period and physics substeps both simulators share: ``SampledTiming``
 - ``starts``            the reference start and its perturbations: ``initial_states``, ``random_starts``,
   ``corner_starts``
+- ``field_runs``        a state-feedback field of any robot in PyBullet, and the cycles a walk run walked:
+  ``FieldLaw``, ``ClockedLaw``, ``run_law``, ``walked_cycles``
 - ``perturbed_starts``  random starts of a core motion, kept on its contacts: ``draw_perturbed_starts``,
   ``project_on_contacts``
 - ``metrics``           cycles, step period, distance to the orbit: ``cycles_and_period``, ``orbit_rms_fraction``
@@ -32,6 +34,6 @@ Modules, and the names a user imports from them:
 - ``basin_map``         slices of the basin on the hybrid model: ``basin_map``, ``BasinMap``
 - ``robustness``        the controller's robustness, measured: ``measure``, ``Robustness``, ``RobustnessPlan``
 """
-__all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "disturbances", "flow", "hybrid", "metrics",
+__all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "disturbances", "field_runs", "flow", "hybrid", "metrics",
            "model_errors", "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "pushes", "robustness", "rollout",
            "smooth_bullet", "smooth_model", "starts", "sweep", "timing", "tracking", "trials"]

@@ -1,0 +1,228 @@
+"""The hybrid discrete dynamics of any robot description, linearised along a core motion (thesis
+eqs. 2.10–2.13 for robots with a floating base and several contacts).
+
+The state is x = (q, v) (nq + nv), the input u the motor torques (nu). Reference point i is knot i
+of the motion without the duplicated pre-impact knots (M = the motion's intervals); step i holds
+u_r,i over the interval Δt_i and integrates the contact-constrained dynamics of the interval's
+mode, then, when the interval ends at a switch, applies the switch:
+
+    M(q) a + h(q, v) + D v = Sᵀ u + J_cᵀ λ,      J_c a + J̇_c v = 0,
+
+with J_c the rows of the mode's active contacts (x and z of a sticking ``point``, z of a
+``roller`` or ``slide``, as the contact schedule's mode names them: a flat foot is a sticking heel
+and a toe roller), by semi-implicit Euler over ``substeps`` substeps. A contact's rows are held where the step finds it: a perturbed stance foot
+stays where it starts, and a velocity that moves it is first removed by the inelastic projection
+v ← v − M⁻¹J_cᵀ (J_c M⁻¹ J_cᵀ)⁺ J_c v (what a rigid floor does at once). At a touchdown (a
+contact active after the switch and not before) the same projection with the rows of every
+contact active after it is the impact map (M(v⁺ − v⁻) = J_cᵀ Λ, J_c v⁺ = 0); at a lift-off the
+velocity carries on. Redundant rows, if a schedule has them, are handled by the pseudo-inverse.
+
+The input held over step i is the interval's mean torque u_r,i = (u_k + u_k+1)/2 (the optimiser's
+torque is linear over the interval; held at its knot value instead, the light feet's velocities
+end up to 1.9 rad/s off the next knot, against 0.3 rad/s).
+
+Then x_{i+1} ≈ A_i x_i + B_i u_i + C_i, C_i = F_i(x_r,i, u_r,i) − A_i x_r,i − B_i u_r,i, with A_i
+and B_i by central differences of F_i (step ``fd_step``): the step map is a chain of KKT solves,
+and its differences agree with the exact Jacobians to about 1e-8 of their size. ``defect`` is
+|F_i(x_r,i, u_r,i) − x_r,i+1|∞ — how far the motion, integrated this way with u held over each
+interval, departs from its own next knot (the optimiser integrates with accelerations linear over
+the interval and holds contacts at position level, so it is not zero).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from pipeline.contact.schedule import ContactSchedule
+from pipeline.optimise.trajectory import RobotTrajectory
+from pipeline.robots.multibody import Multibody
+
+X, Z = 0, 2
+
+
+@dataclass(frozen=True)
+class CoreLinearisedCycle:
+    """Shapes (M reference points, n = nq + nv, m = nu): x_ref (M, n), u_ref (M, m), A (M, n, n),
+    B (M, n, m), C (M, n), dt_s (M,), mode (M,) the phase index of each step, switch_after (M,)
+    bool, touchdown_after (M,) bool (the switch adds a contact), defect (M,) [m, rad, m/s, rad/s]."""
+
+    x_ref: np.ndarray
+    u_ref: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    dt_s: np.ndarray
+    mode: np.ndarray
+    switch_after: np.ndarray
+    touchdown_after: np.ndarray
+    defect: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.x_ref.shape[0])
+
+
+class ContactDynamics:
+    """The constrained step F(x, u) of one robot under a contact schedule (module docstring)."""
+
+    def __init__(self, mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule):
+        self.mb = mb
+        self.data = mb.new_data()
+        self.names = tuple(contact_names)
+        self.frames = [mb.contact_frame[n] for n in self.names]
+        # held world axes of each contact in each mode (empty: not active in that mode)
+        self.axes = []
+        for mode in schedule.modes:
+            kinds = dict(zip(mode.contacts, mode.kinds))
+            unknown = sorted(set(kinds) - set(self.names))
+            if unknown:
+                raise ValueError(f"contact schedule mode {mode.name!r} names {unknown}, not contacts "
+                                 f"of the motion ({', '.join(self.names)})")
+            self.axes.append([((X, Z) if kinds[n] == "point" else (Z,)) if n in kinds else ()
+                              for n in self.names])
+
+    def active(self, mode: int) -> np.ndarray:
+        """(C,) bool: the contacts held in ``mode``."""
+        return np.array([bool(a) for a in self.axes[mode]])
+
+    def _rows(self, q: np.ndarray, v: np.ndarray, mode: int, velocity_terms: bool):
+        """(J (R, nv), J̇ v (R,)) of the mode's held rows at (q, v)."""
+        model, data = self.mb.model, self.data
+        if velocity_terms:
+            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J, dJv = [], []
+        for c in np.nonzero(self.active(mode))[0]:
+            f = self.frames[c]
+            Jc = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3]
+            acc = (pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear
+                   if velocity_terms else np.zeros(3))
+            for axis in self.axes[mode][c]:
+                J.append(Jc[axis])
+                dJv.append(acc[axis])
+        return np.array(J).reshape(-1, model.nv), np.array(dJv)
+
+    def project(self, q: np.ndarray, v: np.ndarray, mode: int) -> np.ndarray:
+        """v ← v − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J v: the inelastic projection on the mode's held rows."""
+        if not self.active(mode).any():
+            return v
+        J, _ = self._rows(q, v, mode, velocity_terms=False)
+        Minv = np.linalg.inv(pin.crba(self.mb.model, self.data, q))
+        Minv = 0.5 * (Minv + Minv.T)
+        lam = np.linalg.lstsq(J @ Minv @ J.T, J @ v, rcond=1e-10)[0]
+        return v - Minv @ J.T @ lam
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, mode: int) -> np.ndarray:
+        """a of the constrained dynamics (module docstring) [m/s², rad/s²]."""
+        mb = self.mb
+        model, data = mb.model, self.data
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.rnea(model, data, q, v, np.zeros(model.nv)) + mb.damping * v
+        rhs = mb.S @ u - h
+        if not self.active(mode).any():
+            return np.linalg.solve(M, rhs)
+        J, dJv = self._rows(q, v, mode, velocity_terms=True)
+        Minv = np.linalg.inv(M)
+        free = Minv @ rhs
+        lam = np.linalg.lstsq(J @ Minv @ J.T, -dJv - J @ free, rcond=1e-10)[0]
+        return free + Minv @ J.T @ lam
+
+    def step(self, x: np.ndarray, u: np.ndarray, dt: float, substeps: int, mode: int,
+             after: int | None, touchdown: bool) -> np.ndarray:
+        """x after Δt [s] of ``mode`` under u held, then the switch into mode ``after`` (None: no
+        switch) — an impact when ``touchdown``."""
+        nq = self.mb.nq
+        q, v = np.array(x[:nq], dtype=float), np.array(x[nq:], dtype=float)
+        v = self.project(q, v, mode)
+        h = dt / substeps
+        for _ in range(substeps):
+            a = self.acceleration(q, v, u, mode)
+            v = v + h * a
+            q = q + h * v
+        if after is not None and touchdown:
+            v = self.project(q, v, after)
+        return np.concatenate([q, v])
+
+
+def reference_steps(trajectory: RobotTrajectory) -> list[tuple[int, int, int, bool]]:
+    """(knot, next knot after the switch or the interval, phase, ends in a switch) per step."""
+    tr = trajectory
+    P = len(tr.phase_start)
+    steps = []
+    for p in range(P):
+        s, e = int(tr.phase_start[p]), int(tr.phase_end[p])
+        for k in range(s, e):
+            last = k + 1 == e
+            nxt = int(tr.phase_start[(p + 1) % P]) if last else k + 1
+            steps.append((k, nxt, p, last))
+    return steps
+
+
+def linearise_core_cycle(mb: Multibody, trajectory: RobotTrajectory, schedule: ContactSchedule,
+                         substeps: int = 16, fd_step: float = 1e-6) -> CoreLinearisedCycle:
+    """A_i, B_i, C_i along the motion (module docstring); phase p of the motion is mode p of the
+    schedule it was optimised on."""
+    tr = trajectory
+    if tr.robot != mb.name:
+        raise ValueError(f"trajectory is for {tr.robot!r}, the model is {mb.name!r}")
+    if substeps < 1 or not fd_step > 0.0:
+        raise ValueError(f"substeps = {substeps} (≥ 1), fd_step = {fd_step} (> 0)")
+    P = len(tr.phase_start)
+    names = tuple(m.name for m in schedule.modes)
+    if tr.mode_names and tuple(tr.mode_names) != names:
+        raise ValueError(f"the motion's modes {tuple(tr.mode_names)} are not the schedule's {names}")
+    if len(names) != P:
+        raise ValueError(f"the motion has {P} phases, the schedule {len(names)} modes")
+    dyn = ContactDynamics(mb, tuple(tr.contact_names), schedule)
+    steps = reference_steps(tr)
+    q, v, u = np.asarray(tr.q, float), np.asarray(tr.v, float), np.asarray(tr.motor_torque_nm, float)
+    x_knot = np.hstack([q, v])
+    M, n, m = len(steps), mb.nq + mb.nv, mb.nu
+    x_ref = np.array([x_knot[k] for k, *_ in steps])
+    u_ref = np.array([0.5 * (u[k] + u[k + 1]) for k, *_ in steps])
+    A, B, C = np.zeros((M, n, n)), np.zeros((M, n, m)), np.zeros((M, n))
+    dt, mode = np.zeros(M), np.zeros(M, dtype=int)
+    switch, touch, defect = np.zeros(M, dtype=bool), np.zeros(M, dtype=bool), np.zeros(M)
+    for i, (k, nxt, p, last) in enumerate(steps):
+        after = (p + 1) % P if last else None
+        td = bool(last and (dyn.active((p + 1) % P) & ~dyn.active(p)).any())
+        h = float(tr.t_s[k + 1] - tr.t_s[k])
+        F = lambda x_, u_: dyn.step(x_, u_, h, substeps, p, after, td)  # noqa: E731
+        x0, u0 = x_ref[i], u_ref[i]
+        f0 = F(x0, u0)
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = fd_step
+            A[i, :, j] = (F(x0 + e, u0) - F(x0 - e, u0)) / (2.0 * fd_step)
+        for j in range(m):
+            e = np.zeros(m)
+            e[j] = fd_step
+            B[i, :, j] = (F(x0, u0 + e) - F(x0, u0 - e)) / (2.0 * fd_step)
+        C[i] = f0 - A[i] @ x0 - B[i] @ u0
+        target = x_knot[nxt].copy()
+        if last and p == P - 1 and mb.base_index:
+            target[mb.base_index[0]] += tr.travel_m      # the next cycle's first knot, one travel on
+        defect[i] = float(np.max(np.abs(f0 - target)))
+        dt[i], mode[i], switch[i], touch[i] = h, p, last, td
+    return CoreLinearisedCycle(x_ref=x_ref, u_ref=u_ref, A=A, B=B, C=C, dt_s=dt, mode=mode,
+                               switch_after=switch, touchdown_after=touch, defect=defect)
+
+
+def without(lin: CoreLinearisedCycle, index: int, tolerance: float = 1e-6) -> CoreLinearisedCycle:
+    """The cycle without state coordinate ``index`` — one the dynamics do not depend on (a walker's
+    forward position on a flat floor): refused when any other coordinate's step depends on it by
+    more than ``tolerance`` (|∂x_{i+1}/∂x_index| off its own row)."""
+    n = lin.x_ref.shape[1]
+    keep = [c for c in range(n) if c != index]
+    coupling = float(np.max(np.abs(lin.A[:, keep, index]))) if lin.size else 0.0
+    if coupling > tolerance:
+        raise ValueError(f"state coordinate {index} drives the others (|∂x⁺/∂x| up to {coupling:.3g} > "
+                         f"{tolerance:g}): it cannot be dropped from the field's state")
+    return CoreLinearisedCycle(
+        x_ref=lin.x_ref[:, keep], u_ref=lin.u_ref, A=lin.A[:, keep][:, :, keep], B=lin.B[:, keep],
+        C=lin.C[:, keep], dt_s=lin.dt_s, mode=lin.mode, switch_after=lin.switch_after,
+        touchdown_after=lin.touchdown_after, defect=lin.defect)

@@ -1,0 +1,99 @@
+"""A state-feedback field of any robot description run in PyBullet, and what a walk run measures.
+
+``FieldLaw`` samples the field u = h(q, v) every ``control_period_s`` and holds it in between (the
+controller's own rate: the linearised cycle the field was built on holds u over each interval the
+same way); nothing in it knows the time of the cycle. ``ClockedLaw`` is the comparison the
+field is judged beside: the same pull-back pieces indexed by time (u = u_r,i + K_i (x − x_r,i)
+with i the reference interval the run time falls in), i.e. the law of eq. 2.21 with a clock.
+
+A run's ``cycles`` are the whole periods of the motion it walked before the end or a fall: the
+smaller of its run time and its forward travel, each in units of the motion's (period, travel per
+period) — a robot that stands, or shuffles at a fraction of the pace, does not count as walking.
+For a motion in place (no travel) it is the run time alone.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from pipeline.sim.multibody_bullet import BulletRun, BulletWorld, simulate
+
+
+class FieldLaw:
+    """u = h(q, v), sampled every ``control_period_s`` [s] and held (a PyBullet controller)."""
+
+    def __init__(self, field: Callable[[np.ndarray, np.ndarray], np.ndarray], control_period_s: float):
+        if not control_period_s > 0.0:
+            raise ValueError(f"control period {control_period_s} s: must be > 0")
+        self.field, self.period = field, float(control_period_s)
+        self._u: np.ndarray | None = None
+        self._next = 0.0
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if self._u is None or t >= self._next - 1e-12:
+            self._u = np.asarray(self.field(q, v), dtype=float)
+            self._next = t + self.period
+        return self._u
+
+
+class ClockedLaw:
+    """u = u_r,i + K_i (x − x_r,i), i the reference interval at run time t (module docstring);
+    ``dt_s`` (M,) the intervals of one cycle [s], held over each."""
+
+    def __init__(self, field, dt_s: np.ndarray):
+        self.field = field
+        self.ends = np.cumsum(np.asarray(dt_s, dtype=float))
+        self.period = float(self.ends[-1])
+        self._u: np.ndarray | None = None
+        self._step = -1
+        self._end = 0.0
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if self._u is None or t >= self._end - 1e-12:
+            self._step += 1
+            M = self.ends.shape[0]
+            i, c = self._step % M, self._step // M
+            self._end = c * self.period + self.ends[i]
+            f = self.field
+            x = np.concatenate([q, v])[list(f.state_index)]
+            u = f.reference_u_nm[i] + f.gains[i] @ (x - f.reference_x[i])
+            self._u = np.clip(u, -f.torque_limit_nm, f.torque_limit_nm)
+        return self._u
+
+
+@dataclass(frozen=True)
+class WalkRun:
+    """One run: the logged PyBullet run, its whole cycles walked (module docstring), its forward
+    travel [m] and mean forward speed over the motion's [fraction]."""
+
+    label: str
+    run: BulletRun
+    cycles: int
+    travel_m: float
+    speed_ratio: float
+
+
+def walked_cycles(run: BulletRun, x_index: int | None, period_s: float, travel_m: float) -> tuple[int, float, float]:
+    """(cycles, travel [m], speed ratio) of a run (module docstring)."""
+    by_time = float(run.duration_s) / period_s
+    if x_index is None or travel_m == 0.0:
+        return int(math.floor(by_time + 1e-9)), 0.0, float("nan")
+    q = np.asarray(run.q)
+    q = q[np.all(np.isfinite(q), axis=1)]
+    moved = float(q[-1, x_index] - q[0, x_index])
+    by_travel = moved / travel_m
+    speed = by_travel / by_time if by_time > 0 else float("nan")
+    return int(max(math.floor(min(by_time, by_travel) + 1e-9), 0)), moved, float(speed)
+
+
+def run_law(world: BulletWorld, law, label: str, q0: np.ndarray, v0: np.ndarray, cycles: float,
+            period_s: float, travel_m: float, log_every: int = 10) -> WalkRun:
+    """``cycles`` periods of run time from (q₀, v₀) under ``law``, measured."""
+    run = simulate(world, law, q0, v0, cycles * period_s, log_every=log_every)
+    mb = world.multibody
+    x = mb.base_index[0] if mb.base_index else None
+    n, moved, speed = walked_cycles(run, x, period_s, travel_m)
+    return WalkRun(label=label, run=run, cycles=n, travel_m=moved, speed_ratio=speed)

@@ -1,0 +1,126 @@
+"""Stage ``validate_field``: the clock-free field of ``fit_core_field`` in PyBullet, from the
+motion's first knot and from random perturbed starts, beside the same law with a clock.
+
+Both controllers (``pipeline.sim.field_runs``) run in a ``BulletWorld`` of the robot (the same
+URDF, contact kinds as friction, the 0.5 ms step) for ``cycles`` periods; the field is sampled at
+the motion's mean interval. The perturbed starts are ``pipeline.sim.perturbed_starts``' (uniform
+within ± ``perturbation_fraction`` of each coordinate's amplitude, from ``perturbation_seed``,
+put back on the stance contacts), the same draws for both controllers; the runs go to the sweep
+backend (``pipeline.sim.sweep``). The report decides what passes.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated, Any
+
+from pydantic import Field
+
+from pipeline.engine.stage import Stage, StageContext
+from pipeline.optimise.trajectory import OptimiseOutput
+from pipeline.params import Count, stage_params
+from pipeline.robots.multibody import load_multibody
+from pipeline.robots.registry import family_files
+from pipeline.sim.field_runs import ClockedLaw, FieldLaw, WalkRun, run_law
+from pipeline.sim.multibody_bullet import BulletWorld
+from pipeline.sim.perturbed_starts import draw_perturbed_starts
+from pipeline.sim.sweep import backend_from_environment, run_tasks
+from stages.fit_core_field import CoreFieldOutput
+
+CONTROLLERS = ("field", "clocked")
+"""The clock-free field, and its pieces on a clock (the comparison)."""
+
+
+@stage_params("validate_field")
+class ValidateFieldParams:
+    """cycles: periods of run time per run; perturbed_starts, perturbation_fraction,
+    perturbation_seed: the random starts (as ``[track]``'s); log_every: physics steps per logged
+    sample."""
+
+    cycles: Annotated[int, Field(ge=1, le=1000)] = 30
+    perturbed_starts: Count = 5
+    perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
+    perturbation_seed: int = 0
+    log_every: Annotated[int, Field(ge=1)] = 20
+
+
+@dataclass(frozen=True)
+class FieldValidation:
+    """Runs by controller (``CONTROLLERS``): the reference start first, then the perturbed starts
+    in draw order; the draws' seed and fraction, the draws discarded inside the floor, the
+    motion's period [s] and travel per period [m]."""
+
+    robot: str
+    runs: dict
+    cycles_asked: int
+    perturbation_seed: int
+    perturbation_fraction: float
+    perturbation_discarded: int
+    period_s: float
+    travel_m: float
+
+    def survivors(self, controller: str, min_cycles: int) -> int:
+        """Perturbed starts of ``controller`` that walked ``min_cycles`` cycles."""
+        return sum(int(r.cycles >= min_cycles) for r in self.runs[controller][1:])
+
+
+@dataclass(frozen=True)
+class _Task:
+    robot: str
+    field: Any
+    dt_s: Any
+    controller: str
+    label: str
+    q0: Any
+    v0: Any
+    cycles: float
+    period_s: float
+    travel_m: float
+    log_every: int
+
+
+def _run(task: _Task) -> WalkRun:
+    """One run in its own world (a sweep task: module level, picklable)."""
+    if task.controller == "field":
+        law = FieldLaw(task.field, task.period_s / len(task.dt_s))
+    else:
+        law = ClockedLaw(task.field, task.dt_s)
+    with BulletWorld(task.robot) as world:
+        return run_law(world, law, task.label, task.q0, task.v0, task.cycles, task.period_s,
+                       task.travel_m, task.log_every)
+
+
+def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
+        fit_core_field: CoreFieldOutput) -> FieldValidation:
+    motion = optimise.optimised
+    drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.perturbed_starts,
+                                  params.perturbation_fraction, params.perturbation_seed)
+    starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
+    tasks = [_Task(motion.robot, fit_core_field.field, fit_core_field.cycle.dt_s, c, label, q0, v0,
+                   float(params.cycles), float(motion.period_s), float(motion.travel_m), params.log_every)
+             for c in CONTROLLERS for label, q0, v0 in starts]
+    with ctx.progress(f"PyBullet, {motion.robot}: the field and the clocked law from {len(starts)} "
+                      f"starts, {params.cycles} periods each", total=len(tasks)) as bar:
+        results = run_tasks(_run, tasks, backend_from_environment(), on_result=lambda i, r: bar.advance(1))
+    runs = {c: tuple(results[k * len(starts):(k + 1) * len(starts)]) for k, c in enumerate(CONTROLLERS)}
+    for c in CONTROLLERS:
+        ref, rest = runs[c][0], runs[c][1:]
+        ctx.log(f"validate_field {c}: reference start {ref.cycles} cycles"
+                + (f" (fell at {ref.run.fall_time_s:.2f} s: {ref.run.fall_reason})" if ref.run.fell else
+                   ", no fall") + f", speed {ref.speed_ratio:.2f} of the motion's; perturbed starts (seed "
+                f"{params.perturbation_seed}, ±{params.perturbation_fraction:g}): cycles "
+                f"{[r.cycles for r in rest]}")
+    return FieldValidation(robot=motion.robot, runs=runs, cycles_asked=params.cycles,
+                           perturbation_seed=params.perturbation_seed,
+                           perturbation_fraction=params.perturbation_fraction,
+                           perturbation_discarded=drawn.discarded, period_s=float(motion.period_s),
+                           travel_m=float(motion.travel_m))
+
+
+def data_files(params: ValidateFieldParams) -> dict:
+    """Every legged robot's URDF and description (the world reads them; the robot is named by the
+    input)."""
+    return family_files("legged")
+
+
+STAGE = Stage.from_function(run, name="validate_field", version=1, params=ValidateFieldParams,
+                            output=FieldValidation, files=data_files)
