@@ -6,8 +6,11 @@
                  → simulate_linear_map → report_linear_map
     tapdance-map: import → reduce → contact_schedule → optimise → fit_field → map_structure
                  → simulate_structure_map → report_structure_map
-    biped:       import_markers → reduce → gait_schedule → optimise → track (a recorded walk on a legged
-                 robot; ``track`` is the tracking yardstick in PyBullet, any robot description)
+    biped:       import_markers → reduce → gait_schedule → optimise → track → report (a recorded walk
+                 on a legged robot; ``track`` is the tracking yardstick in PyBullet, ``report`` the
+                 recorded walk's report — ``stages.report.RECORDED_STAGE``: the optimised motion
+                 checked against the robot's description and the gait schedule, the yardstick, the
+                 clock-free field still to fit — any robot description)
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
 Each module declares ``STAGE`` (``pipeline.engine.stage.Stage``): its name (the table of its
@@ -28,7 +31,8 @@ LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAG
 TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, map_structure.STAGE,
                 simulate_structure_map.STAGE, report_structure_map.STAGE)
 
-BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE, track.STAGE)
+BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE, track.STAGE,
+         report.RECORDED_STAGE)
 
 PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP, "biped": BIPED}
 DEFAULT = DEFAULT_PIPELINE  # "tapdance": what an experiment without a ``pipeline`` key runs

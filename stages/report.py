@@ -1,5 +1,11 @@
 """The report stage (sink): validation criteria, figures, Rerun recording and Markdown report.
 
+Two stages share the name (and the ``[report]`` table), one per chain, each with its own params:
+``STAGE`` reports the tap dance (``tapdance`` chain: the field, the closed loops, the baseline);
+``RECORDED_STAGE`` a recorded walk on any legged robot (``biped`` chain: the optimised motion
+against its robot's description and its gait schedule, the PyBullet tracking yardstick; its parts
+are ``pipeline.report.recorded_walk_criteria``, ``_figures``, ``_recording`` and ``_markdown``).
+
 Writes into ``ctx.report_dir``: ``report.md``, ``figures/*.png``, ``validation.json``,
 ``validation.xml`` and ``run.rrd``, and returns their sha256 digests as a ``FileManifest``.
 A failed criterion does not fail the stage: the report records it.
@@ -21,6 +27,10 @@ from pipeline.report.claims import single_robot_claims
 from pipeline.report.markdown import FIGURES_DIR, write_report
 from pipeline.report.recording import RobotGeometry, write_recording
 from pipeline.report.publish import log_verdict, publish
+from pipeline.report.recorded_walk_criteria import evaluate_recorded_walk
+from pipeline.report.recorded_walk_figures import recorded_walk_figures
+from pipeline.report.recorded_walk_markdown import recorded_walk_key_figures, write_recorded_walk_report
+from pipeline.report.recorded_walk_recording import write_recorded_walk_recording
 from pipeline.report.validation_files import key_figures
 
 @stage_params("report")
@@ -126,3 +136,88 @@ def run(params: ReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> F
 STAGE = Stage(name="report", version=2, params=ReportParams,
               inputs=("import", "reduce", "optimise", "fit_field", "simulate", "track"),
               output=FileManifest, run=run, sink=True)
+
+
+@stage_params("report")
+class RecordedReportParams:
+    """Thresholds of a recorded walk's report (the ``biped`` chain's ``[report]`` table).
+
+    Attributes:
+        eom_residual_max: max equation-of-motion residual, every coordinate including the base's
+            rows [N, N·m].
+        periodicity_tolerance: max |x(T⁺) − x(0)| modulo the forward travel, and max jump at a
+            switch against the impact map [m, rad, m/s, rad/s].
+        normal_force_tolerance_n: how far below f_min (``[optimise] min_normal_force_n``) an active
+            point's normal force may be, and the largest force on an inactive point [N].
+        friction_tolerance_n: max |f_t| − μ f_n of an active point [N].
+        torque_slack_nm: allowed excess over each motor's limit in the robot's description [N·m].
+        joint_limit_tolerance_rad: max excess past a URDF position limit [rad].
+        hold_tolerance_m: max drift of a held contact coordinate (a sticking point's x from its
+            touchdown, an active point's height) [m].
+        hold_speed_tolerance_m_s: max speed of a held contact coordinate [m/s].
+        clearance_min_m: min height of an inactive contact point [m] (≤ 0: a tolerance).
+        switch_time_tolerance_s: max |switch instant − the schedule's| and |period − the
+            schedule's| [s].
+        max_tracking_rms_deg: RMS of robot − human per motion joint [deg] (informational rows).
+        yardstick_min_cycles: cycles the PyBullet tracking yardstick should complete [cycles].
+        min_perturbed_survivors: perturbed yardstick starts that should complete
+            ``yardstick_min_cycles`` [runs].
+        yardstick_gating: whether the yardstick's rows decide the run (false: informational; the
+            project's controller is the clock-free field).
+        field_min_cycles: cycles the clock-free field must complete in PyBullet [cycles] (gating).
+        max_rate_hz: max sample rate of the series in ``run.rrd`` [Hz].
+    """
+
+    eom_residual_max: PositiveFinite = 1e-6
+    periodicity_tolerance: PositiveFinite = 1e-6
+    normal_force_tolerance_n: PositiveFinite = 1e-6
+    friction_tolerance_n: PositiveFinite = 1e-6
+    torque_slack_nm: Annotated[float, Field(ge=0, le=1e-6)] = 1e-9
+    joint_limit_tolerance_rad: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    hold_tolerance_m: PositiveFinite = 1e-9
+    hold_speed_tolerance_m_s: PositiveFinite = 1e-6
+    clearance_min_m: Annotated[float, Field(allow_inf_nan=False)] = -1e-9
+    switch_time_tolerance_s: PositiveFinite = 1e-9
+    max_tracking_rms_deg: PositiveFinite = 5.0
+    yardstick_min_cycles: Annotated[int, Field(ge=1)] = 10
+    min_perturbed_survivors: Count = 4
+    yardstick_gating: bool = False
+    field_min_cycles: Annotated[int, Field(ge=1)] = 10
+    max_rate_hz: PositiveFinite = 200.0
+
+
+def run_recorded(params: RecordedReportParams, inputs: Mapping[str, Any], ctx: StageContext) -> FileManifest:
+    """The ``biped`` chain's report: a recorded walk on any legged robot (its criteria, figures,
+    recording and report are ``pipeline.report.recorded_walk_*``)."""
+    cycle = inputs["import_markers"]
+    schedule = inputs["gait_schedule"]
+    optimise_output = inputs["optimise"]
+    tracking_output = inputs.get("track")
+    simulation_output = inputs.get("simulate")
+    out = Path(ctx.report_dir)
+    fig_dir = out / FIGURES_DIR
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+    criteria = evaluate_recorded_walk(params, cycle, schedule, optimise_output, tracking_output,
+                                      simulation_output)
+    log_verdict("report", criteria, ctx.log)
+    with ctx.progress("report figures", total=None) as bar:
+        figure_list = recorded_walk_figures(cycle, schedule, optimise_output, tracking_output, fig_dir)
+        bar.advance(len(figure_list))
+    seconds = getattr(ctx, "stage_seconds", {}) or {}
+    figures = recorded_walk_key_figures(cycle, inputs.get("reduce"), schedule, optimise_output,
+                                        tracking_output, criteria, optimise_seconds=seconds.get("optimise"))
+    manifest = publish(
+        out, ctx.experiment, created, criteria, figure_list, figures,
+        lambda path: write_recorded_walk_recording(path, cycle, optimise_output, tracking_output,
+                                                   params.max_rate_hz),
+        lambda path: write_recorded_walk_report(path, ctx.experiment, created, criteria, figure_list,
+                                                figures))
+    ctx.log(f"report: wrote {len(manifest.files)} files into {out.name}/")
+    return manifest
+
+
+RECORDED_STAGE = Stage(name="report", version=1, params=RecordedReportParams,
+                       inputs=("import_markers", "reduce", "gait_schedule", "optimise", "track"),
+                       output=FileManifest, run=run_recorded, sink=True)

@@ -22,8 +22,15 @@ Modules, and the names a user imports from them:
 - ``structure_map_figures``    its figures: ``structure_map_figures``
 - ``structure_map_recording``  its recording: ``write_structure_map_recording``
 - ``structure_map_markdown``   its report: ``write_structure_map_report``
+- ``recorded_walk_criteria``   a recorded walk's criteria on any legged robot: ``evaluate_recorded_walk``
+- ``recorded_walk_figures``    its figures: ``recorded_walk_figures``
+- ``recorded_walk_recording``  its recording: ``write_recorded_walk_recording``
+- ``recorded_walk_markdown``   its report and key figures: ``write_recorded_walk_report``,
+  ``recorded_walk_key_figures``
+- ``robot_drawing``            a robot as line segments from Pinocchio's forward kinematics: ``segments``
 """
 __all__ = ["basin_figure", "claims", "criteria", "figures", "linear_map_criteria", "linear_map_figures",
-           "linear_map_markdown", "linear_map_recording", "markdown", "publish", "recording",
-           "robustness_criteria", "robustness_markdown", "structure_map_criteria", "structure_map_figures",
+           "linear_map_markdown", "linear_map_recording", "markdown", "publish", "recorded_walk_criteria",
+           "recorded_walk_figures", "recorded_walk_markdown", "recorded_walk_recording", "recording",
+           "robot_drawing", "robustness_criteria", "robustness_markdown", "structure_map_criteria", "structure_map_figures",
            "structure_map_markdown", "structure_map_recording", "validation_files"]

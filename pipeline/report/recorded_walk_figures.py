@@ -1,0 +1,249 @@
+"""A recorded walk's figures (matplotlib, Agg), captioned with the thesis figures they follow.
+
+Every panel is laid out from the robot's description (joints, contact points and motors by
+name); each ``fig_*`` writes one PNG and returns ``[(filename, caption)]``:
+
+- joint angles, robot vs human, per joint over the cycle (after fig. 5.14);
+- floor forces per contact point, normal and tangential, with f_min and the friction cone
+  (after figs. 5.16 / 6.5);
+- torque per motor with its limits (after figs. 5.17 / 6.6);
+- the stick figure over one cycle from Pinocchio's forward kinematics (after figs. 5.18 / 6.3);
+- the PyBullet tracking yardstick's joint angles against the reference.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+from pipeline.contact.schedule import ContactSchedule  # noqa: E402
+from pipeline.mocap.walk_cycle import RecordedCycle  # noqa: E402
+from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory  # noqa: E402
+from pipeline.report.figures import caption_title, save_figure  # noqa: E402
+from pipeline.report.recorded_walk_criteria import knot_phases, reference_clock  # noqa: E402
+from pipeline.report.robot_drawing import segment_plan, segments  # noqa: E402
+from pipeline.robots.multibody import Multibody, load_multibody  # noqa: E402
+from pipeline.sim.tracking import PhaseReference  # noqa: E402
+
+FIG_ANGLES = "fig5_14_joint_angles.png"
+FIG_FORCES = "fig5_16_6_5_contact_forces.png"
+FIG_TORQUES = "fig5_17_6_6_torques.png"
+FIG_STICK = "fig5_18_6_3_stick_figure.png"
+FIG_YARDSTICK = "yardstick_joint_angles.png"
+
+MODE_COLORS = ("#f4c7a1", "#a9c8ee", "#c9e4b4", "#e8c3e8", "#f2e6a2", "#c7e9e9")
+
+
+def _grid(n: int, cols: int = 3, size: tuple[float, float] = (4.0, 2.4)):
+    rows = max(1, -(-n // cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(size[0] * cols, size[1] * rows + 0.9), squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:n])
+
+
+def _mode_bands(ax, trajectory: RobotTrajectory, t: np.ndarray) -> None:
+    for p, (a, b) in enumerate(zip(trajectory.phase_start, trajectory.phase_end)):
+        ax.axvspan(t[int(a)], t[int(b)], color=MODE_COLORS[p % len(MODE_COLORS)], alpha=0.35, lw=0)
+
+
+def _mode_legend(fig, trajectory: RobotTrajectory) -> None:
+    from matplotlib.patches import Patch
+    handles = [Patch(color=MODE_COLORS[p % len(MODE_COLORS)], alpha=0.5, label=name)
+               for p, name in enumerate(trajectory.mode_names)]
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
+
+
+def _drawn_joints(robot: Multibody) -> list[int]:
+    """Velocity indices of every joint but the base's slides (the pitch and every motor joint)."""
+    slides = set(robot.base_index[:2])
+    return [i for i in range(robot.nv) if i not in slides]
+
+
+def fig_joint_angles(cycle: RecordedCycle | None, schedule: ContactSchedule, trajectory: RobotTrajectory,
+                     robot: Multibody, out_dir: Path) -> list[tuple[str, str]]:
+    """Each joint: the robot's optimised angle at the knots, the human's (the IK, per frame) and
+    the retargeted stride the optimiser tracked, on the stride's clock, the modes shaded."""
+    joints = _drawn_joints(robot)
+    t = reference_clock(trajectory, schedule)
+    fig, axes = _grid(len(joints))
+    q = np.asarray(trajectory.q, dtype=float)
+    for ax, i in zip(axes, joints):
+        name = robot.joint_names[i]
+        _mode_bands(ax, trajectory, t)
+        if cycle is not None:
+            tt = np.linspace(0.0, cycle.period_s, 300)
+            if name in cycle.joints:
+                j = cycle.joints.index(name)
+                ax.plot(cycle.frame_t_s, np.degrees(cycle.frame_human_rad[:, j]), ".", ms=2.5, color="0.35",
+                        label="human (IK frames)")
+                ax.plot(tt, np.degrees(cycle.evaluate(tt)[:, j]), "--", color="tab:orange", lw=1.2,
+                        label="human, retargeted (tracked)")
+            elif cycle.config_joints and name in cycle.config_joints:
+                ax.plot(tt, np.degrees(cycle.configuration(tt)[:, cycle.config_joints.index(name)]), ":",
+                        color="tab:orange", lw=1.2, label="retargeting (not tracked)")
+        ax.plot(t, np.degrees(q[:, i]), "-", color="tab:blue", lw=1.5, label="robot (optimised)")
+        ax.set_title(name, fontsize=9)
+        ax.set_ylabel("deg", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in axes[-3:]:
+        ax.set_xlabel("time in the stride [s]", fontsize=8)
+    axes[0].legend(fontsize=6.5, loc="best")
+    caption = (f"After fig. 5.14 — joint angles of {robot.name} over one cycle: the optimised motion "
+               f"against the human stride (IK frames) and its retargeting the optimiser tracked, "
+               f"the contact modes shaded")
+    caption_title(fig, caption)
+    _mode_legend(fig, trajectory)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.93))
+    return save_figure(fig, out_dir, FIG_ANGLES, caption)
+
+
+def fig_contact_forces(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path) -> list[tuple[str, str]]:
+    """Each contact point: its normal and tangential force, f_min, and ±μ × its normal force."""
+    names = tuple(trajectory.contact_names)
+    forces = np.asarray(trajectory.contact_forces_n, dtype=float)
+    t = np.asarray(trajectory.t_s, dtype=float)
+    mu = min(float(trajectory.friction_mu), float(robot.description.friction_mu))
+    f_min = float(trajectory.min_normal_force_n)
+    fig, axes = _grid(len(names), cols=2, size=(5.5, 2.6))
+    for c, (ax, name) in enumerate(zip(axes, names)):
+        _mode_bands(ax, trajectory, t)
+        fn, ft = forces[:, c, 1], forces[:, c, 0]
+        ax.plot(t, fn, "-", color="tab:blue", lw=1.5, label="normal f_n")
+        ax.plot(t, ft, "-", color="tab:red", lw=1.2, label="tangential f_t")
+        ax.plot(t, mu * fn, ":", color="tab:red", lw=1.0, label=f"cone ±μ f_n (μ = {mu:g})")
+        ax.plot(t, -mu * fn, ":", color="tab:red", lw=1.0)
+        ax.axhline(f_min, color="k", ls="--", lw=0.8, label=f"f_min = {f_min:g} N")
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.set_title(name, fontsize=9)
+        ax.set_ylabel("N", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in axes[-2:]:
+        ax.set_xlabel("time [s]", fontsize=8)
+    axes[0].legend(fontsize=6.5, loc="best")
+    caption = (f"After figs. 5.16 / 6.5 — floor forces on each contact point of {robot.name}: normal "
+               f"(≥ f_min while active) and tangential (inside the friction cone), zero while the "
+               f"point is off the floor")
+    caption_title(fig, caption)
+    _mode_legend(fig, trajectory)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.93))
+    return save_figure(fig, out_dir, FIG_FORCES, caption)
+
+
+def fig_torques(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path) -> list[tuple[str, str]]:
+    """Each motor's torque with ± its limit from the robot's description."""
+    motors = robot.description.motors
+    u = np.asarray(trajectory.motor_torque_nm, dtype=float)
+    t = np.asarray(trajectory.t_s, dtype=float)
+    fig, axes = _grid(len(motors))
+    for m, (ax, motor) in enumerate(zip(axes, motors)):
+        _mode_bands(ax, trajectory, t)
+        ax.plot(t, u[:, m], "-", color="tab:blue", lw=1.5, label="τ")
+        for sign in (1, -1):
+            ax.axhline(sign * motor.torque_limit_nm, color="k", ls="--", lw=0.8,
+                       label="±limit" if sign > 0 else None)
+        peak = float(np.abs(u[:, m]).max()) if u.size else float("nan")
+        ax.set_title(f"{motor.joint} (max |τ| {peak:.2f} of {motor.torque_limit_nm:g} N·m)", fontsize=8.5)
+        ax.set_ylabel("N·m", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in axes[-3:]:
+        ax.set_xlabel("time [s]", fontsize=8)
+    axes[0].legend(fontsize=6.5, loc="best")
+    caption = f"After figs. 5.17 / 6.6 — motor torques of {robot.name} with their limits (the robot's description)"
+    caption_title(fig, caption)
+    _mode_legend(fig, trajectory)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.93))
+    return save_figure(fig, out_dir, FIG_TORQUES, caption)
+
+
+def fig_stick(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path, frames: int = 12,
+              spread_m: float = 0.1) -> list[tuple[str, str]]:
+    """The robot drawn from Pinocchio's forward kinematics at ``frames`` instants of the cycle in
+    the sagittal x–z plane, each instant moved ``spread_m`` further along x than the one before
+    (beyond its own travel) so that they do not overlap; the loaded contact points marked."""
+    q = np.asarray(trajectory.q, dtype=float)
+    t = np.asarray(trajectory.t_s, dtype=float)
+    plan = segment_plan(robot)
+    phase = knot_phases(trajectory)
+    picks = [int(np.argmin(np.abs(t - x))) for x in np.linspace(t[0], t[-1], frames)]
+    segs = segments(robot, q[picks], plan)
+    fig, ax = plt.subplots(figsize=(14, 3.8))
+    data = robot.new_data()
+    cmap = plt.get_cmap("viridis")
+    names = tuple(trajectory.contact_names)
+    forces = np.asarray(trajectory.contact_forces_n, dtype=float)
+    for n, (k, s) in enumerate(zip(picks, segs)):
+        color, dx = cmap(n / max(frames - 1, 1)), n * spread_m
+        for a, b in s:
+            ax.plot([a[0] + dx, b[0] + dx], [a[2], b[2]], "-", color=color, lw=1.6)
+        pin.framesForwardKinematics(robot.model, data, q[k])
+        for c, name in enumerate(names):
+            if forces[k, c, 1] > 0.0:
+                p = data.oMf[robot.contact_frame[name]].translation
+                ax.plot(p[0] + dx, p[2], "o", color="k", ms=3)
+        ax.text(s[:, :, 0].mean() + dx, s[:, :, 2].max() + 0.012,
+                f"{t[k]:.3f} s\n{trajectory.mode_names[phase[k]]}", fontsize=6, ha="center")
+    ax.axhline(0.0, color="0.4", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_ylim(-0.02, segs[:, :, :, 2].max() + 0.06)
+    ax.set_xlabel(f"x [m] (instant n drawn n × {spread_m:g} m further on)", fontsize=8)
+    ax.set_ylabel("z [m]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    caption = (f"After figs. 5.18 / 6.3 — stick figure of {robot.name} over one cycle ({frames} "
+               f"instants, {trajectory.travel_m:.3f} m forward per cycle), drawn from Pinocchio's "
+               f"forward kinematics of its URDF; dots: contact points carrying a normal force")
+    caption_title(fig, caption, width=130)
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
+    return save_figure(fig, out_dir, FIG_STICK, caption)
+
+
+def fig_yardstick(tracking_output: Any, trajectory: RobotTrajectory, robot: Multibody,
+                  out_dir: Path) -> list[tuple[str, str]]:
+    """The PyBullet tracking run's joints against the reference at its phase clock."""
+    joints = _drawn_joints(robot)
+    fig, axes = _grid(len(joints), size=(4.6, 2.3))
+    if tracking_output is None:
+        for ax in axes:
+            ax.text(0.5, 0.5, "no track stage ran", ha="center", va="center", transform=ax.transAxes)
+        caption = "PyBullet tracking yardstick: not run"
+    else:
+        r = tracking_output.result
+        run = r.run
+        ref = PhaseReference(trajectory, robot.base_index[0] if robot.base_index else None)
+        phases = [ref.phase_at(float(x)) for x in r.clock_s]
+        q_ref = np.array([ref.at(float(x), phase=p)[0] for x, p in zip(r.clock_s, phases)]).reshape(-1, robot.nq)
+        for ax, i in zip(axes, joints):
+            ax.plot(run.t_s, np.degrees(q_ref[:, i]), "-", color="tab:orange", lw=0.8, label="reference (phase clock)")
+            ax.plot(run.t_s, np.degrees(run.q[:, i]), "-", color="tab:blue", lw=0.8, label="PyBullet")
+            ax.set_title(robot.joint_names[i], fontsize=9)
+            ax.set_ylabel("deg", fontsize=8)
+            ax.tick_params(labelsize=7)
+        for ax in axes[-3:]:
+            ax.set_xlabel("run time [s]", fontsize=8)
+        axes[0].legend(fontsize=6.5, loc="best")
+        fell = f"fell at {run.fall_time_s:.2f} s" if run.fell else "no fall"
+        caption = (f"PyBullet tracking yardstick — joint angles of {robot.name} against the reference "
+                   f"at the phase clock: {r.cycles} cycles in {tracking_output.cycles_asked} periods, {fell}")
+    caption_title(fig, caption)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    return save_figure(fig, out_dir, FIG_YARDSTICK, caption)
+
+
+def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule,
+                          optimise_output: OptimiseOutput, tracking_output: Any,
+                          out_dir: Path) -> list[tuple[str, str]]:
+    """Every figure of a recorded walk's report, in report order."""
+    trajectory = optimise_output.optimised
+    robot = load_multibody(trajectory.robot)
+    out = fig_joint_angles(cycle, schedule, trajectory, robot, Path(out_dir))
+    out += fig_contact_forces(trajectory, robot, Path(out_dir))
+    out += fig_torques(trajectory, robot, Path(out_dir))
+    out += fig_stick(trajectory, robot, Path(out_dir))
+    out += fig_yardstick(tracking_output, trajectory, robot, Path(out_dir))
+    return out
