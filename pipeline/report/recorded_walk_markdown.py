@@ -97,6 +97,13 @@ def _n(value: Any, unit: str = "") -> str:
     return format_number(value, unit)
 
 
+def _fine(value: Any, unit: str = "") -> str:
+    """A figure that sits on its bound, with the digits that show how far off it is."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+        return f"{value:.12g}" + (f" {unit}" if unit else "")
+    return _n(value, unit)
+
+
 def key_figures_lines(figures: dict) -> list[str]:
     """Bullet lines of the key figures."""
     opt, m = figures.get("optimiser") or {}, figures.get("optimised") or {}
@@ -117,9 +124,9 @@ def key_figures_lines(figures: dict) -> list[str]:
                f"{_n(m.get('eom_residual_base'), 'N·m')}); the unoptimised retargeting's "
                f"{_n((figures.get('baseline') or {}).get('eom_residual_max'), 'N·m')}. Periodicity "
                f"{_n(m.get('periodicity_error'))}.")
-    out.append(f"- Floor forces: min λn {_n(m.get('min_normal_force_n'), 'N')} (f_min "
+    out.append(f"- Floor forces: min λn {_fine(m.get('min_normal_force_n'), 'N')} (f_min "
                f"{_n(m.get('min_normal_force_bound_n'), 'N')}), friction ratio max "
-               f"{_n(m.get('max_friction_ratio'))} (μ {_n(m.get('friction_mu'))}).")
+               f"{_fine(m.get('max_friction_ratio'))} (μ {_n(m.get('friction_mu'))}).")
     torques, limits = m.get("max_abs_torque_nm") or {}, m.get("torque_limit_nm") or {}
     out.append("- Max |τ| per motor: " + ", ".join(
         f"{k} {_n(v, 'N·m')} of {_n(limits.get(k), 'N·m')}" for k, v in torques.items()) + ".")
