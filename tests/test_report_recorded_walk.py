@@ -337,3 +337,22 @@ def test_the_biped_chain_ends_with_the_report():
     assert BIPED[-1] is report.RECORDED_STAGE and report.RECORDED_STAGE.name == "report"
     assert report.RECORDED_STAGE.inputs == ("import_markers", "reduce", "gait_schedule", "optimise", "track")
     assert report.RECORDED_STAGE.sink
+
+
+def test_the_robot_is_drawn_from_its_urdf_by_pinocchio(walk, robot):
+    import pinocchio as pin
+    from pipeline.report.robot_drawing import segment_plan, segments
+    plan = segment_plan(robot)
+    # the torso (its hips beside the pitch joint in y) through its centre of mass; each foot's sole
+    assert "pitch body" in plan.labels and "left_toe–left_heel" in plan.labels
+    assert not any(label.startswith(("slide_x", "slide_z")) for label in plan.labels)
+    q = walk["optimise"].optimised.q[:3]
+    s = segments(robot, q, plan)
+    data = robot.new_data()
+    pin.framesForwardKinematics(robot.model, data, q[2])
+    toe = plan.labels.index("left_ankle→left_toe")
+    np.testing.assert_allclose(s[2, toe, 1], data.oMf[robot.contact_frame["left_toe"]].translation, atol=1e-15)
+    torso = plan.labels.index("pitch body")
+    length = np.linalg.norm(s[:, torso, 1] - s[:, torso, 0], axis=1)
+    pitch = robot.model.getJointId("pitch")
+    np.testing.assert_allclose(length, 2 * np.linalg.norm(robot.model.inertias[pitch].lever))

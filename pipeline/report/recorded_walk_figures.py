@@ -163,7 +163,7 @@ def fig_torques(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path) ->
 
 
 def fig_stick(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path, frames: int = 12,
-              spread_m: float = 0.1) -> list[tuple[str, str]]:
+              spread_m: float = 0.15) -> list[tuple[str, str]]:
     """The robot drawn from Pinocchio's forward kinematics at ``frames`` instants of the cycle in
     the sagittal x–z plane, each instant moved ``spread_m`` further along x than the one before
     (beyond its own travel) so that they do not overlap; the loaded contact points marked."""
@@ -173,7 +173,7 @@ def fig_stick(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path, fram
     phase = knot_phases(trajectory)
     picks = [int(np.argmin(np.abs(t - x))) for x in np.linspace(t[0], t[-1], frames)]
     segs = segments(robot, q[picks], plan)
-    fig, ax = plt.subplots(figsize=(14, 3.8))
+    fig, ax = plt.subplots(figsize=(15, 4.2))
     data = robot.new_data()
     cmap = plt.get_cmap("viridis")
     names = tuple(trajectory.contact_names)
@@ -187,11 +187,11 @@ def fig_stick(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path, fram
             if forces[k, c, 1] > 0.0:
                 p = data.oMf[robot.contact_frame[name]].translation
                 ax.plot(p[0] + dx, p[2], "o", color="k", ms=3)
-        ax.text(s[:, :, 0].mean() + dx, s[:, :, 2].max() + 0.012,
+        ax.text(s[:, :, 0].mean() + dx, s[:, :, 2].max() + 0.012 + 0.045 * (n % 2),
                 f"{t[k]:.3f} s\n{trajectory.mode_names[phase[k]]}", fontsize=6, ha="center")
     ax.axhline(0.0, color="0.4", lw=0.8)
     ax.set_aspect("equal")
-    ax.set_ylim(-0.02, segs[:, :, :, 2].max() + 0.06)
+    ax.set_ylim(-0.02, segs[:, :, :, 2].max() + 0.11)
     ax.set_xlabel(f"x [m] (instant n drawn n × {spread_m:g} m further on)", fontsize=8)
     ax.set_ylabel("z [m]", fontsize=8)
     ax.tick_params(labelsize=7)
@@ -203,35 +203,45 @@ def fig_stick(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path, fram
     return save_figure(fig, out_dir, FIG_STICK, caption)
 
 
-def fig_yardstick(tracking_output: Any, trajectory: RobotTrajectory, robot: Multibody,
-                  out_dir: Path) -> list[tuple[str, str]]:
-    """The PyBullet tracking run's joints against the reference at its phase clock."""
+def fig_yardstick(tracking_output: Any, trajectory: RobotTrajectory, robot: Multibody, out_dir: Path,
+                  periods: float = 3.0) -> list[tuple[str, str]]:
+    """The PyBullet tracking run's joints against the reference at its phase clock, over its first
+    and its last ``periods`` periods (the end of the run: its fall, if it fell), side by side."""
     joints = _drawn_joints(robot)
-    fig, axes = _grid(len(joints), size=(4.6, 2.3))
     if tracking_output is None:
+        fig, axes = _grid(len(joints), size=(4.6, 2.3))
         for ax in axes:
             ax.text(0.5, 0.5, "no track stage ran", ha="center", va="center", transform=ax.transAxes)
         caption = "PyBullet tracking yardstick: not run"
-    else:
-        r = tracking_output.result
-        run = r.run
-        ref = PhaseReference(trajectory, robot.base_index[0] if robot.base_index else None)
-        phases = [ref.phase_at(float(x)) for x in r.clock_s]
-        q_ref = np.array([ref.at(float(x), phase=p)[0] for x, p in zip(r.clock_s, phases)]).reshape(-1, robot.nq)
-        for ax, i in zip(axes, joints):
-            ax.plot(run.t_s, np.degrees(q_ref[:, i]), "-", color="tab:orange", lw=0.8, label="reference (phase clock)")
-            ax.plot(run.t_s, np.degrees(run.q[:, i]), "-", color="tab:blue", lw=0.8, label="PyBullet")
-            ax.set_title(robot.joint_names[i], fontsize=9)
-            ax.set_ylabel("deg", fontsize=8)
-            ax.tick_params(labelsize=7)
-        for ax in axes[-3:]:
-            ax.set_xlabel("run time [s]", fontsize=8)
-        axes[0].legend(fontsize=6.5, loc="best")
-        fell = f"fell at {run.fall_time_s:.2f} s" if run.fell else "no fall"
-        caption = (f"PyBullet tracking yardstick — joint angles of {robot.name} against the reference "
-                   f"at the phase clock: {r.cycles} cycles in {tracking_output.cycles_asked} periods, {fell}")
+        caption_title(fig, caption)
+        fig.tight_layout(rect=(0, 0, 1, 0.93))
+        return save_figure(fig, out_dir, FIG_YARDSTICK, caption)
+    r = tracking_output.result
+    run = r.run
+    t = np.asarray(run.t_s, dtype=float)
+    ref = PhaseReference(trajectory, robot.base_index[0] if robot.base_index else None)
+    q_ref = np.array([ref.at(float(x), phase=ref.phase_at(float(x)))[0] for x in r.clock_s]).reshape(-1, robot.nq)
+    span = periods * float(trajectory.period_s)
+    windows = [("first", t <= t[0] + span), ("last", t >= t[-1] - span)] if len(t) else []
+    fig, axes = plt.subplots(len(joints), 2, figsize=(11, 1.55 * len(joints) + 1.0), squeeze=False, sharex="col")
+    for row, i in enumerate(joints):
+        for col, (label, sel) in enumerate(windows):
+            ax = axes[row, col]
+            ax.plot(t[sel], np.degrees(q_ref[sel, i]), "-", color="tab:orange", lw=1.0, label="reference (phase clock)")
+            ax.plot(t[sel], np.degrees(run.q[sel, i]), "-", color="tab:blue", lw=1.0, label="PyBullet")
+            ax.set_ylabel(f"{robot.joint_names[i]}\n[deg]", fontsize=7)
+            ax.tick_params(labelsize=6.5)
+            if row == 0:
+                ax.set_title(f"{label} {periods:g} periods", fontsize=8.5)
+    for col in range(2):
+        axes[-1, col].set_xlabel("run time [s]", fontsize=8)
+    axes[0, 0].legend(fontsize=6.5, loc="best")
+    fell = f"fell at {run.fall_time_s:.2f} s ({run.fall_reason})" if run.fell else "no fall"
+    caption = (f"PyBullet tracking yardstick — joint angles of {robot.name} against the reference at the "
+               f"phase clock, the run's first and last {periods:g} periods: {r.cycles} cycles in "
+               f"{tracking_output.cycles_asked} periods, {fell}")
     caption_title(fig, caption)
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     return save_figure(fig, out_dir, FIG_YARDSTICK, caption)
 
 

@@ -1,9 +1,10 @@
 """A robot drawn as line segments from Pinocchio's forward kinematics of its URDF, any description.
 
 The segments of a configuration q (world frame, [m]): each joint's origin → each child joint's
-origin (the links of the chain); a body with no child joint off its own origin (a torso whose
-hips sit at its pitch joint) → from its joint through its centre of mass to twice that distance
-(a uniform rod's far end); each contact point of the description → the origin of the joint that
+origin (the links of the chain); a body with no child joint off its own origin in the sagittal
+x–z plane (a torso whose hips sit at its pitch joint, beside it in y) → from its joint through
+its centre of mass to twice that distance (a uniform rod's far end), unless it carries contact
+points; each contact point of the description → the origin of the joint that
 carries it, and contact points carried by the same joint joined to each other (a foot's sole).
 The base's slide joints carry no body and are not drawn.
 """
@@ -17,6 +18,8 @@ import pinocchio as pin
 from pipeline.robots.multibody import Multibody
 
 _NEAR_M = 1e-6
+SAGITTAL = [0, 2]
+"""The sagittal plane's axes (x, z) of a joint frame: what the robot moves in."""
 
 
 @dataclass(frozen=True)
@@ -37,14 +40,15 @@ def segment_plan(robot: Multibody) -> SegmentPlan:
     children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
     for j in range(1, model.njoints):
         children[model.parents[j]].append(j)
+    carriers = {int(model.frames[robot.contact_frame[n]].parentJoint) for n in robot.description.contact_names}
     for j in range(1, model.njoints):
         if j in slides:
             continue
-        off_origin = [c for c in children[j] if np.linalg.norm(model.jointPlacements[c].translation) > _NEAR_M]
-        for c in off_origin:
+        for c in children[j]:
             pairs.append((("joint", j), ("joint", c)))
             labels.append(f"{model.names[j]}→{model.names[c]}")
-        if not off_origin and np.linalg.norm(model.inertias[j].lever) > _NEAR_M and model.inertias[j].mass > 0:
+        along = [c for c in children[j] if np.linalg.norm(model.jointPlacements[c].translation[SAGITTAL]) > _NEAR_M]
+        if not along and j not in carriers and np.linalg.norm(model.inertias[j].lever[SAGITTAL]) > _NEAR_M and model.inertias[j].mass > 0:
             pairs.append((("joint", j), ("com", j)))
             labels.append(f"{model.names[j]} body")
     by_joint: dict[int, list[tuple[str, int]]] = {}
