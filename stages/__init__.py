@@ -7,8 +7,11 @@
     tapdance-map: import → reduce → contact_schedule → optimise → fit_field → map_structure
                  → simulate_structure_map → report_structure_map
     biped:       import_markers → reduce → gait_schedule → optimise → fit_core_field → validate_field
-                 → track (a recorded walk on a legged robot: the clock-free field of any robot
-                 description and its PyBullet validation; ``track`` is the tracking yardstick)
+                 → track → report (a recorded walk on a legged robot: the clock-free field of any
+                 robot description and its PyBullet validation; ``track`` the tracking yardstick;
+                 ``report`` the recorded walk's report — ``stages.report.RECORDED_STAGE``: the
+                 optimised motion checked against the robot's description and the gait schedule,
+                 the field's runs, the yardstick)
 
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
 Each module declares ``STAGE`` (``pipeline.engine.stage.Stage``): its name (the table of its
@@ -30,7 +33,7 @@ TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optim
                 simulate_structure_map.STAGE, report_structure_map.STAGE)
 
 BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE,
-         fit_core_field.STAGE, validate_field.STAGE, track.STAGE)
+         fit_core_field.STAGE, validate_field.STAGE, track.STAGE, report.RECORDED_STAGE)
 
 PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP, "biped": BIPED}
 DEFAULT = DEFAULT_PIPELINE  # "tapdance": what an experiment without a ``pipeline`` key runs
