@@ -193,31 +193,34 @@ def run_recorded(params: RecordedReportParams, inputs: Mapping[str, Any], ctx: S
     schedule = inputs["gait_schedule"]
     optimise_output = inputs["optimise"]
     tracking_output = inputs.get("track")
-    simulation_output = inputs.get("simulate")
+    validation = inputs.get("validate_field")
     out = Path(ctx.report_dir)
     fig_dir = out / FIGURES_DIR
     fig_dir.mkdir(parents=True, exist_ok=True)
     created = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
     criteria = evaluate_recorded_walk(params, cycle, schedule, optimise_output, tracking_output,
-                                      simulation_output)
+                                      validation)
     log_verdict("report", criteria, ctx.log)
     with ctx.progress("report figures", total=None) as bar:
         figure_list = recorded_walk_figures(cycle, schedule, optimise_output, tracking_output, fig_dir)
         bar.advance(len(figure_list))
     seconds = getattr(ctx, "stage_seconds", {}) or {}
     figures = recorded_walk_key_figures(cycle, inputs.get("reduce"), schedule, optimise_output,
-                                        tracking_output, criteria, optimise_seconds=seconds.get("optimise"))
+                                        tracking_output, criteria, optimise_seconds=seconds.get("optimise"),
+                                        validation=validation)
     manifest = publish(
         out, ctx.experiment, created, criteria, figure_list, figures,
-        lambda path: write_recorded_walk_recording(path, cycle, optimise_output, tracking_output,
-                                                   params.max_rate_hz),
+        lambda path: write_recorded_walk_recording(
+            path, cycle, optimise_output, tracking_output, params.max_rate_hz,
+            field_run=validation.runs["field"][0].run if validation is not None else None),
         lambda path: write_recorded_walk_report(path, ctx.experiment, created, criteria, figure_list,
                                                 figures))
     ctx.log(f"report: wrote {len(manifest.files)} files into {out.name}/")
     return manifest
 
 
-RECORDED_STAGE = Stage(name="report", version=1, params=RecordedReportParams,
-                       inputs=("import_markers", "reduce", "gait_schedule", "optimise", "track"),
+RECORDED_STAGE = Stage(name="report", version=2, params=RecordedReportParams,
+                       inputs=("import_markers", "reduce", "gait_schedule", "optimise", "validate_field",
+                               "track"),
                        output=FileManifest, run=run_recorded, sink=True)

@@ -58,7 +58,7 @@ def walk():
     out = optimise.run_recorded(replace(e.params["optimise"], samples_per_cycle=12),
                                 {"import_markers": cycle, "reduce": basis, "gait_schedule": schedule}, Ctx())
     assert out.optimised.converged
-    tracking = track.run(replace(e.params["track"], cycles=2), {"optimise": out}, Ctx())
+    tracking = track.run(replace(e.params["track"], cycles=2, perturbed_starts=0), {"optimise": out}, Ctx())
     return {"import_markers": cycle, "reduce": basis, "gait_schedule": schedule, "optimise": out,
             "track": tracking}
 
@@ -75,7 +75,7 @@ def robot():
     return load_multibody("biped7")
 
 
-def _evaluate(params, walk, trajectory=None, tracking="default", simulation=None):
+def _evaluate(params, walk, trajectory=None, tracking="default", validation=None):
     from pipeline.optimise.trajectory import OptimiseOutput
     from pipeline.report.recorded_walk_criteria import evaluate_recorded_walk
     out = walk["optimise"]
@@ -83,7 +83,7 @@ def _evaluate(params, walk, trajectory=None, tracking="default", simulation=None
         out = OptimiseOutput(optimised=trajectory, baseline=out.baseline)
     return {c.id: c for c in evaluate_recorded_walk(params, walk["import_markers"], walk["gait_schedule"], out,
                                                     walk["track"] if tracking == "default" else tracking,
-                                                    simulation)}
+                                                    validation)}
 
 
 def _copy(tr, **arrays):
@@ -269,13 +269,13 @@ def test_the_yardstick_reads_the_track_stage_with_or_without_perturbed_starts(wa
     c = _evaluate(params, walk)
     assert c["pybullet.yardstick.cycles"].value == tracking.result.cycles == 2
     assert not c["pybullet.yardstick.cycles"].passed and not c["pybullet.yardstick.cycles"].gating
-    assert math.isnan(c["pybullet.yardstick.perturbed_survivors"].value)       # no such field before
+    assert math.isnan(c["pybullet.yardstick.perturbed_survivors"].value)       # none run
     longer = replace(tracking, result=replace(tracking.result, cycles=12))
     assert _evaluate(params, walk, tracking=longer)["pybullet.yardstick.cycles"].passed
     gating = RecordedReportParams(yardstick_gating=True)
     assert _evaluate(gating, walk, tracking=tracking)["pybullet.yardstick.cycles"].gating
-    runs = tuple(SimpleNamespace(cycles=n) for n in (12, 30, 10, 9, 11))
-    with_perturbed = SimpleNamespace(**vars(longer), perturbed=runs, seed=7)
+    runs = tuple(SimpleNamespace(result=SimpleNamespace(cycles=n)) for n in (12, 30, 10, 9, 11))
+    with_perturbed = replace(longer, perturbed=runs, perturbation_seed=7, perturbation_fraction=0.1)
     row = _evaluate(params, walk, tracking=with_perturbed)["pybullet.yardstick.perturbed_survivors"]
     assert row.value == 4 and row.passed and "seed 7" in row.description
     row = _evaluate(RecordedReportParams(min_perturbed_survivors=5), walk,
@@ -283,12 +283,33 @@ def test_the_yardstick_reads_the_track_stage_with_or_without_perturbed_starts(wa
     assert not row.passed
 
 
-def test_the_field_row_gates_on_a_simulated_field_when_there_is_one(walk, params):
-    run = SimpleNamespace(label="reference", cycles=12, fell=False, fall_time_s=float("nan"))
-    row = _evaluate(params, walk, simulation=SimpleNamespace(optimised=(run,)))["pybullet.field.cycles"]
-    assert row.gating and row.passed and row.value == 12
-    short = SimpleNamespace(label="reference", cycles=3, fell=True, fall_time_s=2.0)
-    assert not _evaluate(params, walk, simulation=SimpleNamespace(optimised=(short,)))["pybullet.field.cycles"].passed
+def _validation(field_cycles, clocked_cycles):
+    from stages.validate_field import FieldValidation
+
+    def walk_run(n, label):
+        fell = n < 30
+        return SimpleNamespace(label=label, cycles=n, speed_ratio=0.97,
+                               run=SimpleNamespace(fell=fell, fall_time_s=0.63 * n if fell else float("nan"),
+                                                   fall_reason="base pitch" if fell else ""))
+    runs = {c: tuple(walk_run(n, "reference" if i == 0 else f"perturbed-{i}") for i, n in enumerate(cycles))
+            for c, cycles in (("field", field_cycles), ("clocked", clocked_cycles))}
+    return FieldValidation(robot="biped7", runs=runs, cycles_asked=30, perturbation_seed=11,
+                           perturbation_fraction=0.1, perturbation_discarded=0, period_s=0.63,
+                           travel_m=0.25)
+
+
+def test_the_field_rows_gate_on_the_validate_field_runs(walk, params):
+    c = _evaluate(params, walk, validation=_validation((12, 30, 3, 11, 10, 2), (29, 29, 28, 28, 29, 28)))
+    assert c["pybullet.field.cycles"].gating and c["pybullet.field.cycles"].passed
+    assert c["pybullet.field.cycles"].value == 12
+    row = c["pybullet.field.perturbed_survivors"]
+    assert row.gating and row.value == 3 and not row.passed and "seed 11" in row.description
+    assert not c["pybullet.clocked.cycles"].gating and c["pybullet.clocked.perturbed_survivors"].value == 5
+    c = _evaluate(params, walk, validation=_validation((9, 30, 30, 30, 30, 30), (29,) * 6))
+    assert not c["pybullet.field.cycles"].passed and c["pybullet.field.perturbed_survivors"].passed
+    c = _evaluate(params, walk)
+    assert math.isnan(c["pybullet.field.cycles"].value) and not c["pybullet.field.cycles"].passed
+    assert "not built for this chain" in c["pybullet.field.cycles"].description
 
 
 def _rerun() -> str | None:
@@ -335,7 +356,10 @@ def test_the_report_stage_writes_its_files(walk, params, tmp_path):
 def test_the_biped_chain_ends_with_the_report():
     from stages import BIPED, report
     assert BIPED[-1] is report.RECORDED_STAGE and report.RECORDED_STAGE.name == "report"
-    assert report.RECORDED_STAGE.inputs == ("import_markers", "reduce", "gait_schedule", "optimise", "track")
+    assert report.RECORDED_STAGE.inputs == ("import_markers", "reduce", "gait_schedule", "optimise",
+                                            "validate_field", "track")
+    assert [s.name for s in BIPED] == ["import_markers", "reduce", "gait_schedule", "optimise",
+                                       "fit_core_field", "validate_field", "track", "report"]
     assert report.RECORDED_STAGE.sink
 
 
@@ -356,3 +380,18 @@ def test_the_robot_is_drawn_from_its_urdf_by_pinocchio(walk, robot):
     length = np.linalg.norm(s[:, torso, 1] - s[:, torso, 0], axis=1)
     pitch = robot.model.getJointId("pitch")
     np.testing.assert_allclose(length, 2 * np.linalg.norm(robot.model.inertias[pitch].lever))
+
+
+def test_the_recording_holds_the_fields_run_in_its_own_lane(walk, tmp_path):
+    from pipeline.report.recorded_walk_recording import expected_entity_paths, write_recorded_walk_recording
+    if _rerun() is None:
+        pytest.skip("no rerun executable")
+    field_run = walk["track"].result.run          # any BulletRun of the robot stands in for the field's
+    path = write_recorded_walk_recording(tmp_path / "run.rrd", walk["import_markers"], walk["optimise"],
+                                         None, 200.0, field_run=field_run)
+    printed = subprocess.run([_rerun(), "rrd", "print", str(path)], capture_output=True, text=True,
+                             env={**os.environ, "RERUN_ANALYTICS": "false"}, timeout=60)
+    assert printed.returncode == 0, printed.stderr
+    expected = expected_entity_paths(walk["optimise"], None, field_run=field_run)
+    assert "sim/field/joint/left_knee" in expected and not any(p.startswith("sim/track") for p in expected)
+    assert [p for p in expected if f"/{p}" not in printed.stdout + printed.stderr] == []

@@ -1,6 +1,6 @@
 """Validation criteria of a recorded walk on a legged robot (the ``biped`` chain): the optimised
 motion checked against its robot's description and its contact schedule, the tracking yardstick
-in PyBullet, and the clock-free field the chain does not build yet.
+in PyBullet, and the clock-free field's runs in PyBullet (``stages.validate_field``).
 
 Every figure is recomputed here from the artefacts (the motion's q, v, a, motor torques and contact
 forces; the schedule's modes and instants; the robot's description and URDF through
@@ -18,8 +18,8 @@ Groups:
 - ``"tracking"`` (informational): RMS of robot − human per motion joint [deg];
 - ``"pybullet"``: the tracking yardstick (``stages.track``: informational unless
   ``yardstick_gating``), its perturbed starts when the track stage ran any (read with defaults:
-  older artefacts have none), and the clock-free field's run (gating: the project's controller;
-  a chain without a fitted field fails it, saying so).
+  older artefacts have none), and the clock-free field's runs (gating: the project's controller;
+  a chain without them fails, saying so), beside the same pieces on a clock (informational).
 """
 from __future__ import annotations
 
@@ -370,46 +370,67 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
         int(r.cycles), int(params.yardstick_min_cycles), ">=", "cycles", GROUP_PYBULLET,
         bool(params.yardstick_gating))]
     perturbed = tuple(getattr(tracking_output, "perturbed", ()) or ())
-    seed = getattr(tracking_output, "seed", None)
     n_min = int(params.yardstick_min_cycles)
-    out.append(criterion(
-        "pybullet.yardstick.perturbed_survivors",
-        (f"perturbed starts of the yardstick (seed {seed}) completing ≥ {n_min} cycles, of "
-         f"{len(perturbed)} ({role})") if perturbed else
-        f"perturbed starts of the yardstick completing ≥ {n_min} cycles: the track stage ran none ({role})",
-        sum(1 for p in perturbed if int(getattr(p, "cycles", 0)) >= n_min) if perturbed else float("nan"),
-        int(params.min_perturbed_survivors), ">=", "runs",
-        GROUP_PYBULLET, bool(params.yardstick_gating)))
+    if perturbed:
+        cycles = [int(p.result.cycles) for p in perturbed]
+        text = (f"PyBullet tracking yardstick from {len(perturbed)} random starts (seed "
+                f"{tracking_output.perturbation_seed}, every coordinate within ±"
+                f"{tracking_output.perturbation_fraction:g} of its amplitude, kept on the stance "
+                f"contacts): starts completing ≥ {n_min} cycles (cycles per start {cycles}; {role})")
+        value = sum(c >= n_min for c in cycles)
+    else:
+        text = f"perturbed starts of the yardstick completing ≥ {n_min} cycles: the track stage ran none ({role})"
+        value = float("nan")
+    out.append(criterion("pybullet.yardstick.perturbed_survivors", text, value,
+                         int(params.min_perturbed_survivors), ">=", "runs", GROUP_PYBULLET,
+                         bool(params.yardstick_gating)))
     return out
 
 
-def field_criteria(params: Any, simulation_output: Any = None) -> list[Criterion]:
-    """The clock-free field's run in PyBullet (gating): its reference start's cycles from the
-    ``simulate`` artefact; a chain without one (no ``fit_field`` stage) fails, saying so."""
+def field_criteria(params: Any, validation: Any = None) -> list[Criterion]:
+    """The clock-free field in PyBullet (``stages.validate_field``), gating: cycles walked from the
+    reference start, and the perturbed starts that walked as many; then the same pieces on a clock
+    (informational: the comparison). A chain without the stage fails the first row, saying so."""
     n_min = int(params.field_min_cycles)
-    runs = tuple(getattr(simulation_output, "optimised", ()) or ()) if simulation_output is not None else ()
-    ref = next((r for r in runs if getattr(r, "label", "") == "reference"), runs[0] if runs else None)
-    if ref is None:
+    if validation is None:
         return [criterion("pybullet.field.cycles",
                           f"clock-free field in PyBullet ≥ {n_min} cycles from the reference start: not "
-                          f"built for this chain (no fit_field / simulate artefact)",
+                          f"built for this chain (no validate_field artefact)",
                           float("nan"), n_min, ">=", "cycles", GROUP_PYBULLET, True)]
-    return [criterion("pybullet.field.cycles",
-                      f"clock-free field in PyBullet: cycles completed from the reference start"
-                      + (f" (fell at {ref.fall_time_s:.2f} s)" if ref.fell else ""),
-                      int(ref.cycles), n_min, ">=", "cycles", GROUP_PYBULLET, True)]
+    out = []
+    for controller, role, gating in (("field", "the clock-free field (the project's controller)", True),
+                                     ("clocked", "the field's pieces on a clock (informational)", False)):
+        runs = validation.runs[controller]
+        ref, rest = runs[0], runs[1:]
+        fell = (f"fell at {ref.run.fall_time_s:.2f} s: {ref.run.fall_reason}" if ref.run.fell
+                else "no fall")
+        out.append(criterion(
+            f"pybullet.{controller}.cycles",
+            f"PyBullet, {role}: cycles walked in {validation.cycles_asked} periods from the reference "
+            f"start ({fell}; speed {ref.speed_ratio:.2f} of the motion's)",
+            int(ref.cycles), n_min, ">=", "cycles", GROUP_PYBULLET, gating))
+        if rest:
+            out.append(criterion(
+                f"pybullet.{controller}.perturbed_survivors",
+                f"PyBullet, {role}: of {len(rest)} random starts (seed {validation.perturbation_seed}, "
+                f"every coordinate within ±{validation.perturbation_fraction:g} of its amplitude, kept "
+                f"on the stance contacts; {validation.perturbation_discarded} draws discarded inside the "
+                f"floor), those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]})",
+                int(validation.survivors(controller, n_min)),
+                int(min(params.min_perturbed_survivors, len(rest))), ">=", "runs", GROUP_PYBULLET, gating))
+    return out
 
 
 def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: ContactSchedule,
                            optimise_output: Any, tracking_output: Any = None,
-                           simulation_output: Any = None) -> list[Criterion]:
+                           validation: Any = None) -> list[Criterion]:
     """Every criterion of a recorded walk, in report order (motion, tracking, pybullet).
     ``params``: a ``stages.report.RecordedReportParams`` (any object with its attributes)."""
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
     out = motion_criteria(params, robot, trajectory, schedule, human)
     out += yardstick_criteria(params, tracking_output)
-    out += field_criteria(params, simulation_output)
+    out += field_criteria(params, validation)
     return out
 
 

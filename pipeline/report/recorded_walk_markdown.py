@@ -36,9 +36,10 @@ def _value(criteria: Sequence[Criterion], cid: str) -> Any:
 def recorded_walk_key_figures(cycle: RecordedCycle | None, basis: MotionBasis | None,
                               schedule: ContactSchedule, optimise_output: OptimiseOutput,
                               tracking_output: Any, criteria: Sequence[Criterion],
-                              optimise_seconds: float | None = None) -> dict:
+                              optimise_seconds: float | None = None, validation: Any = None) -> dict:
     """The key numbers (JSON-safe): robot, method, stride, optimiser, the recomputed motion figures
-    of the criteria, per-motor peak torques, tracking RMS per joint [deg], the yardstick's run."""
+    of the criteria, per-motor peak torques, tracking RMS per joint [deg], the field's and the
+    yardstick's runs in PyBullet."""
     tr = optimise_output.optimised
     robot = load_multibody(tr.robot)
     u = np.asarray(tr.motor_torque_nm, dtype=float)
@@ -74,6 +75,7 @@ def recorded_walk_key_figures(cycle: RecordedCycle | None, basis: MotionBasis | 
         "svd": None if basis is None else {"rank": int(basis.rank), "energy_threshold": basis.energy_threshold,
                                             "singular_values": basis.singular_values},
         "yardstick": None,
+        "field": None,
     }
     if tracking_output is not None:
         r = tracking_output.result
@@ -84,8 +86,16 @@ def recorded_walk_key_figures(cycle: RecordedCycle | None, basis: MotionBasis | 
             "kp_nm_per_rad": tracking_output.kp_nm_per_rad, "kd_nm_s_per_rad": tracking_output.kd_nm_s_per_rad,
             "motor_gains": tracking_output.motor_gains,
             "motor_rms_max_rad": float(np.max(r.motor_rms_rad)) if len(r.motor_rms_rad) else None,
-            "perturbed_cycles": [int(getattr(p, "cycles", 0)) for p in perturbed],
-            "seed": getattr(tracking_output, "seed", None)}
+            "perturbed_cycles": [int(p.result.cycles) for p in perturbed],
+            "seed": getattr(tracking_output, "perturbation_seed", None)}
+    if validation is not None:
+        figures["field"] = {
+            controller: {"reference_cycles": int(runs[0].cycles), "reference_fell": bool(runs[0].run.fell),
+                         "reference_speed_ratio": float(runs[0].speed_ratio),
+                         "perturbed_cycles": [int(r.cycles) for r in runs[1:]]}
+            for controller, runs in validation.runs.items()}
+        figures["field"].update(cycles_asked=int(validation.cycles_asked), seed=int(validation.perturbation_seed),
+                                fraction=float(validation.perturbation_fraction))
     gating = [c for c in criteria if c.gating]
     info = [c for c in criteria if not c.gating]
     figures["criteria"] = {"gating": len(gating), "gating_passed": sum(c.passed for c in gating),
@@ -133,6 +143,16 @@ def key_figures_lines(figures: dict) -> list[str]:
     rms = figures.get("tracking_rms_deg") or {}
     if rms:
         out.append("- Tracking RMS against the human: " + ", ".join(f"{k} {_n(v, 'deg')}" for k, v in rms.items()) + ".")
+    f = figures.get("field")
+    if f:
+        names = {"field": "the clock-free field", "clocked": "its pieces on a clock"}
+        parts = [f"{names.get(c, c)} {v['reference_cycles']} cycles"
+                 + (" (fell)" if v["reference_fell"] else "") + f", perturbed {', '.join(map(str, v['perturbed_cycles']))}"
+                 for c, v in f.items() if isinstance(v, dict)]
+        out.append(f"- PyBullet, {f['cycles_asked']} periods from the reference start and from random starts "
+                   f"(seed {f['seed']}, ±{f['fraction']:g} of the amplitudes): " + "; ".join(parts) + ".")
+    else:
+        out.append("- Clock-free field in PyBullet: not run.")
     y = figures.get("yardstick")
     if y:
         own = "".join(f", {k} {v[0]:g} / {v[1]:g}" for k, v in (y.get("motor_gains") or {}).items())

@@ -1,9 +1,11 @@
 """A recorded walk's Rerun recording (``run.rrd``): the human's landmarks, the optimised robot and
-its PyBullet tracking run, side by side, on one timeline ``"t"`` (duration, seconds).
+its PyBullet runs — the clock-free field's and the tracking yardstick's — side by side, on one
+timeline ``"t"`` (duration, seconds).
 
-The three walk in parallel lanes along world y (``LANES_M``): the human's sagittal landmarks
+They walk in parallel lanes along world y (``LANES_M``): the human's sagittal landmarks
 (``RecordedCycle.frame_points_m``, scaled to the robot), the optimised cycle repeated with its
-forward travel over the yardstick's run time, and the PyBullet run's log. The robots are line
+forward travel over the longest run's time, and the PyBullet runs' logs (the field's from the
+reference start). The robots are line
 strips per link from Pinocchio's forward kinematics (``pipeline.report.robot_drawing``); scalars
 per joint, contact point and motor carry the names of the robot's description. Every series is
 decimated to at most ``max_rate_hz`` samples per second.
@@ -23,7 +25,7 @@ from pipeline.report.recording import APP_ID, TIMELINE, decimate, log_scalars, l
 from pipeline.report.robot_drawing import segment_plan, segments
 from pipeline.robots.multibody import load_multibody
 
-LANES_M = {"human": -0.4, "robot": 0.0, "pybullet": 0.4}
+LANES_M = {"human": -0.4, "robot": 0.0, "pybullet": 0.4, "field": 0.8}
 """World y of each lane [m]."""
 
 ENTITY_PATHS = {
@@ -41,6 +43,11 @@ ENTITY_PATHS = {
     "sim/track/joint/<joint>": "Scalars: each coordinate of the PyBullet run [m or rad]",
     "sim/track/motor/<motor>": "Scalars: each motor's applied (clipped) command [N·m]",
     "sim/track/contact/<contact>/normal": "Scalars: PyBullet's floor normal force on each contact point [N]",
+    "sim/field/links": "LineStrips3D: the clock-free field's PyBullet run from the reference start, lane "
+                       "y = +0.8 m [m]",
+    "sim/field/joint/<joint>": "Scalars: each coordinate of the field's run [m or rad]",
+    "sim/field/motor/<motor>": "Scalars: each motor's applied (clipped) command [N·m]",
+    "sim/field/contact/<contact>/normal": "Scalars: PyBullet's floor normal force on each contact point [N]",
 }
 """Entity path → what is logged there (units in brackets)."""
 
@@ -51,6 +58,7 @@ HUMAN_CHAIN = (("shoulder", "hip"), ("hip", "right_knee"), ("right_knee", "right
 ROBOT_COLOR = np.array([60, 110, 200], dtype=np.uint8)
 SIM_COLOR = np.array([30, 160, 90], dtype=np.uint8)
 HUMAN_COLOR = np.array([180, 150, 40], dtype=np.uint8)
+FIELD_COLOR = np.array([200, 70, 60], dtype=np.uint8)
 
 
 def _lane(points: np.ndarray, lane: str) -> np.ndarray:
@@ -59,9 +67,32 @@ def _lane(points: np.ndarray, lane: str) -> np.ndarray:
     return out
 
 
+def _log_run(rec, prefix: str, run: Any, robot, plan, lane: str, color: np.ndarray, max_rate_hz: float) -> None:
+    """A PyBullet run's log under ``prefix``: its links in ``lane``, joints, motors, normal forces."""
+    t = np.asarray(run.t_s, dtype=float)
+    ok = np.isfinite(t)
+    t = t[ok]
+    if not len(t):
+        return
+    sel = decimate(t, max_rate_hz)
+    rq = np.asarray(run.q, dtype=float)[ok][sel]
+    log_strips(rec, f"{prefix}/links", t[sel], _lane(segments(robot, rq, plan), lane),
+               np.tile(color, (len(plan.pairs), 1)), 0.004)
+    for i, j in enumerate(robot.joint_names):
+        log_scalars(rec, f"{prefix}/joint/{j}", t[sel], rq[:, i])
+    u = np.asarray(run.u, dtype=float)[ok][sel]
+    for m, motor in enumerate(robot.description.motor_joints):
+        log_scalars(rec, f"{prefix}/motor/{motor}", t[sel], u[:, m])
+    normal = np.asarray(run.normal_force_n, dtype=float)[ok][sel]
+    for c, name in enumerate(run.contact_names):
+        log_scalars(rec, f"{prefix}/contact/{name}/normal", t[sel], normal[:, c])
+
+
 def write_recorded_walk_recording(path: Path, cycle: RecordedCycle | None, optimise_output: OptimiseOutput,
-                                  tracking_output: Any, max_rate_hz: float = 200.0) -> Path:
-    """Write ``run.rrd`` at ``path`` with the entities of ``ENTITY_PATHS``; returns the path."""
+                                  tracking_output: Any, max_rate_hz: float = 200.0,
+                                  field_run: Any = None) -> Path:
+    """Write ``run.rrd`` at ``path`` with the entities of ``ENTITY_PATHS``; returns the path.
+    ``field_run``: the clock-free field's ``BulletRun`` from the reference start (None: none)."""
     path = Path(path)
     tr = optimise_output.optimised
     robot = load_multibody(tr.robot)
@@ -71,7 +102,8 @@ def write_recorded_walk_recording(path: Path, cycle: RecordedCycle | None, optim
     rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     period = float(tr.period_s)
     run = tracking_output.result.run if tracking_output is not None else None
-    duration = max(float(run.t_s[-1]) if run is not None and len(run.t_s) else 0.0, period)
+    ends = [float(np.nanmax(r.t_s)) for r in (run, field_run) if r is not None and len(r.t_s)]
+    duration = max(ends + [period])
     bx = robot.base_index[0] if robot.base_index else None
 
     # the optimised cycle, repeated with its travel
@@ -113,28 +145,18 @@ def write_recorded_walk_recording(path: Path, cycle: RecordedCycle | None, optim
             strips = np.stack([np.stack([xyz[:, a], xyz[:, b]], axis=1) for a, b in pairs], axis=1)
             log_strips(rec, "human/stick", f_t, strips, np.tile(HUMAN_COLOR, (len(pairs), 1)), 0.003)
 
-    # the PyBullet tracking run, from its log
-    if run is not None and len(run.t_s):
-        t = np.asarray(run.t_s, dtype=float)
-        sel = decimate(t, max_rate_hz)
-        rq = np.asarray(run.q, dtype=float)[sel]
-        log_strips(rec, "sim/track/links", t[sel], _lane(segments(robot, rq, plan), "pybullet"),
-                   np.tile(SIM_COLOR, (len(plan.pairs), 1)), 0.004)
-        for i, j in enumerate(robot.joint_names):
-            log_scalars(rec, f"sim/track/joint/{j}", t[sel], rq[:, i])
-        u = np.asarray(run.u, dtype=float)[sel]
-        for m, motor in enumerate(robot.description.motor_joints):
-            log_scalars(rec, f"sim/track/motor/{motor}", t[sel], u[:, m])
-        normal = np.asarray(run.normal_force_n, dtype=float)[sel]
-        for c, name in enumerate(run.contact_names):
-            log_scalars(rec, f"sim/track/contact/{name}/normal", t[sel], normal[:, c])
+    # the PyBullet runs, from their logs
+    if run is not None:
+        _log_run(rec, "sim/track", run, robot, plan, "pybullet", SIM_COLOR, max_rate_hz)
+    if field_run is not None:
+        _log_run(rec, "sim/field", field_run, robot, plan, "field", FIELD_COLOR, max_rate_hz)
     rec.flush()
     rec.disconnect()
     return path
 
 
 def expected_entity_paths(optimise_output: OptimiseOutput, tracking_output: Any = None,
-                          with_human: bool = True) -> list[str]:
+                          with_human: bool = True, field_run: Any = None) -> list[str]:
     """The concrete entity paths ``write_recorded_walk_recording`` logs (names expanded)."""
     tr = optimise_output.optimised
     robot = load_multibody(tr.robot)
@@ -142,7 +164,9 @@ def expected_entity_paths(optimise_output: OptimiseOutput, tracking_output: Any 
              "<motor>": robot.description.motor_joints}
     out = []
     for p in ENTITY_PATHS:
-        if p == "/" or (p.startswith("human/") and not with_human) or (p.startswith("sim/") and tracking_output is None):
+        if p == "/" or (p.startswith("human/") and not with_human) \
+                or (p.startswith("sim/track/") and tracking_output is None) \
+                or (p.startswith("sim/field/") and field_run is None):
             continue
         tag = next((t for t in names if t in p), None)
         out += [p.replace(tag, n) for n in names[tag]] if tag else [p]
