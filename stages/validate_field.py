@@ -7,6 +7,13 @@ the motion's mean interval. The perturbed starts are ``pipeline.sim.perturbed_st
 within ± ``perturbation_fraction`` of each coordinate's amplitude, from ``perturbation_seed``,
 put back on the stance contacts), the same draws for both controllers; the runs go to the sweep
 backend (``pipeline.sim.sweep``). The report decides what passes.
+
+When ``fit_core_field`` built several candidates and ``selection_starts`` > 0, the field is first
+chosen among them in PyBullet on starts of its own (``selection_seed``, which must differ from
+``perturbation_seed``): each candidate runs ``selection_cycles`` periods from the first knot and
+from those starts, and the one with the most runs walking all of them wins (ties: the most cycles
+walked in all, then the first candidate). The validation's starts are then drawn afresh from
+``perturbation_seed``, so the count the report gates on is on starts the choice has not seen.
 """
 from __future__ import annotations
 
@@ -34,20 +41,30 @@ CONTROLLERS = ("field", "clocked")
 class ValidateFieldParams:
     """cycles: periods of run time per run; perturbed_starts, perturbation_fraction,
     perturbation_seed: the random starts (as ``[track]``'s); log_every: physics steps per logged
-    sample."""
+    sample; selection_starts, selection_seed, selection_cycles: the choice among the candidates
+    (module docstring; 0 starts: the first candidate)."""
 
     cycles: Annotated[int, Field(ge=1, le=1000)] = 30
     perturbed_starts: Count = 5
     perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     perturbation_seed: int = 0
     log_every: Annotated[int, Field(ge=1)] = 20
+    selection_starts: Count = 0
+    selection_seed: int = 1
+    selection_cycles: Annotated[int, Field(ge=1, le=1000)] = 10
+
+    def __post_init__(self) -> None:
+        if self.selection_starts and self.selection_seed == self.perturbation_seed:
+            raise ValueError(f"selection_seed = perturbation_seed = {self.selection_seed}: the field would be "
+                             f"chosen on the very starts it is validated on")
 
 
 @dataclass(frozen=True)
 class FieldValidation:
     """Runs by controller (``CONTROLLERS``): the reference start first, then the perturbed starts
     in draw order; the draws' seed and fraction, the draws discarded inside the floor, the
-    motion's period [s] and travel per period [m]."""
+    motion's period [s] and travel per period [m]; the choice among the candidates (one row per
+    candidate: its σ, ε, cycles per selection run) and the chosen candidate's index."""
 
     robot: str
     runs: dict
@@ -57,6 +74,8 @@ class FieldValidation:
     perturbation_discarded: int
     period_s: float
     travel_m: float
+    selection: tuple = ()
+    chosen: int = 0
 
     def survivors(self, controller: str, min_cycles: int) -> int:
         """Perturbed starts of ``controller`` that walked ``min_cycles`` cycles."""
@@ -89,13 +108,43 @@ def _run(task: _Task) -> WalkRun:
                        task.travel_m, task.log_every)
 
 
+def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: StageContext) -> tuple[int, tuple]:
+    """(index of the chosen candidate, the selection table) — module docstring."""
+    if params.selection_starts == 0 or len(candidates) < 2:
+        return 0, ()
+    drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.selection_starts,
+                                  params.perturbation_fraction, params.selection_seed)
+    starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
+    tasks = [_Task(motion.robot, f, dt_s, "field", label, q0, v0, float(params.selection_cycles),
+                   float(motion.period_s), float(motion.travel_m), 1000)
+             for f in candidates for label, q0, v0 in starts]
+    with ctx.progress(f"choose the field: {len(candidates)} candidates × {len(starts)} starts (seed "
+                      f"{params.selection_seed}), {params.selection_cycles} periods", total=len(tasks)) as bar:
+        results = run_tasks(_run, tasks, backend_from_environment(), on_result=lambda i, r: bar.advance(1))
+    n = len(starts)
+    table = []
+    for k, f in enumerate(candidates):
+        cycles = [r.cycles for r in results[k * n:(k + 1) * n]]
+        table.append({"blend_width": f.blend_width, "input_ridge": f.settings.input_ridge, "cycles": cycles,
+                      "walked_all": sum(c >= params.selection_cycles for c in cycles)})
+        ctx.log(f"validate_field choice: σ {f.blend_width:g}, ε {f.settings.input_ridge:g}: cycles {cycles}")
+    best = max(range(len(table)), key=lambda k: (table[k]["walked_all"], sum(table[k]["cycles"]), -k))
+    return best, tuple(table)
+
+
 def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
         fit_core_field: CoreFieldOutput) -> FieldValidation:
     motion = optimise.optimised
+    dt_s = fit_core_field.cycle.dt_s
+    candidates = tuple(fit_core_field.candidates) or (fit_core_field.field,)
+    chosen, selection = _choose(params, motion, candidates, dt_s, ctx)
+    field = candidates[chosen]
+    if selection:
+        ctx.log(f"validate_field: chose σ {field.blend_width:g}, ε {field.settings.input_ridge:g}")
     drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.perturbed_starts,
                                   params.perturbation_fraction, params.perturbation_seed)
     starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
-    tasks = [_Task(motion.robot, fit_core_field.field, fit_core_field.cycle.dt_s, c, label, q0, v0,
+    tasks = [_Task(motion.robot, field, dt_s, c, label, q0, v0,
                    float(params.cycles), float(motion.period_s), float(motion.travel_m), params.log_every)
              for c in CONTROLLERS for label, q0, v0 in starts]
     with ctx.progress(f"PyBullet, {motion.robot}: the field and the clocked law from {len(starts)} "
@@ -113,7 +162,7 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
                            perturbation_seed=params.perturbation_seed,
                            perturbation_fraction=params.perturbation_fraction,
                            perturbation_discarded=drawn.discarded, period_s=float(motion.period_s),
-                           travel_m=float(motion.travel_m))
+                           travel_m=float(motion.travel_m), selection=selection, chosen=chosen)
 
 
 def data_files(params: ValidateFieldParams) -> dict:
@@ -122,5 +171,5 @@ def data_files(params: ValidateFieldParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="validate_field", version=1, params=ValidateFieldParams,
+STAGE = Stage.from_function(run, name="validate_field", version=2, params=ValidateFieldParams,
                             output=FieldValidation, files=data_files)

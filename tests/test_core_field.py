@@ -152,3 +152,48 @@ def test_a_walk_counts_the_periods_it_walked_not_the_time_it_stood():
     assert (n, moved, round(speed, 6)) == (5, 1.5, 0.5)
     assert walked_cycles(_run(1.3, 0.0, 0.65, fell=True), 0, period, travel)[0] == 2
     assert walked_cycles(_run(6.0, 0.0, 0.0), None, period, 0.0)[0] == 10      # a motion in place
+    assert walked_cycles(_run(6.0 - 2.5e-4, 0.0, 0.0), 0, period, 1e-21)[0] == 10   # half a step short
+
+
+def test_the_field_is_chosen_on_starts_of_its_own_and_validated_on_others(walk, monkeypatch):
+    import contextlib
+
+    import stages.validate_field as vf
+    from pipeline.field.local_affine import LocalFieldSettings
+    from pipeline.sim.perturbed_starts import draw_perturbed_starts
+    motion, _, mb, lin = walk
+    red = without(lin, mb.base_index[0])
+    index = tuple(c for c in range(18) if c != mb.base_index[0])
+    base = fit_local_field(red, index, mb.nq - 1, mb.torque_limit, LocalFieldSettings(j=6))
+    from dataclasses import replace
+    candidates = tuple(replace(base, blend_width=w) for w in (0.1, 0.3, 1.0))
+    walked = {0.1: [10, 3, 10], 0.3: [10, 10, 9], 1.0: [10, 2, 2]}      # cycles per start, per σ
+    seen = []
+
+    def fake_run_tasks(fn, tasks, backend, on_result=None):
+        seen.append(tasks)
+        per_label = {}
+        out = []
+        for t in tasks:
+            k = per_label.setdefault(t.field.blend_width, 0)
+            per_label[t.field.blend_width] = k + 1
+            out.append(SimpleNamespace(cycles=walked[t.field.blend_width][k]))
+        return out
+    monkeypatch.setattr(vf, "run_tasks", fake_run_tasks)
+
+    class Ctx:
+        def log(self, m):
+            pass
+
+        def progress(self, *a, **k):
+            return contextlib.nullcontext(SimpleNamespace(advance=lambda *a, **k: None))
+    params = vf.ValidateFieldParams(selection_starts=2, selection_seed=3, perturbation_seed=4)
+    chosen, table = vf._choose(params, motion, candidates, red.dt_s, Ctx())
+    # σ 0.1 and 0.3 both walk 2 of 3 runs through; 0.3 walked more cycles in all (29 against 23)
+    assert [r["walked_all"] for r in table] == [2, 2, 1] and chosen == 1
+    assert [r["cycles"] for r in table] == [[10, 3, 10], [10, 10, 9], [10, 2, 2]]
+    selection_q0 = [t.q0 for t in seen[0][1:3]]
+    validation = draw_perturbed_starts(mb, motion, 2, params.perturbation_fraction, params.perturbation_seed)
+    assert all(np.abs(a - s.q0).max() > 1e-6 for a in selection_q0 for s in validation.starts)
+    with pytest.raises(Exception, match="chosen on the very starts"):
+        vf.ValidateFieldParams(selection_starts=2, selection_seed=4, perturbation_seed=4)

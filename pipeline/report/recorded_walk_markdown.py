@@ -95,7 +95,9 @@ def recorded_walk_key_figures(cycle: RecordedCycle | None, basis: MotionBasis | 
                          "perturbed_cycles": [int(r.cycles) for r in runs[1:]]}
             for controller, runs in validation.runs.items()}
         figures["field"].update(cycles_asked=int(validation.cycles_asked), seed=int(validation.perturbation_seed),
-                                fraction=float(validation.perturbation_fraction))
+                                fraction=float(validation.perturbation_fraction),
+                                selection=list(getattr(validation, "selection", ()) or ()),
+                                chosen=int(getattr(validation, "chosen", 0)))
     gating = [c for c in criteria if c.gating]
     info = [c for c in criteria if not c.gating]
     figures["criteria"] = {"gating": len(gating), "gating_passed": sum(c.passed for c in gating),
@@ -151,6 +153,13 @@ def key_figures_lines(figures: dict) -> list[str]:
                  for c, v in f.items() if isinstance(v, dict)]
         out.append(f"- PyBullet, {f['cycles_asked']} periods from the reference start and from random starts "
                    f"(seed {f['seed']}, ±{f['fraction']:g} of the amplitudes): " + "; ".join(parts) + ".")
+        if f.get("selection"):
+            rows = ", ".join(f"σ {r['blend_width']:g} / ε {r['input_ridge']:g}: {r['walked_all']}"
+                             for r in f["selection"])
+            pick = f["selection"][f["chosen"]]
+            out.append(f"- The field chosen among {len(f['selection'])} candidates on starts of its own "
+                       f"(runs walking every selection period, of {len(pick['cycles'])}: {rows}): σ "
+                       f"{pick['blend_width']:g}, ε {pick['input_ridge']:g}.")
     else:
         out.append("- Clock-free field in PyBullet: not run.")
     y = figures.get("yardstick")

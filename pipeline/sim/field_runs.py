@@ -9,7 +9,7 @@ with i the reference interval the run time falls in), i.e. the law of eq. 2.21 w
 A run's ``cycles`` are the whole periods of the motion it walked before the end or a fall: the
 smaller of its run time and its forward travel, each in units of the motion's (period, travel per
 period) — a robot that stands, or shuffles at a fraction of the pace, does not count as walking.
-For a motion in place (no travel) it is the run time alone.
+For a motion in place (travel below ``IN_PLACE_M``) it is the run time alone.
 """
 from __future__ import annotations
 
@@ -20,6 +20,12 @@ from typing import Callable
 import numpy as np
 
 from pipeline.sim.multibody_bullet import BulletRun, BulletWorld, simulate
+
+IN_PLACE_M = 1e-6
+"""A motion whose travel per period is below this [m] is a motion in place (its cycles by time)."""
+
+CYCLE_SLACK = 1e-3
+"""[cycles]: a run's duration is whole physics steps, up to half a step short of whole periods."""
 
 
 class FieldLaw:
@@ -79,14 +85,14 @@ class WalkRun:
 def walked_cycles(run: BulletRun, x_index: int | None, period_s: float, travel_m: float) -> tuple[int, float, float]:
     """(cycles, travel [m], speed ratio) of a run (module docstring)."""
     by_time = float(run.duration_s) / period_s
-    if x_index is None or travel_m == 0.0:
-        return int(math.floor(by_time + 1e-9)), 0.0, float("nan")
+    if x_index is None or abs(travel_m) < IN_PLACE_M:
+        return int(math.floor(by_time + CYCLE_SLACK)), 0.0, float("nan")
     q = np.asarray(run.q)
     q = q[np.all(np.isfinite(q), axis=1)]
     moved = float(q[-1, x_index] - q[0, x_index])
     by_travel = moved / travel_m
     speed = by_travel / by_time if by_time > 0 else float("nan")
-    return int(max(math.floor(min(by_time, by_travel) + 1e-9), 0)), moved, float(speed)
+    return int(max(math.floor(min(by_time, by_travel) + CYCLE_SLACK), 0)), moved, float(speed)
 
 
 def run_law(world: BulletWorld, law, label: str, q0: np.ndarray, v0: np.ndarray, cycles: float,
