@@ -13,6 +13,7 @@ the worst rows at the end, max |τ| [N·m] and min normal force [N].
         [--torque-limit-nm 0 (the robot's)] [--free-period] [--tracking-scale 1.0]
         [--flat-stick heel|toe (the experiment's)] [--min-mode-s (the experiment's, human clock)]
         [--acceleration-weight (the experiment's weight_acceleration)]
+        [--qp-solver proxqp|clarabel|piqp (the experiment's qp_solver)]
 """
 from __future__ import annotations
 
@@ -49,6 +50,7 @@ def main() -> None:
     parser.add_argument("--flat-stick", choices=("heel", "toe"), default=None)
     parser.add_argument("--min-mode-s", type=float, default=None)
     parser.add_argument("--acceleration-weight", type=float, default=None)
+    parser.add_argument("--qp-solver", choices=("proxqp", "clarabel", "piqp"), default=None)
     args = parser.parse_args()
     experiment = load_experiment("biped-walk", PIPELINES["biped"])
     cycle = import_markers.run(experiment.params["import_markers"], {}, _Context())
@@ -59,6 +61,8 @@ def main() -> None:
         schedule_params = replace(schedule_params, min_mode_s=args.min_mode_s)
     schedule = gait_schedule.run(schedule_params, _Context(), import_markers=cycle)
     p = experiment.params["optimise"]
+    if args.qp_solver:
+        p = replace(p, qp_solver=args.qp_solver)
     robot = load_multibody(p.robot)
     limits = TranscriptionLimits(
         min_normal_force_n=p.min_normal_force_n, friction_mu=p.friction_mu,

@@ -15,12 +15,13 @@ whole SQP from the human guess ≤ 0.15 s; exponent over N = 50…800 ≤ 1.1; a
 iterations, < 10 s.
 
     .venv/bin/python benchmarks/sqp_convergence.py [--samples 200] [--repeat 3] [--robot tapdance_small]
-        [--scaling 50 100 200 400 800] [--crocoddyl-per-iteration-ms 6.0]
+        [--scaling 50 100 200 400 800] [--crocoddyl-per-iteration-ms 6.0] [--qp-solver proxqp|clarabel|piqp]
 """
 from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -53,9 +54,9 @@ class Timer:
         return timed
 
 
-def problem_for(samples: int, robot_name: str):
+def problem_for(samples: int, robot_name: str, qp_solver: str = "proxqp"):
     human, _ = import_motion(ImportParams(samples_per_cycle=200))
-    p = OptimiseParams(robot=robot_name)
+    p = replace(OptimiseParams(robot=robot_name), qp_solver=qp_solver)
     robot = load_multibody(robot_name)
     schedule = two_stance_schedule(human.period_s, human.switch_times_s, ("right_foot",), ("left_foot",),
                                    human.source)
@@ -68,9 +69,9 @@ def problem_for(samples: int, robot_name: str):
     return human, problem, rd, rdd, p.method_settings()
 
 
-def solve_timed(samples: int, robot_name: str):
+def solve_timed(samples: int, robot_name: str, qp_solver: str = "proxqp"):
     """One solve from the human guess: (result, iterations log, times dict)."""
-    human, problem, rd, rdd, settings = problem_for(samples, robot_name)
+    human, problem, rd, rdd, settings = problem_for(samples, robot_name, qp_solver)
     t0 = time.perf_counter()
     base = hybrid_orbit.baseline(problem, rd, rdd)
     layout = Layout(problem)
@@ -103,16 +104,18 @@ def main() -> None:
     ap.add_argument("--crocoddyl-per-iteration-ms", type=float, default=None,
                     help="Crocoddyl box-FDDP's time per iteration on the same problem [ms] "
                          "(crocoddyl_baseline.py prints it)")
+    ap.add_argument("--qp-solver", choices=("proxqp", "clarabel", "piqp"), default="proxqp",
+                    help="the SQP's QP solver (QpSettings.solver)")
     args = ap.parse_args()
 
     best = None
     for r in range(args.repeat):
-        result, rows, t = solve_timed(args.samples, args.robot)
+        result, rows, t = solve_timed(args.samples, args.robot, args.qp_solver)
         if best is None or t["sqp"] < best[2]["sqp"]:
             best = (result, rows, t)
     result, rows, t = best
     nlp = t["nlp"]
-    print(f"problem: {args.robot}, N = {args.samples}, {t['knots']} knots, {t['n']} variables, "
+    print(f"problem: {args.robot}, N = {args.samples}, QP solver {args.qp_solver}, {t['knots']} knots, {t['n']} variables, "
           f"{nlp.A.shape[0]} linear + {len(nlp.nl_labels)} nonlinear equalities, "
           f"{nlp.C.shape[0]} linear + {len(nlp.nl_ineq_labels)} nonlinear inequalities")
     print(f"{'it':>3} {'cost':>12} {'violation':>10} {'step':>9} {'alpha':>6} {'QP it':>6} {'t [s]':>7}")
@@ -136,7 +139,7 @@ def main() -> None:
     if args.scaling:
         times = []
         for n in args.scaling:
-            res, _, tn = solve_timed(n, args.robot)
+            res, _, tn = solve_timed(n, args.robot, args.qp_solver)
             times.append(tn["setup"] + tn["sqp"])
             print(f"  N = {n:4d}: {times[-1]:.3f} s, {res.iterations} iterations, "
                   f"{tn['sqp'] / max(res.iterations, 1) * 1e3:.1f} ms per iteration, converged {res.converged}")

@@ -70,11 +70,12 @@ class OptimiseParams:
             tipping over the stance foot (sqp only; empty: no such rows).
         max_iterations, constraint_tolerance, step_tolerance: SQP settings (see ``SqpSettings``).
         qp_eps_abs: the QP solver's absolute tolerance.
-        qp_solver: "proxqp" (ProxQP's sparse backend, μ held at 1e-8) or "clarabel" (an
-            interior-point method, ``pipeline.optimise.qp.solve_qp_clarabel``), for QPs ProxQP
-            does not solve: on the biped walk at N = 12 ProxQP ran warm-started QPs to its
-            iteration caps, the SQP took elastic steps and stalled at a violation of 2e-4;
-            with Clarabel it converges (``assets/experiments/biped-walk.toml``).
+        qp_solver: "proxqp" (ProxQP's sparse backend, μ held at 1e-8), "clarabel" (an
+            interior-point method, ``pipeline.optimise.qp.solve_qp_clarabel``) or "piqp" (a
+            proximal interior-point method, ``pipeline.optimise.qp.solve_qp_piqp``), the last two
+            for QPs ProxQP does not solve: on the biped walk at N = 12 ProxQP ran warm-started
+            QPs to its iteration caps, the SQP took elastic steps and stalled at a violation of
+            2e-4; with Clarabel or PIQP it converges (``assets/experiments/biped-walk.toml``).
     """
 
     robot: str = "tapdance_small"
@@ -101,7 +102,7 @@ class OptimiseParams:
     constraint_tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-8
     step_tolerance: Positive = 1e-4
     qp_eps_abs: Annotated[float, Field(gt=0, lt=1e-3)] = 1e-10
-    qp_solver: Literal["proxqp", "clarabel"] = "proxqp"
+    qp_solver: Literal["proxqp", "clarabel", "piqp"] = "proxqp"
     thesis_ch4: Ch4Params = field(default_factory=Ch4Params)
     thesis_ch5: Ch5Params = field(default_factory=Ch5Params)
     thesis_ch6: Ch6Params = field(default_factory=Ch6Params)

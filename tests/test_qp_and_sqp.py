@@ -97,6 +97,70 @@ def test_clarabel_reports_an_infeasible_qp_as_a_qp_failure_the_sqp_takes_elastic
     assert info.value.solution.status in ELASTIC_STATUSES
 
 
+def test_piqp_finds_the_hand_computed_projection_with_its_multipliers():
+    problem, x_star, y_star, z_star = projection_qp()
+    sol = solve_qp(problem, QpSettings(solver="piqp"))
+    assert sol.status == "PIQP_SOLVED"
+    np.testing.assert_allclose(sol.x, x_star, atol=1e-9)
+    np.testing.assert_allclose(sol.y, y_star, atol=1e-9)
+    np.testing.assert_allclose(sol.z, z_star, atol=1e-9)
+    assert sol.primal_residual <= 1e-10 and sol.dual_residual <= 1e-10
+    assert sol.iterations >= 1
+
+
+def coupled_qp():
+    """A strictly convex QP with a coupled H, two equality rows and four two-sided inequality
+    rows (one side infinite on two of them), at least one active at the solution."""
+    rng = np.random.default_rng(7)
+    M = rng.standard_normal((5, 5))
+    H = M @ M.T + 0.5 * np.eye(5)
+    g = rng.standard_normal(5) * 3.0
+    A = rng.standard_normal((2, 5))
+    b = rng.standard_normal(2)
+    C = rng.standard_normal((4, 5))
+    l = np.array([-0.2, -np.inf, -0.5, -1.0])
+    u = np.array([0.2, 0.3, np.inf, 1.0])
+    return QpProblem(H=sp.csc_matrix(H), g=g, A=sp.csc_matrix(A), b=b, C=sp.csc_matrix(C), l=l, u=u)
+
+
+def test_piqp_agrees_with_proxqp_and_clarabel_on_a_qp_with_equality_and_inequality_rows():
+    problem = coupled_qp()
+    sols = {name: solve_qp(problem, QpSettings(solver=name)) for name in ("proxqp", "clarabel", "piqp")}
+    piqp_sol = sols["piqp"]
+    assert piqp_sol.status == "PIQP_SOLVED"
+    assert piqp_sol.primal_residual <= 1e-10 and piqp_sol.dual_residual <= 1e-10
+    active = np.abs(problem.C @ piqp_sol.x - np.where(piqp_sol.z > 0, problem.u, problem.l)) <= 1e-9
+    assert active.any() and np.all(piqp_sol.z[~active] == pytest.approx(0.0, abs=1e-9))
+    for name in ("proxqp", "clarabel"):
+        np.testing.assert_allclose(piqp_sol.x, sols[name].x, atol=1e-6)
+        np.testing.assert_allclose(piqp_sol.y, sols[name].y, atol=1e-6)
+        np.testing.assert_allclose(piqp_sol.z, sols[name].z, atol=1e-6)
+
+
+def test_piqp_reports_an_infeasible_qp_as_a_qp_failure_the_sqp_takes_elastic():
+    from pipeline.optimise.sqp import ELASTIC_STATUSES
+    # x0 = 2 contradicts 0 ≤ x0 ≤ 1
+    problem = QpProblem(H=sp.identity(2, format="csc"), g=np.zeros(2), A=csc([[1, 0]]), b=np.array([2.0]),
+                        C=sp.identity(2, format="csc"), l=np.zeros(2), u=np.ones(2))
+    with pytest.raises(QpFailure) as info:
+        solve_qp(problem, QpSettings(solver="piqp"))
+    err = info.value
+    assert err.problem is problem
+    assert err.solution.status in ELASTIC_STATUSES
+    assert err.details["qp_status"] == err.solution.status and err.solution.status in str(err)
+    assert err.details["primal_residual"] > 0.1     # at least part of the contradiction remains
+    assert err.details["max_multiplier"] > 1e10 and "inconsistent" in str(err)
+
+
+def test_the_optimise_stage_accepts_piqp_and_names_the_choices_otherwise():
+    from pipeline.errors import ParamError
+    from stages.optimise import OptimiseParams
+    assert OptimiseParams(qp_solver="piqp").method_settings().qp.solver == "piqp"
+    with pytest.raises(ParamError) as info:
+        OptimiseParams(qp_solver="osqp")
+    assert str(info.value) == "[optimise] qp_solver = 'osqp': must be one of 'proxqp', 'clarabel', 'piqp'"
+
+
 def test_infeasible_qp_raises_qp_failure_carrying_the_problem_and_a_status():
     # x0 = 2 contradicts 0 ≤ x0 ≤ 1
     problem = QpProblem(H=sp.identity(2, format="csc"), g=np.zeros(2), A=csc([[1, 0]]), b=np.array([2.0]),

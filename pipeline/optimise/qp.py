@@ -5,7 +5,8 @@
 Matrices are scipy CSC (ProxQP's sparse backend). The caller recomputes nothing: ``solve_qp``
 returns residuals measured here from the returned x, y, z, never the solver's own claim.
 With ``QpSettings.solver = "clarabel"`` the QP goes to Clarabel instead (``solve_qp_clarabel``,
-an interior-point method, for the QPs ProxQP does not solve; what follows is about ProxQP).
+an interior-point method, for the QPs ProxQP does not solve), with ``"piqp"`` to PIQP
+(``solve_qp_piqp``, a proximal interior-point method; what follows is about ProxQP).
 
 What ProxQP is given is an equivalent QP with the same solution (x, y, z), shaped for how
 ProxQP 0.8's sparse backend works; on the orbit problem this turned its time per QP from
@@ -47,6 +48,7 @@ from dataclasses import dataclass, replace
 
 import clarabel
 import numpy as np
+import piqp
 import proxsuite
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -98,8 +100,12 @@ class QpSettings:
     fixed_mu_max_iter_in: int = 10    # and inner iterations per outer one (then the fallback solves)
     fallback: bool = True        # a failed solve is retried (fixed μ at plain eps_abs, then every row and ProxQP's schedule)
     eps_primal_inf: float = 1e-4  # ProxQP's primal-infeasibility test (its default)
-    solver: str = "proxqp"        # "proxqp", or "clarabel" (``solve_qp_clarabel``)
+    solver: str = "proxqp"        # "proxqp", "clarabel" (``solve_qp_clarabel``) or "piqp" (``solve_qp_piqp``)
     clarabel_max_iter: int = 200  # Clarabel's iteration cap (it takes 15–60 on the core's QPs)
+    piqp_max_iter: int = 200      # PIQP's iteration cap (it takes 8–160 on the core's QPs it solves)
+    piqp_kkt_solver: str = "sparse_multistage"   # a piqp.KKTSolver name (``solve_qp_piqp``)
+    piqp_gap_rel: float = 1e-8    # PIQP's relative duality-gap tolerance (its absolute one is eps_abs)
+    piqp_almost_eps: float = 1e-7  # at PIQP's iteration cap, residuals ≤ this are a solution (``solve_qp_piqp``)
 
 
 @dataclass(frozen=True)
@@ -274,8 +280,10 @@ def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
     against the fixed-μ test's 1e-12 and the μ-schedule fallback then took 145 s."""
     if settings.solver == "clarabel":
         return solve_qp_clarabel(problem, settings)
+    if settings.solver == "piqp":
+        return solve_qp_piqp(problem, settings)
     if settings.solver != "proxqp":
-        raise ValueError(f"QP solver {settings.solver!r}: one of proxqp, clarabel")
+        raise ValueError(f"QP solver {settings.solver!r}: one of proxqp, clarabel, piqp")
     split = split_hessian(problem.H) if split is None else split
     try:
         return solve_qp_once(problem, settings, warm_start, split)
@@ -414,4 +422,92 @@ def solve_qp_clarabel(problem: QpProblem, settings: QpSettings = QpSettings()) -
                         f"(primal residual {primal:.3e}, dual residual {dual_res:.3e})", problem, sol,
                         {"qp_status": status, "qp_iterations": sol.iterations,
                          "primal_residual": primal, "dual_residual": dual_res})
+    return sol
+
+
+# PIQP's statuses that are solutions: "PIQP_ALMOST_SOLVED" is not PIQP's own but the iteration cap
+# reached with the residuals recomputed here ≤ ``QpSettings.piqp_almost_eps``, the counterpart of
+# Clarabel's "AlmostSolved" (``CLARABEL_SOLVED``). Measured on the biped walk at N = 200: from the
+# 20th QP of the SQP on, a third of the QPs ended at the cap with primal residuals of 2e-9–9e-9 and
+# dual ones of 6e-11–4e-10; as failures they became elastic steps, whose large steps the line
+# search cut to α = 0.001, and the SQP stalled at a violation of 2e-3
+PIQP_ALMOST_SOLVED = "PIQP_ALMOST_SOLVED"
+PIQP_SOLVED = ("PIQP_SOLVED", PIQP_ALMOST_SOLVED)
+
+# multipliers beyond which a QP PIQP did not solve is called most likely infeasible in the failure's
+# message: PIQP 0.6.4 does not report primal infeasibility on a QP whose rows contradict each other
+# (x0 = 2 against 0 ≤ x0 ≤ 1: its multipliers grew to 1e15 over 250 iterations, status
+# PIQP_MAX_ITER_REACHED); the core's solved QPs have multipliers up to about 1e6
+PIQP_DIVERGED_MULTIPLIER = 1e10
+
+
+def solve_qp_piqp(problem: QpProblem, settings: QpSettings = QpSettings()) -> QpSolution:
+    """Solve with PIQP's sparse interface (a proximal interior-point method: no warm start, nor
+    screening of the rows). Raises ``QpFailure`` with PIQP's status (e.g. "PIQP_MAX_ITER_REACHED",
+    "PIQP_NUMERICS") unless it is one of ``PIQP_SOLVED`` with a finite x; an infeasible QP
+    ends at the iteration cap (``PIQP_DIVERGED_MULTIPLIER``).
+
+    Rows as PIQP takes them: A x = b, and l ≤ C x ≤ u with infinite sides left out by PIQP; the
+    duals come back as z = z_u − z_l (> 0 at an upper bound, like ProxQP's). Tolerances: eps_abs
+    and eps_rel on the primal and dual residuals, and with ``check_duality_gap`` eps_abs (absolute)
+    and ``piqp_gap_rel`` (relative) on the duality gap. At eps_abs alone the gap test is out of
+    reach on the biped walk's QPs: with multipliers of 1e4–1e5 the gap is dominated by yᵀ(b − A x),
+    and at primal and dual residuals of 4e-12 and 5e-14 it stayed at 7e-9 for 180 iterations
+    (N = 40, the 23rd QP of the SQP); with ``piqp_gap_rel`` = 1e-8, 35 of that SQP's 36 QPs
+    solve in 17–50 iterations (mean 81 ms per QP against Clarabel's 0.76 s).
+
+    Settings that differ from PIQP's defaults, measured on those 36 QPs: ``piqp_kkt_solver``
+    "sparse_multistage", which factorises the knots' block-tridiagonal KKT matrix (with an
+    arrow for the rows that couple the ends of the cycle): on the tap dancer at N = 200, 18–22 ms
+    per QP against 30 ms for "sparse_ldlt_cond" and 47–55 ms for "sparse_ldlt"; on the biped
+    10× faster than "sparse_ldlt". The cost is scaled by the preconditioner as well
+    (``preconditioner_scale_cost``: without it 20 of the 36 QPs stalled at a primal residual of
+    about 1e-6). The regularisation is kept ≥ 1e-11 (PIQP's fine-tuning lower limit is 1e-13): at
+    1.6e-12 the multistage factorisation broke down into NaN on 14 of the 36. ``update`` with the
+    same sparsity pattern across the SQP's iterations is not used: it saved 0–10 % of a QP's
+    time (tap dancer N = 200, biped N = 40), within the machine's spread."""
+    n_eq, n_in = problem.A.shape[0], problem.C.shape[0]
+    solver = piqp.SparseSolver()
+    options = solver.settings
+    options.verbose = False
+    options.kkt_solver = getattr(piqp.KKTSolver, settings.piqp_kkt_solver)
+    options.max_iter = min(settings.max_iter, settings.piqp_max_iter)
+    options.eps_abs = settings.eps_abs
+    options.eps_rel = settings.eps_rel
+    options.check_duality_gap = settings.check_duality_gap
+    options.eps_duality_gap_abs = settings.eps_abs
+    options.eps_duality_gap_rel = settings.piqp_gap_rel
+    options.preconditioner_scale_cost = True
+    options.reg_lower_limit = options.reg_finetune_lower_limit = 1e-11
+    solver.setup(sp.triu(sp.csc_matrix(problem.H), format="csc"), np.asarray(problem.g, dtype=float),
+                 sp.csc_matrix(problem.A) if n_eq else None, np.asarray(problem.b, dtype=float) if n_eq else None,
+                 sp.csc_matrix(problem.C) if n_in else None,
+                 np.asarray(problem.l, dtype=float) if n_in else None,
+                 np.asarray(problem.u, dtype=float) if n_in else None)
+    out = solver.solve()
+    res = solver.result
+    x = np.array(res.x)
+    y = np.array(res.y) if n_eq else np.zeros(0)
+    z = np.array(res.z_u) - np.array(res.z_l) if n_in else np.zeros(0)
+    status = str(out).split(".")[-1]
+    finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z)))
+    primal, dual_res = residuals(problem, x, y, z) if finite else (np.inf, np.inf)
+    sol = QpSolution(x=x, y=y, z=z, status=status, iterations=int(res.info.iter),
+                     primal_residual=primal, dual_residual=dual_res)
+    if out == piqp.PIQP_MAX_ITER_REACHED and finite and max(primal, dual_res) <= settings.piqp_almost_eps:
+        status = PIQP_ALMOST_SOLVED
+        sol = replace(sol, status=status)
+    if status not in PIQP_SOLVED or not finite:
+        multipliers = float(max(np.max(np.abs(y), initial=0.0), np.max(np.abs(z), initial=0.0)))
+        why = ""
+        if not finite:
+            why = "; non-finite iterate (the KKT factorisation broke down)"
+        elif multipliers > PIQP_DIVERGED_MULTIPLIER:
+            why = (f"; multipliers of {multipliers:.1e}: the rows are most likely inconsistent "
+                   f"(PIQP 0.6.4 reports a primal-infeasible QP as {status})")
+        raise QpFailure(f"QP not solved: PIQP status {status} after {sol.iterations} iterations "
+                        f"(primal residual {primal:.3e}, dual residual {dual_res:.3e}){why}", problem, sol,
+                        {"qp_status": status, "qp_iterations": sol.iterations,
+                         "primal_residual": primal, "dual_residual": dual_res,
+                         "max_multiplier": multipliers})
     return sol

@@ -78,6 +78,11 @@ class SqpSettings:
         elastic_qp_eps_primal_inf: ProxQP's primal-infeasibility threshold for an elastic QP,
             which is feasible whenever the linear rows are: at ProxQP's 1e-4 it called such QPs
             of the biped walk infeasible.
+        elastic_qp_piqp_kkt_solver: PIQP's KKT solver for an elastic QP (with ``qp.solver`` "piqp").
+            Its slacks are the last variables and enter rows at every knot, so for PIQP's
+            "sparse_multistage" they are one arrow as wide as the nonlinear rows, factorised
+            densely: measured on the biped walk at N = 40, an elastic QP took 10 s and the next
+            150 s and ended in NaN; "sparse_ldlt" orders the KKT matrix by AMD.
         qp: ProxQP settings.
     """
 
@@ -92,6 +97,7 @@ class SqpSettings:
     elastic_penalty_max: float = 1e4
     elastic_qp_eps_abs: float = 1e-8
     elastic_qp_eps_primal_inf: float = 1e-12
+    elastic_qp_piqp_kkt_solver: str = "sparse_ldlt"
     qp: QpSettings = field(default_factory=QpSettings)
 
 
@@ -127,10 +133,12 @@ class SqpResult:
 
 # the plain QP's failures that switch the iteration to an elastic step: infeasible, and not
 # solved within ProxQP's iterations (measured on the biped walk at N = 24: a nearly inconsistent
-# QP ran 27 112 iterations to a primal residual of 6.6e-6); Clarabel's statuses of the same meaning
-# (``qp.solve_qp_clarabel``)
+# QP ran 27 112 iterations to a primal residual of 6.6e-6); Clarabel's and PIQP's statuses of the
+# same meaning (``qp.solve_qp_clarabel``, ``qp.solve_qp_piqp``: PIQP ends an infeasible QP at its
+# iteration cap)
 ELASTIC_STATUSES = ("PROXQP_PRIMAL_INFEASIBLE", "PROXQP_MAX_ITER_REACHED",
-                    "PrimalInfeasible", "AlmostPrimalInfeasible", "MaxIterations")
+                    "PrimalInfeasible", "AlmostPrimalInfeasible", "MaxIterations",
+                    "PIQP_PRIMAL_INFEASIBLE", "PIQP_MAX_ITER_REACHED")
 
 
 class SqpFailure(StageFailure):
@@ -235,7 +243,8 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             scaled = None if warm is None else (np.zeros(n + m), warm[0] / gamma, warm[1] / gamma)
             try:
                 sol = solve_qp(elastic, replace(settings.qp, eps_abs=settings.elastic_qp_eps_abs,
-                                                eps_primal_inf=settings.elastic_qp_eps_primal_inf),
+                                                eps_primal_inf=settings.elastic_qp_eps_primal_inf,
+                                                piqp_kkt_solver=settings.elastic_qp_piqp_kkt_solver),
                                scaled, elastic_split)
             except QpFailure as err:
                 raise failure(it, err, f" (elastic QP, γ = {gamma:.1e})") from err
