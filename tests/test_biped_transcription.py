@@ -111,7 +111,7 @@ def test_the_sqp_converges_on_the_walk_with_the_experiments_settings(walk):
     from pipeline.optimise.sqp import solve_sqp
     problem, nlp, layout, x0, p = walk
     settings = p.method_settings()
-    assert settings.qp.solver == "clarabel"
+    assert settings.qp.solver == "piqp"
     result = solve_sqp(nlp, replace(settings, max_iterations=40))
     assert result.converged, result.message
     assert nlp.max_violation(result.x) <= settings.constraint_tolerance

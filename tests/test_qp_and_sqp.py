@@ -1,6 +1,8 @@
 """The ProxSuite QP wrapper and the generic SQP on small problems solved by hand."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -350,6 +352,23 @@ def test_sqp_elastic_mode_solves_an_nlp_whose_first_linearisation_is_infeasible(
     assert h["elastic_penalty"][1] == SqpSettings().elastic_penalty
     assert h["elastic_slack"][1] == pytest.approx(0.66, abs=1e-9)
     assert np.all(h["elastic_penalty"][-3:] == 0.0) and np.all(h["elastic_slack"][-3:] == 0.0)
+
+
+def test_sqp_with_piqp_takes_an_elastic_step_at_the_infeasible_linearisation_and_converges():
+    """circle_in_box_program with PIQP's QPs: the same KKT point and the same elastic first step."""
+    program = circle_in_box_program()
+    settings = replace(TIGHT, qp=QpSettings(eps_abs=1e-12, solver="piqp"))
+    result = solve_sqp(program, settings)
+    assert result.converged, result.message
+    np.testing.assert_allclose(result.x, [0.9, np.sqrt(0.19)], atol=1e-8)
+    assert program.max_violation(result.x) <= 1e-10
+    nu = (0.2 - np.sqrt(0.19)) / (2 * np.sqrt(0.19))
+    assert result.equality_duals[0] == pytest.approx(nu, abs=1e-6)
+    h = result.history
+    assert h["elastic_penalty"][1] == SqpSettings().elastic_penalty
+    # the elastic QP is solved to SqpSettings.elastic_qp_eps_abs = 1e-8
+    assert h["elastic_slack"][1] == pytest.approx(0.66, abs=1e-8)
+    assert np.all(h["elastic_penalty"][-3:] == 0.0)
 
 
 def test_sqp_never_enters_elastic_mode_when_every_qp_is_feasible():
