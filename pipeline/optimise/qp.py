@@ -454,16 +454,16 @@ def solve_qp_piqp(problem: QpProblem, settings: QpSettings = QpSettings()) -> Qp
     reach on the biped walk's QPs: with multipliers of 1e4–1e5 the gap is dominated by yᵀ(b − A x),
     and at primal and dual residuals of 4e-12 and 5e-14 it stayed at 7e-9 for 180 iterations
     (N = 40, the 23rd QP of the SQP); with ``piqp_gap_rel`` = 1e-8, 35 of that SQP's 36 QPs
-    solve in 17–50 iterations (mean 81 ms per QP against Clarabel's 0.76 s).
+    solve in 17–58 iterations (mean 63 ms per QP against Clarabel's 0.76 s).
 
     Settings that differ from PIQP's defaults, measured on those 36 QPs: ``piqp_kkt_solver``
     "sparse_multistage", which factorises the knots' block-tridiagonal KKT matrix (with an
-    arrow for the rows that couple the ends of the cycle): on the tap dancer at N = 200, 18–22 ms
-    per QP against 30 ms for "sparse_ldlt_cond" and 47–55 ms for "sparse_ldlt"; on the biped
-    10× faster than "sparse_ldlt". The cost is scaled by the preconditioner as well
-    (``preconditioner_scale_cost``: without it 20 of the 36 QPs stalled at a primal residual of
-    about 1e-6). The regularisation is kept ≥ 1e-11 (PIQP's fine-tuning lower limit is 1e-13): at
-    1.6e-12 the multistage factorisation broke down into NaN on 14 of the 36. ``update`` with the
+    arrow for the rows that couple the ends of the cycle): on the tap dancer at N = 200 its solve
+    takes 18–23 ms (set-up 5–11 ms) against 30–34 ms for "sparse_ldlt_cond" and 47–55 ms for
+    "sparse_ldlt"; on the biped it is 10× faster than "sparse_ldlt". The preconditioner scales
+    the cost as well (``preconditioner_scale_cost``: without it the multistage factorisation broke
+    down into NaN on all 36 QPs), and the regularisation is kept ≥ 1e-11 (PIQP's fine-tuning lower
+    limit is 1e-13: it went down to 1.6e-12 and broke down into NaN on 12 of the 36). ``update`` with the
     same sparsity pattern across the SQP's iterations is not used: it saved 0–10 % of a QP's
     time (tap dancer N = 200, biped N = 40), within the machine's spread."""
     n_eq, n_in = problem.A.shape[0], problem.C.shape[0]
