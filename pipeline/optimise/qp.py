@@ -102,7 +102,7 @@ class QpSettings:
     eps_primal_inf: float = 1e-4  # ProxQP's primal-infeasibility test (its default)
     solver: str = "proxqp"        # "proxqp", "clarabel" (``solve_qp_clarabel``) or "piqp" (``solve_qp_piqp``)
     clarabel_max_iter: int = 200  # Clarabel's iteration cap (it takes 15–60 on the core's QPs)
-    piqp_max_iter: int = 200      # PIQP's iteration cap (it takes 8–160 on the core's QPs it solves)
+    piqp_max_iter: int = 120      # PIQP's iteration cap (``PIQP_SOLVED``: 80 and 200 measured worse)
     piqp_kkt_solver: str = "sparse_multistage"   # a piqp.KKTSolver name (``solve_qp_piqp``)
     piqp_gap_rel: float = 1e-8    # PIQP's relative duality-gap tolerance (its absolute one is eps_abs)
     piqp_almost_eps: float = 1e-7  # at PIQP's iteration cap, residuals ≤ this are a solution (``solve_qp_piqp``)
@@ -430,7 +430,11 @@ def solve_qp_clarabel(problem: QpProblem, settings: QpSettings = QpSettings()) -
 # Clarabel's "AlmostSolved" (``CLARABEL_SOLVED``). Measured on the biped walk at N = 200: from the
 # 20th QP of the SQP on, a third of the QPs ended at the cap with primal residuals of 2e-9–9e-9 and
 # dual ones of 6e-11–4e-10; as failures they became elastic steps, whose large steps the line
-# search cut to α = 0.001, and the SQP stalled at a violation of 2e-3
+# search cut to α = 0.001, and the SQP stalled at a violation of 2e-3. The cap (``piqp_max_iter``),
+# the QPs PIQP solves taking 13–58 iterations: at 200 the N = 200 SQP converged in 29 iterations,
+# 17.9–24.6 s, 7 s of it in the 3 QPs at the cap; at 120 in 28, 13.5–15.6 s (N = 40: 32
+# iterations, 2.7–2.8 s, against 39 in 3.0–7.2 s); at 80 and 100 one QP more failed and the SQP
+# took an elastic step (18.2 s and 14.8 s)
 PIQP_ALMOST_SOLVED = "PIQP_ALMOST_SOLVED"
 PIQP_SOLVED = ("PIQP_SOLVED", PIQP_ALMOST_SOLVED)
 
