@@ -26,6 +26,7 @@ import numpy as np
 
 from pipeline.experiment import load_experiment
 from pipeline.optimise import hybrid_orbit
+from pipeline.optimise.refine import refine
 from pipeline.optimise.sqp import solve_sqp
 from pipeline.optimise.transcription import (Layout, TranscriptionLimits, TranscriptionWeights,
                                              build_transcription)
@@ -51,6 +52,7 @@ def main() -> None:
     parser.add_argument("--min-mode-s", type=float, default=None)
     parser.add_argument("--acceleration-weight", type=float, default=None)
     parser.add_argument("--qp-solver", choices=("proxqp", "clarabel", "piqp"), default=None)
+    parser.add_argument("--coarse-samples", type=int, default=0)
     args = parser.parse_args()
     experiment = load_experiment("biped-walk", PIPELINES["biped"])
     cycle = import_markers.run(experiment.params["import_markers"], {}, _Context())
@@ -74,12 +76,28 @@ def main() -> None:
                                                  else args.acceleration_weight))
     reference = hybrid_orbit.MotionReference(evaluate=cycle.evaluate, period_s=cycle.period_s,
                                              switch_times_s=schedule.switch_times_s)
-    problem, ref_d, ref_dd = hybrid_orbit.build_problem(robot, schedule, reference, weights, limits,
-                                                        samples=args.samples, free_period=args.free_period)
-    t = np.mod(problem.grid.t0_s + problem.grid.t_s, cycle.period_s)
-    prior = tuple(cycle.configuration(t, d) for d in (0, 1, 2))
+    def build(samples: int):
+        problem, ref_d, ref_dd = hybrid_orbit.build_problem(robot, schedule, reference, weights, limits,
+                                                            samples=samples, free_period=args.free_period)
+        t = np.mod(problem.grid.t0_s + problem.grid.t_s, cycle.period_s)
+        return problem, hybrid_orbit.baseline(problem, ref_d, ref_dd,
+                                              tuple(cycle.configuration(t, d) for d in (0, 1, 2)))
+
+    problem, guess = build(args.samples)
+    coarse_s = 0.0
+    if args.coarse_samples:
+        coarse_problem, coarse_guess = build(args.coarse_samples)
+        cl = Layout(coarse_problem)
+        coarse_nlp, cl = build_transcription(coarse_problem, hybrid_orbit.pack(coarse_problem, cl, coarse_guess))
+        start = time.perf_counter()
+        coarse = solve_sqp(coarse_nlp, replace(p.method_settings(), max_iterations=args.iterations))
+        coarse_s = time.perf_counter() - start
+        motion, extra = hybrid_orbit.unpack(coarse_problem, cl, coarse.x)
+        guess = refine(coarse_problem.grid, motion, problem.grid, extra["durations_s"])
+        print(f"coarse solve at N = {args.coarse_samples}: {coarse.message}, {coarse.iterations} iterations, "
+              f"{coarse_s:.2f} s; refined onto N = {args.samples}")
     layout = Layout(problem)
-    x0 = hybrid_orbit.pack(problem, layout, hybrid_orbit.baseline(problem, ref_d, ref_dd, prior))
+    x0 = hybrid_orbit.pack(problem, layout, guess)
     nlp, layout = build_transcription(problem, x0)
     print(f"{problem.grid.knots} knots, {nlp.n} variables; initial violation {nlp.max_violation(x0):.3e}")
     for name, value in nlp.worst_constraints(x0, 6):
@@ -94,7 +112,8 @@ def main() -> None:
 
     # the optimise stage's own SQP settings (ProxQP's μ among them), at this run's iteration cap
     result = solve_sqp(nlp, replace(p.method_settings(), max_iterations=args.iterations), report)
-    print(result.message)
+    print(result.message + (f"; with the coarse solve {time.perf_counter() - start + coarse_s:.2f} s"
+                            if coarse_s else ""))
     for name, value in nlp.worst_constraints(result.x, 8):
         print(f"  {name}: {value:.3e}")
     u = np.concatenate([result.x[layout.u[k]:layout.u[k] + robot.nu] for k in range(problem.grid.knots)])

@@ -20,6 +20,7 @@ from pipeline.mocap.walk_cycle import RecordedCycle
 from pipeline.optimise import hybrid_orbit, methods, orbit
 from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.qp import QpSettings
+from pipeline.optimise.refine import refine
 from pipeline.optimise.sqp import SqpSettings
 from pipeline.optimise.thesis_ch4 import Ch4Params
 from pipeline.optimise.thesis_ch5 import Ch5Params
@@ -68,6 +69,9 @@ class OptimiseParams:
         com_between, com_margin_m: two contact points (low x, high x) between which the centre
             of mass's x must stay by ``com_margin_m`` [m] at every knot — a margin against
             tipping over the stance foot (sqp only; empty: no such rows).
+        coarse_samples: 0, or intervals per cycle of a first solve whose result, refined, is the
+            guess of the solve at ``samples_per_cycle`` (sqp only; ``pipeline.optimise.refine``):
+            both start from the human data, the coarse one's iterations are cheap.
         max_iterations, constraint_tolerance, step_tolerance: SQP settings (see ``SqpSettings``).
         qp_eps_abs: the QP solver's absolute tolerance.
         qp_solver: "proxqp" (ProxQP's sparse backend, μ held at 1e-8), "clarabel" (an
@@ -98,6 +102,7 @@ class OptimiseParams:
     com_between: Annotated[tuple[str, ...], Check("empty or two contact points (low x, high x)",
                                                   lambda names: len(names) in (0, 2))] = ()
     com_margin_m: NonNegative = 0.0
+    coarse_samples: Annotated[int, Check("0 (none) or an integer ≥ 10", lambda n: n == 0 or n >= 10)] = 0
     max_iterations: Annotated[int, Field(ge=1)] = 30
     constraint_tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-8
     step_tolerance: Positive = 1e-4
@@ -180,30 +185,47 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
     switches = schedule.switch_times_s if recorded else human.switch_times_s
     reference = hybrid_orbit.MotionReference(evaluate=human.evaluate, period_s=human.period_s,
                                              switch_times_s=switches)
-    problem, ref_d, ref_dd = hybrid_orbit.build_problem(
-        robot, schedule, reference,
-        TranscriptionWeights(tracking=tuple(weights), effort=params.weight_effort,
-                             torque_rate=params.weight_torque_rate,
-                             acceleration=params.weight_acceleration),
-        limits, samples=params.samples_per_cycle or int(human.t_s.shape[0]),
-        free_period=params.free_period, subspace=subspace,
-        com_between=params.com_between or None, com_margin_m=params.com_margin_m)
+    def build(samples: int):
+        return hybrid_orbit.build_problem(
+            robot, schedule, reference,
+            TranscriptionWeights(tracking=tuple(weights), effort=params.weight_effort,
+                                 torque_rate=params.weight_torque_rate,
+                                 acceleration=params.weight_acceleration),
+            limits, samples=samples, free_period=params.free_period, subspace=subspace,
+            com_between=params.com_between or None, com_margin_m=params.com_margin_m)
+
+    def solve(problem, ref_d, ref_dd, guess=None):
+        with ctx.progress(f"sqp {robot.name}, {problem.grid.knots} knots", total=settings.max_iterations) as bar:
+            def progress(it):
+                if it.iteration > 0:
+                    bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4f}")
+            prior = None
+            if recorded and human.config_joints:   # start from its retargeting onto the robot
+                t = np.mod(problem.grid.t0_s + problem.grid.t_s, human.period_s)
+                prior = tuple(human.configuration(t, d) for d in (0, 1, 2))
+            return hybrid_orbit.solve(problem, ref_d, ref_dd, switches, settings, progress, prior=prior,
+                                      guess=guess)
+
     settings = params.method_settings()
-    with ctx.progress(f"sqp {robot.name}, {problem.grid.knots} knots", total=settings.max_iterations) as bar:
-        def progress(it):
-            if it.iteration > 0:
-                bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4f}")
-        prior = None
-        if recorded and human.config_joints:   # start from its retargeting onto the robot
-            t = np.mod(problem.grid.t0_s + problem.grid.t_s, human.period_s)
-            prior = tuple(human.configuration(t, d) for d in (0, 1, 2))
-        out = hybrid_orbit.solve(problem, ref_d, ref_dd, switches, settings, progress, prior=prior)
+    samples = params.samples_per_cycle or int(human.t_s.shape[0])
+    problem, ref_d, ref_dd = build(samples)
+    guess, coarse_s = None, 0.0
+    if params.coarse_samples and params.coarse_samples < samples:
+        coarse_problem, c_d, c_dd = build(params.coarse_samples)
+        coarse = solve(coarse_problem, c_d, c_dd)
+        coarse_s = float(coarse.wall_time_s[-1]) if len(coarse.wall_time_s) else 0.0
+        guess = refine(coarse_problem.grid, coarse.motion, problem.grid, coarse.durations_s)
+        ctx.log(f"optimise (sqp, core): the coarse solve at N = {params.coarse_samples}: "
+                f"{coarse.optimised.iterations} iterations ({coarse_s:.2f} s), refined onto N = {samples}")
+    out = solve(problem, ref_d, ref_dd, guess)
     result, baseline = out.optimised, out.baseline
     c = result.checks
     period = (f", period {result.period_s:.3f} s against the human's {human.period_s:.3f} s"
               if params.free_period else "")
     ctx.log(f"optimise (sqp, core): {'converged' if result.converged else 'NOT converged'} in "
-            f"{result.iterations} iterations ({out.wall_time_s[-1]:.2f} s), EoM residual "
+            f"{result.iterations} iterations ({out.wall_time_s[-1]:.2f} s"
+            + (f"; {out.wall_time_s[-1] + coarse_s:.2f} s with the coarse solve" if coarse_s else "")
+            + "), EoM residual "
             f"{c['eom_residual_max']:.1e}, periodicity {c['periodicity_error']:.1e}, |τ| ≤ "
             f"{c['max_abs_torque_nm']:.3f} N·m, min λn {c['min_normal_force_n']:.2f} N, friction ratio "
             f"{c['max_friction_ratio']:.3f}, velocity correction {c['velocity_correction_max']:.1e}, "

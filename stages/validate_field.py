@@ -13,7 +13,8 @@ chosen among them in PyBullet on starts of its own (``selection_seed``, which mu
 ``perturbation_seed``): each candidate runs ``selection_cycles`` periods from the first knot and
 from those starts, and the one with the most runs walking all of them wins (ties: the most cycles
 walked in all, then the first candidate). The validation's starts are then drawn afresh from
-``perturbation_seed``, so the count the report gates on is on starts the choice has not seen.
+``perturbation_seed``, so the perturbed count the report gates on is on starts the choice has
+not seen (the first knot, the motion's own start, is in both).
 """
 from __future__ import annotations
 

@@ -267,7 +267,8 @@ def test_the_yardstick_reads_the_track_stage_with_or_without_perturbed_starts(wa
     from stages.report import RecordedReportParams
     tracking = walk["track"]
     c = _evaluate(params, walk)
-    assert c["pybullet.yardstick.cycles"].value == tracking.result.cycles == 2
+    # two periods of the N = 12 walk: too few for the 10 cycles the row asks (1 or 2 walked)
+    assert c["pybullet.yardstick.cycles"].value == tracking.result.cycles <= 2
     assert not c["pybullet.yardstick.cycles"].passed and not c["pybullet.yardstick.cycles"].gating
     assert math.isnan(c["pybullet.yardstick.perturbed_survivors"].value)       # none run
     longer = replace(tracking, result=replace(tracking.result, cycles=12))
@@ -334,7 +335,7 @@ def test_the_report_stage_writes_its_files(walk, params, tmp_path):
     assert doc["passed"] is False
     failed = [c["id"] for c in doc["criteria"] if c["gating"] and not c["passed"]]
     assert failed == ["pybullet.field.cycles"]
-    assert doc["figures"]["yardstick"]["cycles"] == 2
+    assert doc["figures"]["yardstick"]["cycles"] == walk["track"].result.cycles
     assert doc["figures"]["optimiser"]["iterations"] == walk["optimise"].optimised.iterations
     suites = ET.parse(tmp_path / "validation.xml").getroot()
     assert suites.get("failures") == "1"

@@ -274,28 +274,34 @@ def decode(problem: HybridProblem, m: KnotMotion, extra: dict, *, human_switch_t
 
 @dataclass(frozen=True)
 class HybridSolve:
-    """The solved trajectory, the unoptimised baseline, and the SQP's wall times [s]."""
+    """The solved trajectory, the unoptimised baseline, the SQP's wall times [s], and the solution
+    as a knot motion with its phases' durations [s] (what ``pipeline.optimise.refine`` reads)."""
 
     optimised: RobotTrajectory
     baseline: RobotTrajectory
     wall_time_s: np.ndarray
+    motion: KnotMotion | None = None
+    durations_s: np.ndarray | None = None
 
 
 def solve(problem: HybridProblem, ref_d: np.ndarray, ref_dd: np.ndarray, human_switch_times_s,
           settings: SqpSettings, callback: Callable[[SqpIteration], None] | None = None,
-          prior=None) -> HybridSolve:
-    """Solve by SQP from the baseline (``prior``: see ``_held_state``). Raises ``StageFailure``
-    when a QP fails or the result is infeasible (nothing is returned, so nothing can be cached)."""
+          prior=None, guess: KnotMotion | None = None) -> HybridSolve:
+    """Solve by SQP from the baseline, or from ``guess`` (a motion at this problem's knots, e.g. a
+    coarser solve refined, ``pipeline.optimise.refine``); ``prior``: see ``_held_state``. Raises
+    ``StageFailure`` when a QP fails or the result is infeasible (nothing is returned, so nothing
+    can be cached)."""
     base = baseline(problem, ref_d, ref_dd, prior)
     layout = Layout(problem)
-    x0 = pack(problem, layout, base)
+    x0 = pack(problem, layout, base if guess is None else guess)
     nlp, layout = build_transcription(problem, x0)
     result = solve_sqp(nlp, settings, callback)
     require_feasible(nlp, result, settings)
     m, extra = unpack(problem, layout, result.x)
-    base_extra = unpack(problem, layout, x0)[1]
+    base_extra = unpack(problem, layout, pack(problem, layout, base))[1]
     optimised = decode(problem, m, extra, human_switch_times_s=human_switch_times_s, method="sqp",
                        converged=result.converged, iterations=result.iterations, history=result.history)
     unoptimised = decode(problem, base, base_extra, human_switch_times_s=human_switch_times_s,
                          method="human-unoptimised", converged=False, iterations=0, history={})
-    return HybridSolve(optimised=optimised, baseline=unoptimised, wall_time_s=result.wall_time_s)
+    return HybridSolve(optimised=optimised, baseline=unoptimised, wall_time_s=result.wall_time_s,
+                       motion=m, durations_s=np.asarray(extra["durations_s"], dtype=float))
