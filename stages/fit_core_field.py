@@ -3,8 +3,8 @@ optimised motion (thesis ch. 2 in the state of a floating-base robot with severa
 
 The motion's hybrid dynamics are linearised along it under its contact schedule
 (``pipeline.field.core_linearise``), the base's forward position dropped from the state (on a flat
-floor nothing depends on where the robot stands; checked, ``core_linearise.without``), the pull-back law of eq. 2.21 built at every reference
-point, and its local affine pieces blended by the state's distance to the cycle
+floor nothing depends on where the robot stands; checked, ``core_linearise.without``), the
+pull-back law of eq. 2.21 built at every reference point, and its local affine pieces blended by the state's distance to the cycle
 (``pipeline.field.local_affine``: why not the thesis' polynomial is said there, measured).
 """
 from __future__ import annotations

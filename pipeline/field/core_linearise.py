@@ -10,9 +10,10 @@ mode, then, when the interval ends at a switch, applies the switch:
 
 with J_c the rows of the mode's active contacts (x and z of a sticking ``point``, z of a
 ``roller`` or ``slide``, as the contact schedule's mode names them: a flat foot is a sticking heel
-and a toe roller), by semi-implicit Euler over ``substeps`` substeps. A contact's rows are held where the step finds it: a perturbed stance foot
-stays where it starts, and a velocity that moves it is first removed by the inelastic projection
-v ← v − M⁻¹J_cᵀ (J_c M⁻¹ J_cᵀ)⁺ J_c v (what a rigid floor does at once). At a touchdown (a
+and a toe roller), by semi-implicit Euler over ``substeps`` substeps. A contact's rows are held
+where the step finds it: a perturbed stance foot stays where it starts, and a velocity that moves
+it is first removed by the inelastic projection v ← v − M⁻¹J_cᵀ (J_c M⁻¹ J_cᵀ)⁺ J_c v (what a
+rigid floor does at once). At a touchdown (a
 contact active after the switch and not before) the same projection with the rows of every
 contact active after it is the impact map (M(v⁺ − v⁻) = J_cᵀ Λ, J_c v⁺ = 0); at a lift-off the
 velocity carries on. Redundant rows, if a schedule has them, are handled by the pseudo-inverse.

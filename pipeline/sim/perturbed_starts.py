@@ -6,11 +6,12 @@ drawn by ``numpy.random.default_rng(seed)`` — independent coordinates, as the 
 starts (``pipeline.sim.starts.random_starts``) — then made consistent with the contacts active
 at the first knot, so that the run starts on the floor rather than in it or above it:
 
-- positions (each contact's kind is its description's default: a schedule that uses a point as
-  another kind at the start is not read here): the nearest configuration to the draw (weighted least squares, the base's coordinates
-  ``BASE_WEIGHT`` times cheaper to move than a joint) that puts every active contact point back
-  where the motion holds it at the first knot — x and z for a ``point`` (it sticks), z alone for
-  a ``roller`` or ``slide`` (they slide) — solved by Gauss–Newton on the exact frame Jacobians;
+- positions: the nearest configuration to the draw (weighted least squares, the base's
+  coordinates ``BASE_WEIGHT`` times cheaper to move than a joint) that puts every active contact
+  point back where the motion holds it at the first knot — x and z for a ``point`` (it sticks), z
+  alone for a ``roller`` or ``slide`` (they slide) — by Gauss–Newton on the exact frame Jacobians
+  (each contact's kind is its description's default: a schedule that uses a point as another
+  kind at the start is not read here);
 - velocities: the nearest velocity in the same metric with those points' velocities zero in the
   same rows (J v = 0).
 
@@ -18,8 +19,8 @@ A contact point not active at the first knot may rest on the floor there (a walk
 at the leading heel's strike): when a draw takes such a point below the floor, it is held at the
 floor's height as well (a resting contact, z = 0) and the projection repeated. A draw after which
 an inactive point would still be more than ``FLOOR_TOLERANCE_M`` below the floor (a start inside
-the floor, which no controller could be blamed for) is discarded and the next draw taken; the count of such
-draws is reported beside the starts, so nothing is chosen by how the runs turn out.
+the floor, which no controller could be blamed for) is discarded and the next draw taken; the
+count of such draws is reported beside the starts, so nothing is chosen by how the runs turn out.
 """
 from __future__ import annotations
 
