@@ -2,14 +2,15 @@
 parameters or variations of them, printing what the README section "The 7-link biped on the core"
 quotes.
 
-Runs ``import_markers`` and ``gait_schedule`` of experiment ``biped-walk`` (no cache), builds the
+Runs ``import_markers`` and ``gait_schedule`` of experiment ``biped-walk`` (or ``--experiment``,
+e.g. ``biped-moonwalk``; no cache), builds the
 core's problem at N samples per cycle from the retargeted stride, and solves it from the baseline
 with the elastic SQP. Prints the initial violation and its worst rows, per iteration the cost,
 the constraint violation (units of each row: N, N·m, m, rad), the step, the QP's iterations, the
 elastic penalty γ (0: a plain QP) and the linearised violation the elastic QP left (‖s‖₁); then
 the worst rows at the end, max |τ| [N·m] and min normal force [N].
 
-    .venv/bin/python benchmarks/biped_walk_sqp.py [--samples 12] [--iterations 30]
+    .venv/bin/python benchmarks/biped_walk_sqp.py [--experiment biped-walk] [--samples 12] [--iterations 30]
         [--torque-limit-nm 0 (the robot's)] [--free-period] [--tracking-scale 1.0]
         [--flat-stick heel|toe (the experiment's)] [--min-mode-s (the experiment's, human clock)]
         [--acceleration-weight (the experiment's weight_acceleration)]
@@ -43,6 +44,7 @@ class _Context:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--experiment", default="biped-walk")
     parser.add_argument("--samples", type=int, default=12)
     parser.add_argument("--iterations", type=int, default=30)
     parser.add_argument("--torque-limit-nm", type=float, default=0.0)
@@ -54,7 +56,7 @@ def main() -> None:
     parser.add_argument("--qp-solver", choices=("proxqp", "clarabel", "piqp"), default=None)
     parser.add_argument("--coarse-samples", type=int, default=0)
     args = parser.parse_args()
-    experiment = load_experiment("biped-walk", PIPELINES["biped"])
+    experiment = load_experiment(args.experiment, PIPELINES["biped"])
     cycle = import_markers.run(experiment.params["import_markers"], {}, _Context())
     schedule_params = experiment.params["gait_schedule"]
     if args.flat_stick:

@@ -8,10 +8,16 @@ human scaled to the robot by the leg (lengths) and Froude similarity (time, t_ro
 sqrt(L_robot / L_human)) → optionally retargeted onto the robot's body with the feet that are down
 held on the floor (``pipeline.dynamics.retarget``) → a Fourier series over the stride
 (``pipeline.mocap.walk_cycle.RecordedCycle``).
+
+``synthesis = "moonwalk"``: no moonwalk recording exists, so the stride above (retargeted) is the
+raw material of a synthesised moonwalk (thesis §5.4; ``pipeline.mocap.moonwalk``): the stance
+toe fixed, the other foot sliding backwards on its heel, the joint angles by a per-frame IK that
+tracks the walk's angles played backwards in time; its contact tracks and configuration replace
+the walk's.
 """
 from __future__ import annotations
 
-from dataclasses import field
+from dataclasses import field, replace
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -21,17 +27,20 @@ from pydantic import Field
 from pipeline.dynamics.retarget import retarget_frames
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.mocap.gait_events import detect_gait_events
+from pipeline.mocap.moonwalk import MoonwalkSettings, moonwalk_cycle
 from pipeline.mocap.gaps import DEFAULT_MAX_GAP_S, fill_gaps
 from pipeline.mocap.trc import read_trc
 from pipeline.mocap.planar_chain import JOINTS
 from pipeline.mocap.sagittal_ik import solve_sagittal_ik
 from pipeline.mocap.walk_cycle import CONTACT_POINTS, RecordedCycle, recorded_cycle, stride_frames
+from pipeline.errors import ParamError
 from pipeline.params import Check, Count, Positive, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import description_path, family_names, urdf_path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 TIME_SCALINGS = ("froude", "none")
+SYNTHESES = ("none", "moonwalk")
 
 
 @stage_params("import_markers")
@@ -52,6 +61,11 @@ class ImportMarkersParams:
         harmonics: Fourier harmonics H; samples: uniform samples N kept in the artefact.
         max_gap_s: longest marker gap filled [s]; height_tol_m, speed_tol_m_s, min_phase_s: the
             gait events' thresholds (``pipeline.mocap.gait_events``).
+        synthesis: "none" (the recorded stride) or "moonwalk" (a moonwalk synthesised from it,
+            ``pipeline.mocap.moonwalk``; needs ``retarget``).
+        moonwalk_step_m: the sliding heel's travel either side of the stance heel [m] (the cycle
+            travels −2× it); moonwalk_heel_lift_m, moonwalk_toe_lift_m: the stance heel's and the
+            sliding toe's height mid-phase [m]; moonwalk_sigma_deg: σ of the tracked reversed angles.
     """
 
     clip: str = "../shared/data/mocap/motion_capture_walk.trc"
@@ -70,6 +84,11 @@ class ImportMarkersParams:
     height_tol_m: Positive = 0.03
     speed_tol_m_s: Positive = 1.0
     min_phase_s: Positive = 0.05
+    synthesis: Literal[SYNTHESES] = "none"
+    moonwalk_step_m: Positive = 0.06
+    moonwalk_heel_lift_m: Positive = 0.012
+    moonwalk_toe_lift_m: Positive = 0.004
+    moonwalk_sigma_deg: Positive = 5.0
 
 
 def _path(params: ImportMarkersParams) -> Path:
@@ -117,12 +136,32 @@ def run(params: ImportMarkersParams, inputs, ctx: StageContext) -> RecordedCycle
     cycle = recorded_cycle(ik, tracks, i0, i1, joints, leg, params.harmonics, params.samples,
                            fitted=fitted, configuration=config, config_joints=robot.joint_names,
                            time_scale=1.0 if params.time_scaling == "none" else None)
+    cycle = replace(cycle, contact_kinds=tuple(body.contact(c).kind for c in CONTACT_POINTS))
     ctx.log(f"import_markers: {markers.source} frames {int(markers.frame_numbers[i0])}–"
             f"{int(markers.frame_numbers[i1])}: stride {cycle.human_period_s:.3f} s → {cycle.period_s:.3f} s "
             f"(legs {human_leg:.3f} → {leg:.4f} m, time × {cycle.time_scale:.4f}); IK residual RMS "
             f"{cycle.ik_residual_rms_m * 1e3:.1f} mm; Fourier fit RMS "
             + ", ".join(f"{j} {np.degrees(r):.2f}°" for j, r in zip(joints, cycle.fit_rms_rad)))
+    if params.synthesis == "moonwalk":
+        cycle = _moonwalk(params, robot, cycle, ctx)
     return cycle
+
+
+def _moonwalk(params: ImportMarkersParams, robot, walk: RecordedCycle, ctx: StageContext) -> RecordedCycle:
+    if not params.retarget:
+        raise ParamError("[import_markers] synthesis = \"moonwalk\" needs retarget = true (it plays "
+                         "the retargeted walk backwards)")
+    settings = MoonwalkSettings(step_m=params.moonwalk_step_m, heel_lift_m=params.moonwalk_heel_lift_m,
+                                toe_lift_m=params.moonwalk_toe_lift_m, frames=params.samples,
+                                sigma_rad=(np.radians(params.moonwalk_sigma_deg),) * len(walk.joints))
+    cycle, mw = moonwalk_cycle(robot, walk, settings, params.harmonics)
+    dev = np.degrees(np.sqrt(np.mean((mw.reference - cycle.frame_theta_rad) ** 2, axis=0)))
+    ctx.log(f"import_markers: synthesised moonwalk (no recording: the walk played backwards, "
+            f"offset {mw.shift:.2f} of the period): travel {mw.travel_m:+.3f} m per cycle, point "
+            f"conditions within {mw.point_error_m.max():.1e} m, angles off the reversed walk by RMS "
+            + ", ".join(f"{j} {d:.1f}°" for j, d in zip(walk.joints, dev)) + "; Fourier fit RMS "
+            + ", ".join(f"{j} {np.degrees(r):.2f}°" for j, r in zip(walk.joints, cycle.fit_rms_rad)))
+    return replace(cycle, contact_kinds=walk.contact_kinds)
 
 
 def _robot_leg_m(robot) -> float:
@@ -138,5 +177,5 @@ def data_files(params: ImportMarkersParams) -> dict:
             f"robot {params.robot} description": description_path(params.robot)}
 
 
-STAGE = Stage(name="import_markers", version=1, params=ImportMarkersParams, inputs=(),
+STAGE = Stage(name="import_markers", version=2, params=ImportMarkersParams, inputs=(),
               output=RecordedCycle, run=run, files=data_files)

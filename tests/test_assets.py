@@ -10,11 +10,11 @@ import pybullet as p
 import pytest
 
 from pipeline.errors import UnknownNameError
-from pipeline.robots.biped7_urdf import BIPEDS, Biped7Body
+from pipeline.robots.biped7_urdf import BIPEDS, DESCRIPTION_VARIANTS, Biped7Body
 from pipeline.robots.cartpole_urdf import CART_POLES, CartPoleBody
 from pipeline.robots.registry import (ASSETS_DIR, body, description, family_names, generated_names,
                                       generated_urdf, robot_kind, robot_kinds, robot_names, urdf_path,
-                                      write_assets)
+                                      variant_names, write_assets)
 from pipeline.robots.tapdance_urdf import BODIES, TapDanceBody
 from pipeline.robots.two_mass_urdf import TWO_MASSES, TwoMassBody
 
@@ -47,9 +47,22 @@ def bullet():
 
 def test_every_urdf_has_a_description_and_the_registry_finds_each_robot_by_it():
     descriptions = sorted(ASSETS_DIR.glob("*.toml"))
-    assert [p.stem for p in descriptions] == [p.stem for p in URDFS] == list(robot_names())
+    variants = set(variant_names())
+    assert [p.stem for p in descriptions if p.stem not in variants] == [p.stem for p in URDFS]
+    assert [p.stem for p in descriptions] == list(robot_names())
     for name in robot_names():
-        assert description(name).urdf == urdf_path(name) == ASSETS_DIR / f"{name}.urdf"
+        own = DESCRIPTION_VARIANTS[name][0] if name in variants else name
+        assert description(name).urdf == urdf_path(name) == ASSETS_DIR / f"{own}.urdf"
+
+
+def test_the_moonwalk_description_shares_biped7s_urdf_with_its_heels_as_rollers():
+    walk, moon = description("biped7"), description("biped7_moonwalk")
+    assert moon.urdf == walk.urdf == ASSETS_DIR / "biped7.urdf"
+    assert {c.name: c.kind for c in walk.contacts} == dict.fromkeys(walk.contact_names, "point")
+    assert {c.name: c.kind for c in moon.contacts} == {"left_toe": "point", "left_heel": "roller",
+                                                       "right_toe": "point", "right_heel": "roller"}
+    assert (moon.motors, moon.motion_joints, moon.friction_mu) == (walk.motors, walk.motion_joints,
+                                                                    walk.friction_mu)
 
 
 def test_each_generated_robot_has_its_kind_and_its_kinds_parameters():
@@ -63,7 +76,7 @@ def test_each_generated_robot_has_its_kind_and_its_kinds_parameters():
     for name in generated_names():
         kind = robot_kind(name)
         assert isinstance(body(name), classes[kind]) and body(name).name == name
-    assert family_names("legged") == tuple(sorted([*BODIES, "biped7"]))
+    assert family_names("legged") == tuple(sorted([*BODIES, "biped7", "biped7_moonwalk"]))
     valid = ", ".join(robot_names())
     for lookup in (urdf_path, description):
         with pytest.raises(UnknownNameError, match=f"unknown robot 'nope'; valid choices: {valid}$"):
@@ -76,7 +89,8 @@ def test_each_generated_robot_has_its_kind_and_its_kinds_parameters():
 def test_write_assets_writes_every_generators_output(tmp_path):
     written = write_assets(tmp_path)
     assert sorted(path.name for path in written) == sorted(
-        f"{n}{suffix}" for n in generated_names() for suffix in (".urdf", ".toml"))
+        [f"{n}{suffix}" for n in generated_names() for suffix in (".urdf", ".toml")]
+        + [f"{n}.toml" for n in variant_names()])
     for path in written:
         assert path.read_bytes() == (ASSETS_DIR / path.name).read_bytes(), \
             f"{path.name} is stale: regenerate with python -m pipeline.robots.registry"

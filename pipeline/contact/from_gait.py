@@ -7,13 +7,16 @@ where the impact is; a lift-off moves onto it), or at its first switch when it h
 cluster within ``min_mode_s`` of the cycle's end joins the cycle's first instant. Between
 switches the mode holds the points that are down, each foot as:
 
-- heel or toe alone: that point, kind ``point`` (sticks, friction cone);
+- heel or toe alone: that point, as its kind in ``lone_kinds`` (the robot description's default
+  kind of the point; ``point`` when not given: sticks, friction cone) — the moonwalk's heels are
+  ``roller``s (slide without friction);
 - heel and toe (a flat foot): the point named by ``flat_stick`` is a ``point``, the other a
   ``roller`` (z held, normal force only), so the foot's three coordinates are held by three rows
   (two sticking points would hold the same x twice: rank-deficient rows); ``flat_stick = "both"``
   makes both points.
 
-The schedule travels forward (the base's x advances by a free stride each cycle).
+The schedule travels ``travel``: "forward" (the base's x advances by a free stride each cycle,
+a walk) or "backward" (it retreats, the moonwalk).
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ from pipeline.contact.schedule import ContactMode, ContactSchedule
 from pipeline.errors import InputError
 
 FLAT_STICK = ("heel", "toe", "both")
+TRAVELS = ("forward", "backward")
 
 
 def _events(frame_t_s: np.ndarray, contact: np.ndarray, period_s: float) -> list[tuple[float, int, bool]]:
@@ -55,7 +59,7 @@ def _clusters(events, period_s: float, min_mode_s: float) -> list[tuple[float, l
     return out
 
 
-def _mode(down: np.ndarray, points: tuple[str, ...], flat_stick: str) -> ContactMode:
+def _mode(down: np.ndarray, points: tuple[str, ...], flat_stick: str, lone_kinds: dict) -> ContactMode:
     contacts, kinds = [], []
     sides = []
     for side in ("right", "left"):
@@ -67,7 +71,10 @@ def _mode(down: np.ndarray, points: tuple[str, ...], flat_stick: str) -> Contact
             part = "heel" if p == heel else "toe"
             contacts.append(points[p])
             flat = len(on) == 2
-            kinds.append("roller" if flat and flat_stick not in (part, "both") else "point")
+            if flat:
+                kinds.append("roller" if flat_stick not in (part, "both") else "point")
+            else:
+                kinds.append(lone_kinds.get(points[p], "point"))
     parts = []
     for side in sides:
         heel, toe = down[points.index(f"{side}_heel")], down[points.index(f"{side}_toe")]
@@ -78,11 +85,17 @@ def _mode(down: np.ndarray, points: tuple[str, ...], flat_stick: str) -> Contact
 
 
 def gait_schedule(frame_t_s: np.ndarray, contact: np.ndarray, points: tuple[str, ...], period_s: float,
-                  min_mode_s: float, flat_stick: str, source: str) -> ContactSchedule:
+                  min_mode_s: float, flat_stick: str, source: str, lone_kinds: dict | None = None,
+                  travel: str = "forward") -> ContactSchedule:
     """The schedule of the (F, C) tracks at frame times [s] over one cycle of ``period_s`` [s];
-    the cycle's origin (t0 = 0) must be a switch (the stride starts at a strike)."""
+    the cycle's origin (t0 = 0) must be a switch (the stride starts at a strike). ``lone_kinds``:
+    point → its kind when down alone on its foot (module docstring); ``travel``: "forward" or
+    "backward"."""
     if flat_stick not in FLAT_STICK:
         raise ValueError(f"flat_stick {flat_stick!r}: one of {', '.join(FLAT_STICK)}")
+    if travel not in TRAVELS:
+        raise ValueError(f"travel {travel!r}: one of {', '.join(TRAVELS)}")
+    lone_kinds = dict(lone_kinds or {})
     clusters = _clusters(_events(frame_t_s, contact, period_s), period_s, min_mode_s)
     if not clusters or abs(clusters[0][0]) > 1e-12:
         raise InputError("the stride does not start at a contact switch (cut it at a heel strike)",
@@ -95,7 +108,7 @@ def gait_schedule(frame_t_s: np.ndarray, contact: np.ndarray, points: tuple[str,
         if not down.any():
             raise InputError(f"no foot is down from {t:.3f} s (robot clock): a walk has no flight "
                              f"phase", file=source, field="contact")
-        modes.append(_mode(down, points, flat_stick))
+        modes.append(_mode(down, points, flat_stick, lone_kinds))
         starts.append(t)
     return ContactSchedule(period_s=float(period_s), t0_s=0.0, modes=tuple(modes),
-                           start_s=np.array(starts), travel="forward", source=source)
+                           start_s=np.array(starts), travel=travel, source=source)

@@ -50,8 +50,9 @@ class ContactSchedule:
         modes: the modes in order; mode p starts at ``start_s[p]`` after t0 and the last one ends
             at the period, where the cycle closes on the first.
         start_s: (P,) mode start times after t0 [s]; start_s[0] = 0.
-        travel: "none" (the cycle closes on itself: the tap dancer) or "forward" (the base's x
-            advances by a free stride length each cycle: a walk).
+        travel: "none" (the cycle closes on itself: the tap dancer), "forward" (the base's x
+            advances by a free stride length each cycle: a walk) or "backward" (it retreats by
+            one: the moonwalk).
         source: how the schedule was made (for the report).
     """
 

@@ -58,6 +58,8 @@ class RecordedCycle:
             the series of the robot's whole configuration over the stride (the retargeting; the
             base's x less its travel); travel_m: the base's x travel over the stride [m] (empty
             and 0 without a retargeting).
+        contact_kinds: (4,) the import robot's default kind of each ``contact_points`` entry (its
+            description's; empty: every point a ``point``) — what a point down alone on its foot is.
     """
 
     source: str
@@ -89,6 +91,7 @@ class RecordedCycle:
     config_cos: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     config_sin: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     travel_m: float = 0.0
+    contact_kinds: tuple = ()
 
     def evaluate(self, t_s: np.ndarray, derivative: int = 0) -> np.ndarray:
         """(T, n) the motion joints' ``derivative``-th time derivative at robot times ``t_s`` [s]."""

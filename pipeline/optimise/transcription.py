@@ -8,7 +8,8 @@ Decision variables, knot by knot (knot k in phase p, mode m = the schedule's mod
 
 then, per switch s (end of phase s → start of the next), the touchdown impulses Λ_s (one per
 hold of the mode after the switch) [N·s]; the base's x travel over the cycle d [m] (the motion is
-periodic modulo that translation; d ≥ 0 when the schedule travels forward — for a motion in
+periodic modulo that translation; d ≥ 0 when the schedule travels forward, d ≤ 0 when it travels
+backward (the moonwalk) — for a motion in
 place, fixing d = 0 would repeat what the holds already imply for bodies such as the tap dancer,
 whose feet are level on one link, and make every QP's equality rows rank-deficient, with
 right-hand sides that disagree by round-off: measured, ProxQP then stalls at a primal residual
@@ -106,7 +107,8 @@ class HybridProblem:
             the terms index; grid: the knots.
         reference: (K, n_motion) motion-joint reference at the knots [rad or m];
         amplitude: (n_motion,) its half ranges (normalise the tracking terms).
-        travel: "none" or "forward" (the schedule's); free_period: phase durations as variables.
+        travel: "none", "forward" or "backward" (the schedule's); free_period: phase durations as
+            variables.
         subspace: optional (basis (n_motion, r), mean (n_motion,)) the motion joints must stay in.
         com_between: optional (low, high) contact points whose world x bound the centre of
             mass's x, each by ``com_margin_m`` [m] (a margin against tipping over a foot).
@@ -645,6 +647,8 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
                  Tn.impulse_lo[r], Tn.impulse_hi[r], f"{Tn.impulse_row_labels[r]}[switch={s}]")
     if problem.travel == "forward":
         ineq([(L.d, 1.0)], 0.0, INF, "travel_forward")
+    elif problem.travel == "backward":
+        ineq([(L.d, 1.0)], -INF, 0.0, "travel_backward")
     if L.T >= 0:
         lo_f, hi_f = problem.limits.period_bounds
         durations = g.dt * g.intervals

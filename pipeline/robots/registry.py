@@ -13,6 +13,11 @@ and lengths), which writes both files:
     "two_mass"  the two-mass spring–damper chain of appendix A.6–A.10 (``two_mass_urdf``)
     "biped"     the planar 7-link biped of thesis §5.4 (``biped7_urdf``)
 
+A generator may also write further descriptions of one of its URDFs (``biped7_moonwalk``:
+``biped7.urdf`` with its heels as rollers; ``biped7_urdf.DESCRIPTION_VARIANTS``): a robot of its
+own name whose ``urdf`` names the body's file. Such a variant is a robot everywhere a name is
+looked up; its generated files are its description only.
+
 ``python -m pipeline.robots.registry`` rewrites the generated files in ``assets/robots`` (run it
 after changing a body; ``tests/test_assets.py`` fails until then).
 """
@@ -24,7 +29,7 @@ from typing import Callable, Union
 
 from pipeline.errors import UnknownNameError
 from pipeline.robots import biped7_urdf, cartpole_urdf, tapdance_urdf, two_mass_urdf
-from pipeline.robots.biped7_urdf import BIPEDS, Biped7Body
+from pipeline.robots.biped7_urdf import BIPEDS, DESCRIPTION_VARIANTS, Biped7Body
 from pipeline.robots.cartpole_urdf import CART_POLES, CartPoleBody
 from pipeline.robots.description import RobotDescription, read_description
 from pipeline.robots.tapdance_urdf import BODIES, TapDanceBody
@@ -52,6 +57,9 @@ def _check_unique_names() -> None:
             if name in seen:
                 raise RuntimeError(f"robot name {name!r} is both a {seen[name]} and a {kind} body")
             seen[name] = kind
+    for name in DESCRIPTION_VARIANTS:
+        if name in seen:
+            raise RuntimeError(f"robot name {name!r} is both a {seen[name]} body and a description variant")
 
 
 _check_unique_names()
@@ -150,16 +158,33 @@ def generated_names() -> tuple[str, ...]:
     return tuple(sorted(n for bodies, _, _ in _KINDS.values() for n in bodies))
 
 
+def variant_names() -> tuple[str, ...]:
+    """Every generated description variant (sorted): a further description of a body's URDF."""
+    return tuple(sorted(DESCRIPTION_VARIANTS))
+
+
+def generated_variant(name: str) -> str:
+    """The description text of variant ``name`` (``biped7_urdf.DESCRIPTION_VARIANTS``)."""
+    if name not in DESCRIPTION_VARIANTS:
+        raise UnknownNameError("description variant", name, variant_names())
+    body_name, kinds = DESCRIPTION_VARIANTS[name]
+    bodies, _, generator = _KINDS[robot_kind(body_name)]
+    return generator(bodies[body_name], name=name, kinds=kinds)
+
+
 def write_assets(directory: Path = ASSETS_DIR) -> tuple[Path, ...]:
-    """Write every generated robot's URDF and description to ``directory``; returns the files."""
+    """Write every generated robot's URDF and description, and every variant's description, to
+    ``directory``; returns the files."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     written = []
-    for name in generated_names():
-        for suffix, text in ((".urdf", generated_urdf(name)), (".toml", generated_description(name))):
-            path = directory / f"{name}{suffix}"
-            path.write_text(text, encoding="utf-8", newline="\n")
-            written.append(path)
+    files = [(f"{name}{suffix}", text) for name in generated_names()
+             for suffix, text in ((".urdf", generated_urdf(name)), (".toml", generated_description(name)))]
+    files += [(f"{name}.toml", generated_variant(name)) for name in variant_names()]
+    for file_name, text in files:
+        path = directory / file_name
+        path.write_text(text, encoding="utf-8", newline="\n")
+        written.append(path)
     return tuple(written)
 
 
