@@ -44,7 +44,8 @@ def stride(e: Experiment) -> RecordedCycle:
 def schedule(e: Experiment, cycle: RecordedCycle) -> ContactSchedule:
     s = e.params["gait_schedule"]
     return gait_schedule(cycle.frame_t_s, cycle.frame_contact, cycle.contact_points, cycle.period_s,
-                         s.min_mode_s * cycle.time_scale, s.flat_stick, "test")
+                         s.min_mode_s * cycle.time_scale, s.flat_stick, "test",
+                         lone_kinds=dict(zip(cycle.contact_points, cycle.contact_kinds)), travel=s.travel)
 
 
 def problem(e: Experiment, cycle: RecordedCycle, samples: int, subspace=None):

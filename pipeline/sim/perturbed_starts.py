@@ -103,13 +103,18 @@ def _rows(trajectory: RobotTrajectory, mb: Multibody, active: np.ndarray,
     return frames, axes
 
 
+MAX_PROJECTION_STEPS = 100
+"""Gauss–Newton steps of the projection. Its iteration converges linearly: a start of the
+moonwalk (seed 20261221, ±10 %) keeps 1.7e-5 m after 30 steps, 2.6e-8 m after 60, and meets
+1e-10 m before 100; a start that converges sooner stops sooner (the walk's starts are unchanged)."""
+
 BASE_WEIGHT = 100.0
 """How much cheaper the projection moves a base coordinate than a joint (W⁻¹ on the base)."""
 
 
 def project_on_contacts(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray, v: np.ndarray,
                         base_weight: float = BASE_WEIGHT, tolerance_m: float = 1e-10,
-                        max_iterations: int = 30, resting: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+                        max_iterations: int = MAX_PROJECTION_STEPS, resting: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
     """(q, v) moved the least (module docstring) to hold the first phase's active contacts where
     the motion holds them at its first knot, and the ``resting`` contacts at the floor's height
     (z = 0, velocity zero along z). Raises ValueError when Gauss–Newton does not reach
