@@ -165,6 +165,8 @@ class RecordedReportParams:
         yardstick_gating: whether the yardstick's rows decide the run (false: informational; the
             project's controller is the clock-free field).
         field_min_cycles: cycles the clock-free field must complete in PyBullet [cycles] (gating).
+        sliding_height_max_m: max height y_m of a sliding (roller) heel while it slides [m]; a row
+            of a schedule travelling backward (the moonwalk; thesis eqs. 5.37–5.38).
         max_rate_hz: max sample rate of the series in ``run.rrd`` [Hz].
     """
 
@@ -183,6 +185,7 @@ class RecordedReportParams:
     min_perturbed_survivors: Count = 4
     yardstick_gating: bool = False
     field_min_cycles: Annotated[int, Field(ge=1)] = 10
+    sliding_height_max_m: PositiveFinite = 1e-6
     max_rate_hz: PositiveFinite = 200.0
 
 

@@ -17,7 +17,7 @@ from pipeline.mocap.moonwalk import MoonwalkSettings, moonwalk_cycle, targets
 from pipeline.mocap.walk_cycle import CONTACT_POINTS
 from pipeline.optimise.transcription import INF, Layout, build_transcription
 from pipeline.robots.multibody import load_multibody
-from pipeline.sim.field_runs import walked_cycles
+from pipeline.sim.field_runs import period_travels, walked_cycles
 from recorded_walk import experiment, needs_data, problem, stride
 
 FRAMES = 40
@@ -154,3 +154,31 @@ def test_a_backward_walk_counts_the_periods_it_walked_backwards():
     assert walked_cycles(_run(6.0, 0.0, 1.2), 0, period, travel)[0] == 0      # went forward instead
     assert walked_cycles(_run(6.0, 0.0, -0.001), 0, period, travel)[0] == 0   # stood
     assert walked_cycles(_run(1.3, 0.0, -0.26, fell=True), 0, period, travel)[0] == 2
+
+
+def test_a_runs_travel_per_period_shows_a_period_that_went_forward():
+    t = np.linspace(0.0, 3.0, 301)
+    q = np.zeros((301, 9))
+    q[:, 0] = -0.1 * t / 0.6                      # 5 periods of 0.6 s, each −0.1 m
+    assert period_travels(SimpleNamespace(t_s=t, q=q), 0, 0.6) == pytest.approx([-0.1] * 5)
+    q[:, 0] = np.interp(t, [0.0, 1.2, 1.8, 3.0], [0.0, -0.2, -0.17, -0.37])   # the 3rd: +0.03 m
+    per = period_travels(SimpleNamespace(t_s=t, q=q), 0, 0.6)
+    assert per == pytest.approx([-0.1, -0.1, 0.03, -0.1, -0.1]) and per.max() > 0.0
+    assert period_travels(SimpleNamespace(t_s=t[:20], q=q[:20]), 0, 0.6).size == 0   # no whole period
+
+
+def test_the_backward_rows_fail_a_forward_cycle_a_lifted_heel_and_a_schedule_without_rollers():
+    from pipeline.report.recorded_walk_criteria import backward_criteria
+    from stages.report import RecordedReportParams
+    params = RecordedReportParams()
+
+    def rows(travel_m, heights):
+        out = backward_criteria(params, SimpleNamespace(travel_m=travel_m), SimpleNamespace(roller_height_m=heights))
+        return {c.id: c.passed for c in out}
+
+    assert rows(-0.103, {"left_heel": 1.4e-13, "right_heel": 2e-13}) == {
+        "motion.travel_backward": True, "motion.sliding_heel_height": True}
+    assert rows(0.05, {"left_heel": 1e-13})["motion.travel_backward"] is False
+    assert rows(-1e-7, {"left_heel": 1e-13})["motion.travel_backward"] is False      # in place
+    assert rows(-0.1, {"left_heel": 1e-13, "right_heel": 2e-6})["motion.sliding_heel_height"] is False
+    assert rows(-0.1, {})["motion.sliding_heel_height"] is False                      # nothing slid

@@ -190,7 +190,8 @@ def moonwalk_cycle(robot: Multibody, walk: RecordedCycle, st: MoonwalkSettings,
     back = np.mod(mw.shift * walk.period_s - mw.t_s, walk.period_s)
     j = np.clip(np.searchsorted(walk.frame_t_s, back), 0, len(walk.frame_t_s) - 1)
     cycle = replace(
-        walk, fourier_cos=fit.cos, fourier_sin=fit.sin, fit_rms_rad=fit.residual_rms,
+        walk, source=f"{walk.source} (a moonwalk synthesised from its stride; no moonwalk recording)",
+        fourier_cos=fit.cos, fourier_sin=fit.sin, fit_rms_rad=fit.residual_rms,
         fit_max_rad=fit.residual_max, frame_human_rad=mw.reference, frame_theta_rad=theta,
         t_s=walk.t_s, theta_rad=fit.evaluate(walk.t_s, 0), frame_t_s=mw.t_s,
         frame_q=walk.frame_q[j], frame_points_m=walk.frame_points_m[j], frame_contact=mw.contact,

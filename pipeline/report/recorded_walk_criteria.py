@@ -11,15 +11,18 @@ motors by name, no robot's names in the code.
 Groups:
 
 - ``"optimised motion"`` (gating): equations of motion (every row, and the base's rows apart),
-  periodicity modulo the forward travel, the impact map at every switch, the active contacts'
+  periodicity modulo the travel, the impact map at every switch, the active contacts'
   normal forces and friction, no force on an inactive point, each motor's torque limit, the joint
   limits, the held points' drift and speed, the inactive points above the floor, the switch
-  instants and modes against the schedule's, convergence;
+  instants and modes against the schedule's, convergence; for a schedule that travels backward
+  (the moonwalk) also the travel's direction (d < 0) and the sliding heels' height y_m (a roller
+  point's |z| while it is active: the thesis' closed-loop condition, eqs. 5.37–5.38);
 - ``"tracking"`` (informational): RMS of robot − human per motion joint [deg];
 - ``"pybullet"``: the tracking yardstick (``stages.track``: informational unless
   ``yardstick_gating``), its perturbed starts when the track stage ran any (read with defaults:
   older artefacts have none), and the clock-free field's runs (gating: the project's controller;
-  a chain without them fails, saying so), beside the same pieces on a clock (informational).
+  a chain without them fails, saying so), beside the same pieces on a clock (informational); for
+  a schedule that travels backward, the field's run from the reference start must travel backward.
 """
 from __future__ import annotations
 
@@ -38,6 +41,7 @@ from pipeline.optimise.motion_checks import impact_map
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.report.criteria import Criterion, criterion
 from pipeline.robots.multibody import Multibody, load_multibody
+from pipeline.sim.field_runs import IN_PLACE_M, period_travels
 
 GROUP_MOTION = "optimised motion"
 GROUP_TRACKING = "tracking"
@@ -150,6 +154,7 @@ class MotionFigures:
     switch_error_s: float                 # max |phase start − schedule's switch| and |T − schedule T|
     modes_match: bool                     # the phases are the schedule's modes, in order
     tracking_rms_rad: dict                # motion joint → RMS robot − human [rad]
+    roller_height_m: dict = None          # roller contact → largest |z| at the knots while active [m]
 
 
 def motion_figures(robot: Multibody, trajectory: RobotTrajectory, schedule: ContactSchedule,
@@ -176,6 +181,7 @@ def motion_figures(robot: Multibody, trajectory: RobotTrajectory, schedule: Cont
     drift = {n: 0.0 for n in names}
     speed = {n: 0.0 for n in names}
     clearance = {n: float("inf") for n in names}
+    rolling = {}                       # a roller point's |z| while active (y_m of the moonwalk)
     ratio = 0.0
     anchor: dict[str, float] = {}      # a sticking point's x where its run of sticking phases began
     for p in range(min(P, len(modes))):
@@ -197,6 +203,8 @@ def motion_figures(robot: Multibody, trajectory: RobotTrajectory, schedule: Cont
                 ratio = max(ratio, float(np.max(np.abs(ft) / np.maximum(fn, 1e-12))))
             for axis in k_.floor_axes:
                 drift[name] = max(drift[name], float(np.abs(pos[ks, c, axis]).max()))
+            if k_.name == "roller":
+                rolling[name] = max(rolling.get(name, 0.0), float(np.abs(pos[ks, c, Z]).max()))
             for axis in k_.stick_axes:
                 sticking_before = (prev is not None and name in prev.contacts and X in
                                    kind(prev.kinds[prev.contacts.index(name)]).stick_axes)
@@ -254,7 +262,7 @@ def motion_figures(robot: Multibody, trajectory: RobotTrajectory, schedule: Cont
         min_normal_n=min_normal, friction_excess_n=excess, friction_ratio=ratio,
         inactive_force_n=inactive, torque_nm=torque, joint_limit_excess_rad=limits,
         hold_drift_m=drift, hold_speed_m_s=speed, clearance_m=clearance, switch_error_s=switch_error,
-        modes_match=modes_match, tracking_rms_rad=tracking)
+        modes_match=modes_match, tracking_rms_rad=tracking, roller_height_m=rolling)
 
 
 def motion_criteria(params: Any, robot: Multibody, trajectory: RobotTrajectory,
@@ -288,7 +296,7 @@ def motion_criteria(params: Any, robot: Multibody, trajectory: RobotTrajectory,
                   "<=", "N·m", g),
         criterion("motion.periodicity",
                   f"max |x(T⁺) − x(0)| over the state after the impact map, the base's x less the "
-                  f"forward travel of {float(trajectory.travel_m):.4f} m",
+                  f"travel of {float(trajectory.travel_m):.4f} m",
                   f.periodicity, float(params.periodicity_tolerance), "<=", "", g),
         criterion("motion.switch_impact_map",
                   "max |x after − x before| at each switch inside the cycle, the velocities after "
@@ -342,6 +350,8 @@ def motion_criteria(params: Any, robot: Multibody, trajectory: RobotTrajectory,
         criterion("motion.converged", f"the optimiser ({trajectory.method}) reached its tolerances",
                   bool(trajectory.converged), True, ">=", "", g),
     ]
+    if schedule.travel == "backward":
+        out += backward_criteria(params, trajectory, f)
     for joint, rms in f.tracking_rms_rad.items():
         out.append(criterion(
             f"tracking.rms.{joint}",
@@ -349,6 +359,23 @@ def motion_criteria(params: Any, robot: Multibody, trajectory: RobotTrajectory,
             f"informational)", math.degrees(rms), float(params.max_tracking_rms_deg), "<=", "deg",
             GROUP_TRACKING, False))
     return out
+
+
+def backward_criteria(params: Any, trajectory: RobotTrajectory, f: MotionFigures) -> list[Criterion]:
+    """A schedule travelling backward (the moonwalk): the cycle's travel d < 0, and y_m, the
+    sliding (roller) heels' height while they slide, ≤ ``sliding_height_max_m``."""
+    heights = dict(f.roller_height_m or {})
+    y_m, at = _worst(heights, float("nan"))
+    return [
+        criterion("motion.travel_backward",
+                  f"the base's x travel per cycle d ≤ −{IN_PLACE_M:g} m (a smaller |d| is a motion in "
+                  f"place): the body travels backwards every cycle (the schedule's travel \"backward\")",
+                  float(trajectory.travel_m), -IN_PLACE_M, "<=", "m", GROUP_MOTION),
+        criterion("motion.sliding_heel_height",
+                  f"y_m: max |z| of a sliding heel (a roller point: no friction, z held) at the knots "
+                  f"while it slides (worst: {at or 'no roller point'}; thesis eqs. 5.37–5.38)",
+                  y_m, float(params.sliding_height_max_m), "<=", "m", GROUP_MOTION),
+    ]
 
 
 def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
@@ -387,10 +414,14 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
     return out
 
 
-def field_criteria(params: Any, validation: Any = None) -> list[Criterion]:
+def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
+                   x_index: int | None = None, period_s: float = float("nan")) -> list[Criterion]:
     """The clock-free field in PyBullet (``stages.validate_field``), gating: cycles walked from the
     reference start, and the perturbed starts that walked as many; then the same pieces on a clock
-    (informational: the comparison). A chain without the stage fails the first row, saying so."""
+    (informational: the comparison). A chain without the stage fails the first row, saying so.
+    ``travel``: the schedule's; "backward" adds a gating row: the field's run from the reference
+    start travels backward (``WalkRun.travel_m`` < 0), and backward in every whole period of it
+    (the largest travel over one period, ``x_index`` the base's x, < 0)."""
     n_min = int(params.field_min_cycles)
     if validation is None:
         return [criterion("pybullet.field.cycles",
@@ -409,6 +440,16 @@ def field_criteria(params: Any, validation: Any = None) -> list[Criterion]:
             f"PyBullet, {role}: cycles walked in {validation.cycles_asked} periods from the reference "
             f"start ({fell}; speed {ref.speed_ratio:.2f} of the motion's)",
             int(ref.cycles), n_min, ">=", "cycles", GROUP_PYBULLET, gating))
+        if travel == "backward":
+            per = (period_travels(ref.run, x_index, period_s) if x_index is not None
+                   else np.zeros(0))
+            worst = float(per.max()) if per.size else float("nan")
+            out.append(criterion(
+                f"pybullet.{controller}.travel_backward",
+                f"PyBullet, {role}: the base's x travel of the run from the reference start "
+                f"{float(ref.travel_m):.3f} m in all ({ref.cycles} cycles walked); the largest over one "
+                f"of its {per.size} whole periods ≤ −{IN_PLACE_M:g} m: backwards every period",
+                worst, -IN_PLACE_M, "<=", "m", GROUP_PYBULLET, gating))
         if rest:
             out.append(criterion(
                 f"pybullet.{controller}.perturbed_survivors",
@@ -430,7 +471,8 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
     robot = load_multibody(trajectory.robot)
     out = motion_criteria(params, robot, trajectory, schedule, human)
     out += yardstick_criteria(params, tracking_output)
-    out += field_criteria(params, validation)
+    x = robot.base_index[0] if robot.base_index else None
+    out += field_criteria(params, validation, schedule.travel, x, float(trajectory.period_s))
     return out
 
 

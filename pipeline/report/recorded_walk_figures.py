@@ -196,7 +196,8 @@ def fig_stick(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path, fram
     ax.set_ylabel("z [m]", fontsize=8)
     ax.tick_params(labelsize=7)
     caption = (f"After figs. 5.18 / 6.3 — stick figure of {robot.name} over one cycle ({frames} "
-               f"instants, {trajectory.travel_m:.3f} m forward per cycle), drawn from Pinocchio's "
+               f"instants, {abs(trajectory.travel_m):.3f} m {'backward' if trajectory.travel_m < 0 else 'forward'} "
+               f"per cycle), drawn from Pinocchio's "
                f"forward kinematics of its URDF; dots: contact points carrying a normal force")
     caption_title(fig, caption, width=130)
     fig.tight_layout(rect=(0, 0, 1, 0.9))

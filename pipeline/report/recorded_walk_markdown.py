@@ -105,6 +105,10 @@ def recorded_walk_key_figures(cycle: RecordedCycle | None, basis: MotionBasis | 
     return json_value(figures)
 
 
+def _abs(value: Any) -> Any:
+    return abs(value) if isinstance(value, (int, float)) else value
+
+
 def _n(value: Any, unit: str = "") -> str:
     return format_number(value, unit)
 
@@ -121,7 +125,8 @@ def key_figures_lines(figures: dict) -> list[str]:
     opt, m = figures.get("optimiser") or {}, figures.get("optimised") or {}
     out = [f"- Robot `{figures.get('robot')}`, method `{figures.get('method')}`, {figures.get('knots')} "
            f"knots; stride of `{figures.get('source')}`: {_n(figures.get('human_period_s'), 's')} → "
-           f"{_n(figures.get('period_s'), 's')} on the robot, {_n(figures.get('travel_m'), 'm')} forward.",
+           f"{_n(figures.get('period_s'), 's')} on the robot, {_n(_abs(figures.get('travel_m')), 'm')} "
+           f"{'backward' if (figures.get('travel_m') or 0.0) < 0 else 'forward'} per cycle.",
            "- Modes: " + "; ".join(f"{md['name']} {_n(md['duration_s'], 's')}" for md in figures.get("modes") or [])
            + "."]
     line = f"- Optimiser: {opt.get('iterations')} iterations, " + ("converged" if opt.get("converged") else

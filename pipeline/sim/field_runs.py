@@ -95,6 +95,20 @@ def walked_cycles(run: BulletRun, x_index: int | None, period_s: float, travel_m
     return int(max(math.floor(min(by_time, by_travel) + CYCLE_SLACK), 0)), moved, float(speed)
 
 
+def period_travels(run: BulletRun, x_index: int, period_s: float) -> np.ndarray:
+    """(n,) the base's x travel over each whole period [(k−1)T, kT] of the run [m], the logged x
+    interpolated at the period boundaries (n = whole periods logged; empty when none)."""
+    t = np.asarray(run.t_s, dtype=float)
+    x = np.asarray(run.q, dtype=float)[:, x_index]
+    ok = np.isfinite(x)
+    t, x = t[ok], x[ok]
+    if t.size < 2:
+        return np.zeros(0)
+    n = int(math.floor((t[-1] - t[0]) / period_s + 1e-9))
+    at = np.interp(t[0] + period_s * np.arange(n + 1), t, x)
+    return np.diff(at)
+
+
 def run_law(world: BulletWorld, law, label: str, q0: np.ndarray, v0: np.ndarray, cycles: float,
             period_s: float, travel_m: float, log_every: int = 10) -> WalkRun:
     """``cycles`` periods of run time from (q₀, v₀) under ``law``, measured."""
