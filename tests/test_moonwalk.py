@@ -182,3 +182,12 @@ def test_the_backward_rows_fail_a_forward_cycle_a_lifted_heel_and_a_schedule_wit
     assert rows(-1e-7, {"left_heel": 1e-13})["motion.travel_backward"] is False      # in place
     assert rows(-0.1, {"left_heel": 1e-13, "right_heel": 2e-6})["motion.sliding_heel_height"] is False
     assert rows(-0.1, {})["motion.sliding_heel_height"] is False                      # nothing slid
+
+
+def test_pybullet_loads_biped7s_urdf_for_the_moonwalk_with_frictionless_heels():
+    from pipeline.sim.multibody_bullet import BulletWorld
+    with BulletWorld("biped7_moonwalk") as world:
+        assert world.lateral_friction("left_heel") == 0.0 == world.lateral_friction("right_heel")
+        assert world.lateral_friction("left_toe") == 0.8 == world.lateral_friction("right_toe")
+    with BulletWorld("biped7") as world:
+        assert world.lateral_friction("left_heel") == 0.8
