@@ -100,7 +100,7 @@ def targets(t_s: np.ndarray, period_s: float, foot_m: float, st: MoonwalkSetting
 def _solve_frame(ev: PointEvaluator, robot: Multibody, guess: np.ndarray, tgt: dict, k: int,
                  ref: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, float]:
     """One frame's IK (module docstring); returns q and the largest point-condition miss [m]."""
-    rh, rt, lh, lt = range(4)                                  # CONTACT_POINTS order
+    rh, rt, lh, lt = (CONTACT_POINTS.index(n) for n in ("right_heel", "right_toe", "left_heel", "left_toe"))
     st_toe, st_heel, sl_heel, sl_toe = (rt, rh, lh, lt) if tgt["side"][k] > 0 else (lt, lh, rh, rt)
     motion = list(robot.motion_index)
     want = np.array([tgt["toe_x"][k], 0.0, tgt["stance_heel_z"][k], tgt["slide_heel_x"][k], 0.0,
