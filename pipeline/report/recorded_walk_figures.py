@@ -60,6 +60,19 @@ def _mode_legend(fig, trajectory: RobotTrajectory) -> None:
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
 
 
+def _finish(fig, axes, trajectory: RobotTrajectory, out_dir: Path, name: str, caption: str, xlabel: str,
+            bottom_row: int) -> list[tuple[str, str]]:
+    """The grid figures' common end: x labels on the ``bottom_row`` last panels, the legend, the
+    caption as title, the modes' legend, the layout, the file."""
+    for ax in axes[-bottom_row:]:
+        ax.set_xlabel(xlabel, fontsize=8)
+    axes[0].legend(fontsize=6.5, loc="best")
+    caption_title(fig, caption)
+    _mode_legend(fig, trajectory)
+    fig.tight_layout(rect=(0, 0.05, 1, 0.93))
+    return save_figure(fig, out_dir, name, caption)
+
+
 def _drawn_joints(robot: Multibody) -> list[int]:
     """Velocity indices of every joint but the base's slides (the pitch and every motor joint)."""
     slides = set(robot.base_index[:2])
@@ -92,16 +105,10 @@ def fig_joint_angles(cycle: RecordedCycle | None, schedule: ContactSchedule, tra
         ax.set_title(name, fontsize=9)
         ax.set_ylabel("deg", fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in axes[-3:]:
-        ax.set_xlabel("time in the stride [s]", fontsize=8)
-    axes[0].legend(fontsize=6.5, loc="best")
     caption = (f"After fig. 5.14 — joint angles of {robot.name} over one cycle: the optimised motion "
                f"against the human stride (IK frames) and its retargeting the optimiser tracked, "
                f"the contact modes shaded")
-    caption_title(fig, caption)
-    _mode_legend(fig, trajectory)
-    fig.tight_layout(rect=(0, 0.05, 1, 0.93))
-    return save_figure(fig, out_dir, FIG_ANGLES, caption)
+    return _finish(fig, axes, trajectory, out_dir, FIG_ANGLES, caption, "time in the stride [s]", 3)
 
 
 def fig_contact_forces(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path) -> list[tuple[str, str]]:
@@ -124,16 +131,10 @@ def fig_contact_forces(trajectory: RobotTrajectory, robot: Multibody, out_dir: P
         ax.set_title(name, fontsize=9)
         ax.set_ylabel("N", fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in axes[-2:]:
-        ax.set_xlabel("time [s]", fontsize=8)
-    axes[0].legend(fontsize=6.5, loc="best")
     caption = (f"After figs. 5.16 / 6.5 — floor forces on each contact point of {robot.name}: normal "
                f"(≥ f_min while active) and tangential (inside the friction cone), zero while the "
                f"point is off the floor")
-    caption_title(fig, caption)
-    _mode_legend(fig, trajectory)
-    fig.tight_layout(rect=(0, 0.05, 1, 0.93))
-    return save_figure(fig, out_dir, FIG_FORCES, caption)
+    return _finish(fig, axes, trajectory, out_dir, FIG_FORCES, caption, "time [s]", 2)
 
 
 def fig_torques(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path) -> list[tuple[str, str]]:
@@ -152,14 +153,8 @@ def fig_torques(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path) ->
         ax.set_title(f"{motor.joint} (max |τ| {peak:.2f} of {motor.torque_limit_nm:g} N·m)", fontsize=8.5)
         ax.set_ylabel("N·m", fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in axes[-3:]:
-        ax.set_xlabel("time [s]", fontsize=8)
-    axes[0].legend(fontsize=6.5, loc="best")
     caption = f"After figs. 5.17 / 6.6 — motor torques of {robot.name} with their limits (the robot's description)"
-    caption_title(fig, caption)
-    _mode_legend(fig, trajectory)
-    fig.tight_layout(rect=(0, 0.05, 1, 0.93))
-    return save_figure(fig, out_dir, FIG_TORQUES, caption)
+    return _finish(fig, axes, trajectory, out_dir, FIG_TORQUES, caption, "time [s]", 3)
 
 
 def fig_stick(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path, frames: int = 12,
