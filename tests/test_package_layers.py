@@ -15,7 +15,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("pipeline", "errors", "polynomials", "native_output"),  # ``pipeline``: the namespace's own __init__
     ("params", "engine"),
     ("robots", "reduce"),
-    ("contact", "dynamics", "mocap"),
+    ("contact", "dynamics"),
+    ("mocap",),                 # a synthesised reference (the moonwalk) is posed on the robot's kinematics
     ("optimise",),
     ("sim",),
     ("field",),

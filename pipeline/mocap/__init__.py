@@ -27,7 +27,9 @@ Modules, and the names a user imports from them:
 - ``walk_cycle``      one stride of a walk as a closed cycle with its contact tracks: ``recorded_cycle``,
   ``RecordedCycle``
 - ``grf_check``       the vertical floor force a walk implies against its force plates: ``compare_vertical_grf``
+- ``moonwalk``        the thesis' moonwalk synthesised from a recorded stride on the robot's body:
+  ``moonwalk_cycle``, ``MoonwalkSettings``
 """
 __all__ = ["bvh", "c3d", "deepmimic", "force_plates", "fourier", "gait_events", "gaps", "grf_check",
-           "human_torque", "importer", "marker_readers", "marker_set", "markers", "motion", "planar_chain",
+           "human_torque", "importer", "marker_readers", "marker_set", "markers", "moonwalk", "motion", "planar_chain",
            "sagittal_ik", "strides", "trc", "two_link", "walk_cycle", "walk_frame"]

@@ -15,6 +15,7 @@ problem in the two-link formulation. Modules, and the names a user imports from 
 - ``sqp``                   SQP with an ℓ1 merit line search: ``solve_sqp``, ``SqpSettings``, ``SqpFailure``
 - ``trajectory``            the artefact every optimiser produces: ``RobotTrajectory``, ``OptimiseOutput``
 - ``methods``               the optimise stage's methods by name: ``SOLVERS``, ``names``, ``solve``
+- ``refine``                a coarse grid's solution as the guess on a finer one: ``refine``
 - ``grid``                  the two-link knot grid on the human's switches: ``hybrid_grid``, ``HybridGrid``
 - ``orbit_transcription``   the two-link orbit as an NLP: ``build_orbit_problem``, ``OrbitWeights``,
   ``OrbitLimits``
@@ -31,5 +32,5 @@ problem in the two-link formulation. Modules, and the names a user imports from 
 - ``integration_matrices``  its integration as matrix products: ``integration_matrices``
 """
 __all__ = ["grid", "hybrid_orbit", "integration_matrices", "methods", "motion_checks", "nlp", "orbit",
-           "orbit_transcription", "periodic_filters", "qp", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
+           "orbit_transcription", "periodic_filters", "qp", "refine", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
            "thesis_ch6", "trajectory", "transcription", "verify"]
