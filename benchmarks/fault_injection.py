@@ -14,7 +14,6 @@ real `publish`. Writes `reports/benchmarks/fault_injection.md` and prints it.
 from __future__ import annotations
 
 import argparse
-import io
 import json
 import os
 import random

@@ -15,7 +15,7 @@ from pipeline.contact.from_gait import gait_schedule
 from pipeline.dynamics.point_kinematics import PointEvaluator
 from pipeline.mocap.moonwalk import MoonwalkSettings, moonwalk_cycle, targets
 from pipeline.mocap.walk_cycle import CONTACT_POINTS
-from pipeline.optimise.transcription import INF, Layout, build_transcription
+from pipeline.optimise.transcription import INF, build_transcription
 from pipeline.robots.multibody import load_multibody
 from pipeline.sim.field_runs import period_travels, walked_cycles
 from recorded_walk import experiment, needs_data, problem, stride
