@@ -206,7 +206,8 @@ def run_recorded(params: RecordedReportParams, inputs: Mapping[str, Any], ctx: S
                                       validation)
     log_verdict("report", criteria, ctx.log)
     with ctx.progress("report figures", total=None) as bar:
-        figure_list = recorded_walk_figures(cycle, schedule, optimise_output, tracking_output, fig_dir)
+        figure_list = recorded_walk_figures(cycle, schedule, optimise_output, tracking_output, fig_dir,
+                                            validation=validation, min_cycles=params.field_min_cycles)
         bar.advance(len(figure_list))
     seconds = getattr(ctx, "stage_seconds", {}) or {}
     figures = recorded_walk_key_figures(cycle, inputs.get("reduce"), schedule, optimise_output,

@@ -328,7 +328,7 @@ def test_the_report_stage_writes_its_files(walk, params, tmp_path):
     figures = sorted(n for n in names if n.startswith("figures/"))
     assert figures == ["figures/fig5_14_joint_angles.png", "figures/fig5_16_6_5_contact_forces.png",
                        "figures/fig5_17_6_6_torques.png", "figures/fig5_18_6_3_stick_figure.png",
-                       "figures/yardstick_joint_angles.png"]
+                       "figures/pybullet_starts.png", "figures/yardstick_joint_angles.png"]
     for name in names:
         assert (tmp_path / name).stat().st_size > 0
     doc = json.loads((tmp_path / "validation.json").read_text())
@@ -396,3 +396,12 @@ def test_the_recording_holds_the_fields_run_in_its_own_lane(walk, tmp_path):
     expected = expected_entity_paths(walk["optimise"], None, field_run=field_run)
     assert "sim/field/joint/left_knee" in expected and not any(p.startswith("sim/track") for p in expected)
     assert [p for p in expected if f"/{p}" not in printed.stdout + printed.stderr] == []
+
+
+def test_the_starts_figure_draws_every_controllers_runs_and_nothing_without_runs(walk, robot, tmp_path):
+    from pipeline.report.recorded_walk_figures import FIG_STARTS, fig_starts
+    assert fig_starts(None, None, robot, tmp_path, 10) == []
+    out = fig_starts(_validation((30, 5, 30, 30, 30, 30), (29, 0, 28, 29, 29, 29)), walk["track"], robot,
+                     tmp_path, 10)
+    assert [name for name, _ in out] == [FIG_STARTS] and (tmp_path / FIG_STARTS).stat().st_size > 10_000
+    assert "seed 11" in out[0][1] and "±0.1" in out[0][1]

@@ -36,6 +36,7 @@ FIG_FORCES = "fig5_16_6_5_contact_forces.png"
 FIG_TORQUES = "fig5_17_6_6_torques.png"
 FIG_STICK = "fig5_18_6_3_stick_figure.png"
 FIG_YARDSTICK = "yardstick_joint_angles.png"
+FIG_STARTS = "pybullet_starts.png"
 
 MODE_COLORS = ("#f4c7a1", "#a9c8ee", "#c9e4b4", "#e8c3e8", "#f2e6a2", "#c7e9e9")
 
@@ -241,15 +242,55 @@ def fig_yardstick(tracking_output: Any, trajectory: RobotTrajectory, robot: Mult
     return save_figure(fig, out_dir, FIG_YARDSTICK, caption)
 
 
+def fig_starts(validation: Any, tracking_output: Any, robot: Multibody, out_dir: Path,
+               min_cycles: int) -> list[tuple[str, str]]:
+    """Cycles walked from each start in PyBullet — the first knot and every random start — by the
+    clock-free field, its pieces on a clock and the tracking yardstick, with the gating threshold:
+    the basin as a controls engineer reads it first (none: no such runs)."""
+    rows = []
+    if validation is not None:
+        names = {"field": "clock-free field", "clocked": "its pieces on a clock"}
+        for c, runs in validation.runs.items():
+            rows.append((names.get(c, c), [int(r.cycles) for r in runs], int(validation.cycles_asked)))
+    if tracking_output is not None:
+        perturbed = tuple(getattr(tracking_output, "perturbed", ()) or ())
+        rows.append(("tracking yardstick", [int(tracking_output.result.cycles)]
+                     + [int(p.result.cycles) for p in perturbed], int(tracking_output.cycles_asked)))
+    if not rows:
+        return []
+    n = max(len(c) for _, c, _ in rows)
+    fig, ax = plt.subplots(figsize=(8.5, 3.8))
+    width = 0.8 / len(rows)
+    for k, (label, cycles, _) in enumerate(rows):
+        ax.bar(np.arange(len(cycles)) + (k - (len(rows) - 1) / 2) * width, cycles, width, label=label)
+    ax.axhline(min_cycles, color="k", ls="--", lw=0.8, label=f"gating: {min_cycles} cycles")
+    ax.set_xticks(np.arange(n), ["first knot"] + [f"random {i}" for i in range(1, n)], fontsize=7)
+    ax.set_ylabel("cycles walked", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_ylim(0, 1.08 * max(max(c) for _, c, _ in rows + [("", [min_cycles], 0)]))
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=len(rows) + 1, frameon=False)
+    seed = getattr(validation, "perturbation_seed", getattr(tracking_output, "perturbation_seed", None))
+    fraction = getattr(validation, "perturbation_fraction", getattr(tracking_output, "perturbation_fraction", 0.0))
+    asked = max(a for _, _, a in rows)
+    caption = (f"PyBullet, {robot.name}: whole cycles walked in {asked} periods from the first knot and from "
+               f"random starts (seed {seed}, every coordinate within ±{fraction:g} of its amplitude, kept on "
+               f"the stance contacts), per controller")
+    caption_title(fig, caption)
+    fig.tight_layout(rect=(0, 0, 1, 0.86))
+    return save_figure(fig, out_dir, FIG_STARTS, caption)
+
+
 def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule,
                           optimise_output: OptimiseOutput, tracking_output: Any,
-                          out_dir: Path) -> list[tuple[str, str]]:
-    """Every figure of a recorded walk's report, in report order."""
+                          out_dir: Path, validation: Any = None, min_cycles: int = 10) -> list[tuple[str, str]]:
+    """Every figure of a recorded walk's report, in report order (``validation``: the
+    ``validate_field`` artefact, or None)."""
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
     out = fig_joint_angles(cycle, schedule, trajectory, robot, Path(out_dir))
     out += fig_contact_forces(trajectory, robot, Path(out_dir))
     out += fig_torques(trajectory, robot, Path(out_dir))
     out += fig_stick(trajectory, robot, Path(out_dir))
+    out += fig_starts(validation, tracking_output, robot, Path(out_dir), min_cycles)
     out += fig_yardstick(tracking_output, trajectory, robot, Path(out_dir))
     return out
