@@ -330,6 +330,15 @@ def circle_in_box_program():
                C=sp.identity(2, format="csc"), l=np.zeros(2), u=0.9 * np.ones(2))
 
 
+def _assert_circle_kkt_point(program, result) -> None:
+    """circle_in_box_program's solution: the KKT point (0.9, √0.19), feasible, and its multiplier."""
+    assert result.converged, result.message
+    np.testing.assert_allclose(result.x, [0.9, np.sqrt(0.19)], atol=1e-8)
+    assert program.max_violation(result.x) <= 1e-10
+    nu = (0.2 - np.sqrt(0.19)) / (2 * np.sqrt(0.19))
+    assert result.equality_duals[0] == pytest.approx(nu, abs=1e-6)
+
+
 def test_sqp_elastic_mode_solves_an_nlp_whose_first_linearisation_is_infeasible():
     from pipeline.optimise.qp import QpFailure as _QpFailure
 
@@ -340,11 +349,7 @@ def test_sqp_elastic_mode_solves_an_nlp_whose_first_linearisation_is_infeasible(
     assert isinstance(info.value.__cause__, _QpFailure)
     assert info.value.details["qp_status"] == "PROXQP_PRIMAL_INFEASIBLE"
     result = solve_sqp(program, TIGHT)
-    assert result.converged, result.message
-    np.testing.assert_allclose(result.x, [0.9, np.sqrt(0.19)], atol=1e-8)
-    assert program.max_violation(result.x) <= 1e-10
-    nu = (0.2 - np.sqrt(0.19)) / (2 * np.sqrt(0.19))
-    assert result.equality_duals[0] == pytest.approx(nu, abs=1e-6)
+    _assert_circle_kkt_point(program, result)
     h = result.history
     # iteration 1 was elastic and left part of the linearised violation in its slack (0.98 −
     # the 0.32 the box allows: both steps are at their bound 0.8); once the QPs are feasible again
@@ -359,11 +364,7 @@ def test_sqp_with_piqp_takes_an_elastic_step_at_the_infeasible_linearisation_and
     program = circle_in_box_program()
     settings = replace(TIGHT, qp=QpSettings(eps_abs=1e-12, solver="piqp"))
     result = solve_sqp(program, settings)
-    assert result.converged, result.message
-    np.testing.assert_allclose(result.x, [0.9, np.sqrt(0.19)], atol=1e-8)
-    assert program.max_violation(result.x) <= 1e-10
-    nu = (0.2 - np.sqrt(0.19)) / (2 * np.sqrt(0.19))
-    assert result.equality_duals[0] == pytest.approx(nu, abs=1e-6)
+    _assert_circle_kkt_point(program, result)
     h = result.history
     assert h["elastic_penalty"][1] == SqpSettings().elastic_penalty
     # the elastic QP is solved to SqpSettings.elastic_qp_eps_abs = 1e-8

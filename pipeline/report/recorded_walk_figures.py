@@ -61,6 +61,13 @@ def _mode_legend(fig, trajectory: RobotTrajectory) -> None:
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=7, frameon=False)
 
 
+def _label(ax, title: str, unit: str, title_size: float = 9) -> None:
+    """A grid panel's title, y unit and tick size."""
+    ax.set_title(title, fontsize=title_size)
+    ax.set_ylabel(unit, fontsize=8)
+    ax.tick_params(labelsize=7)
+
+
 def _finish(fig, axes, trajectory: RobotTrajectory, out_dir: Path, name: str, caption: str, xlabel: str,
             bottom_row: int) -> list[tuple[str, str]]:
     """The grid figures' common end: x labels on the ``bottom_row`` last panels, the legend, the
@@ -103,9 +110,7 @@ def fig_joint_angles(cycle: RecordedCycle | None, schedule: ContactSchedule, tra
                 ax.plot(tt, np.degrees(cycle.configuration(tt)[:, cycle.config_joints.index(name)]), ":",
                         color="tab:orange", lw=1.2, label="retargeting (not tracked)")
         ax.plot(t, np.degrees(q[:, i]), "-", color="tab:blue", lw=1.5, label="robot (optimised)")
-        ax.set_title(name, fontsize=9)
-        ax.set_ylabel("deg", fontsize=8)
-        ax.tick_params(labelsize=7)
+        _label(ax, name, "deg")
     caption = (f"After fig. 5.14 — joint angles of {robot.name} over one cycle: the optimised motion "
                f"against the human stride (IK frames) and its retargeting the optimiser tracked, "
                f"the contact modes shaded")
@@ -129,9 +134,7 @@ def fig_contact_forces(trajectory: RobotTrajectory, robot: Multibody, out_dir: P
         ax.plot(t, -mu * fn, ":", color="tab:red", lw=1.0)
         ax.axhline(f_min, color="k", ls="--", lw=0.8, label=f"f_min = {f_min:g} N")
         ax.axhline(0.0, color="0.6", lw=0.5)
-        ax.set_title(name, fontsize=9)
-        ax.set_ylabel("N", fontsize=8)
-        ax.tick_params(labelsize=7)
+        _label(ax, name, "N")
     caption = (f"After figs. 5.16 / 6.5 — floor forces on each contact point of {robot.name}: normal "
                f"(≥ f_min while active) and tangential (inside the friction cone), zero while the "
                f"point is off the floor")
@@ -151,9 +154,7 @@ def fig_torques(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path) ->
             ax.axhline(sign * motor.torque_limit_nm, color="k", ls="--", lw=0.8,
                        label="±limit" if sign > 0 else None)
         peak = float(np.abs(u[:, m]).max()) if u.size else float("nan")
-        ax.set_title(f"{motor.joint} (max |τ| {peak:.2f} of {motor.torque_limit_nm:g} N·m)", fontsize=8.5)
-        ax.set_ylabel("N·m", fontsize=8)
-        ax.tick_params(labelsize=7)
+        _label(ax, f"{motor.joint} (max |τ| {peak:.2f} of {motor.torque_limit_nm:g} N·m)", "N·m", 8.5)
     caption = f"After figs. 5.17 / 6.6 — motor torques of {robot.name} with their limits (the robot's description)"
     return _finish(fig, axes, trajectory, out_dir, FIG_TORQUES, caption, "time [s]", 3)
 
