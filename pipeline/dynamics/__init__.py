@@ -6,9 +6,12 @@ Modules, and the names a user imports from them (all but ``retarget_frames`` als
   ``PointKinematics``
 - ``eom``               the equations of motion by RNEA, and their derivatives: ``rnea_batch``, ``RneaBatch``,
   ``mass_matrix``, ``mass_times_dq``
+- ``constrained_forward`` the forward dynamics of a contact mode and its exact derivatives:
+  ``ConstrainedForward``, ``ForwardStep``
 - ``retarget``          a recorded pose onto a robot's body with its feet held: ``retarget_frames``
 """
+from pipeline.dynamics.constrained_forward import ConstrainedForward, ForwardStep
 from pipeline.dynamics.eom import RneaBatch, mass_matrix, mass_times_dq, rnea_batch
 from pipeline.dynamics.point_kinematics import PointEvaluator, PointKinematics
 
-__all__ = ["PointEvaluator", "PointKinematics", "RneaBatch", "mass_matrix", "mass_times_dq", "rnea_batch"]
+__all__ = ["ConstrainedForward", "ForwardStep", "PointEvaluator", "PointKinematics", "RneaBatch", "mass_matrix", "mass_times_dq", "rnea_batch"]
