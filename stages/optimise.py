@@ -1,8 +1,11 @@
 """Stage ``optimise``: the human cycle → a hybrid periodic orbit the robot can perform.
 
-"sqp" runs on the core (``pipeline.optimise.hybrid_orbit``: any robot description, the contact
-schedule from stage ``contact_schedule``); the thesis' methods (``thesis-ch4/5/6``) keep their own
-two-link formulation (``pipeline.optimise.orbit``) and report the residuals they leave."""
+The method (``pipeline.optimise.methods``) names the problem it solves: "sqp" the core's
+(``pipeline.optimise.hybrid_orbit``: any robot description, the contact schedule from stage
+``contact_schedule`` or ``gait_schedule``); "thesis-ch6" n uniform samples of the same core
+problem (``pipeline.optimise.sampled_cycle``); "thesis-ch4" and "thesis-ch5" the two-link
+formulation (``pipeline.optimise.orbit``, the tap dancer only). The thesis' methods report the
+residuals they leave."""
 from __future__ import annotations
 
 import time
@@ -21,6 +24,7 @@ from pipeline.optimise import hybrid_orbit, methods, orbit
 from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
 from pipeline.optimise.qp import QpSettings
 from pipeline.optimise.refine import refine
+from pipeline.optimise.sampled_cycle import sample_cycle
 from pipeline.optimise.sqp import SqpSettings
 from pipeline.optimise.thesis_ch4 import Ch4Params
 from pipeline.optimise.thesis_ch5 import Ch5Params
@@ -129,22 +133,24 @@ class OptimiseParams:
                 raise Refusal("free_period", 'must be false unless method = "sqp"', self.free_period)
         return self
 
-    def method_settings(self) -> Any:
-        """What ``methods.solve`` takes for this method."""
-        if self.method == "sqp":
-            # ProxQP's μ held at 1e-8 on the core's QPs (tap dancer, N = 200): at the two-link
-            # formulation's 1e-5 ProxQP crawled (26 000 iterations, no convergence); at 1e-9 a QP
-            # took 0.1–5 s; at 1e-8, 2–7 iterations and about 70 ms. Its primal-infeasibility
-            # test at 1e-8, not its default 1e-4: on the biped walk (N = 12) the default declared
-            # feasible QPs infeasible after 20–40 iterations (HiGHS finds them feasible, ProxQP
-            # solves them at 1e-8 in 250–300 iterations), and every such QP became an elastic step
-            return SqpSettings(max_iterations=self.max_iterations,
-                               constraint_tolerance=self.constraint_tolerance,
-                               step_tolerance=self.step_tolerance,
-                               qp=QpSettings(eps_abs=self.qp_eps_abs, mu_eq=1e-8, mu_in=1e-8,
-                                             solver=self.qp_solver,
-                                             eps_primal_inf=1e-8))
-        return getattr(self, self.method.replace("-", "_"))
+    def method_params(self):
+        """The params of a thesis method (its ``[optimise.thesis_ch…]`` table)."""
+        return getattr(self, methods.method(self.method).params_table)
+
+    def sqp_settings(self) -> SqpSettings:
+        """The core SQP's settings."""
+        # ProxQP's μ held at 1e-8 on the core's QPs (tap dancer, N = 200): at the two-link
+        # formulation's 1e-5 ProxQP crawled (26 000 iterations, no convergence); at 1e-9 a QP
+        # took 0.1–5 s; at 1e-8, 2–7 iterations and about 70 ms. Its primal-infeasibility
+        # test at 1e-8, not its default 1e-4: on the biped walk (N = 12) the default declared
+        # feasible QPs infeasible after 20–40 iterations (HiGHS finds them feasible, ProxQP
+        # solves them at 1e-8 in 250–300 iterations), and every such QP became an elastic step
+        return SqpSettings(max_iterations=self.max_iterations,
+                           constraint_tolerance=self.constraint_tolerance,
+                           step_tolerance=self.step_tolerance,
+                           qp=QpSettings(eps_abs=self.qp_eps_abs, mu_eq=1e-8, mu_in=1e-8,
+                                         solver=self.qp_solver,
+                                         eps_primal_inf=1e-8))
 
 
 def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: MotionBasis | None,
@@ -206,9 +212,12 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
             return hybrid_orbit.solve(problem, ref_d, ref_dd, switches, settings, progress, prior=prior,
                                       guess=guess)
 
-    settings = params.method_settings()
+    settings = params.sqp_settings()
     samples = params.samples_per_cycle or int(human.t_s.shape[0])
     problem, ref_d, ref_dd = build(samples)
+    chosen = methods.method(params.method)
+    if chosen.problem == "sampled":
+        return _sampled(params, chosen, human, problem, ref_d, ref_dd, switches, weights, samples, ctx)
     guess, coarse_s = None, 0.0
     if params.coarse_samples and params.coarse_samples < samples:
         coarse_problem, c_d, c_dd = build(params.coarse_samples)
@@ -235,10 +244,45 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
     return OptimiseOutput(optimised=result, baseline=baseline)
 
 
+def _sampled(params: OptimiseParams, chosen: methods.Method, human, problem, ref_d, ref_dd, switches,
+             weights, samples: int, ctx: StageContext) -> OptimiseOutput:
+    """A thesis series method on n uniform samples of the core problem (``sampled_cycle``),
+    started from the core's baseline — for a recorded stride, from its whole-configuration
+    retargeting."""
+    recorded = isinstance(human, RecordedCycle)
+    prior = None
+    if recorded and human.config_joints:
+        t = np.mod(problem.grid.t0_s + problem.grid.t_s, human.period_s)
+        prior = tuple(human.configuration(t, d) for d in (0, 1, 2))
+    base = hybrid_orbit.baseline(problem, ref_d, ref_dd, prior)
+    method_params = params.method_params()
+    n = method_params.samples or samples
+    cycle = sample_cycle(problem, base, n, human.evaluate, human.period_s,
+                         human.configuration if recorded and human.config_joints else None)
+    tracking = np.asarray(weights, dtype=float)
+    tracking = tracking / max(float(tracking.max()), 1e-300)
+    started = time.perf_counter()
+    with ctx.progress(f"{chosen.name} {problem.robot.name}, {n} samples",
+                      total=getattr(method_params, "iterations", None)) as bar:
+        def progress(it):
+            if it.iteration > 0:
+                bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4g}")
+        result, _ = chosen.solve(cycle, method_params, tracking, switches, progress)
+    c = result.checks
+    ctx.log(f"optimise ({chosen.name}, core, {n} samples): {'converged' if result.converged else 'NOT converged'} "
+            f"in {result.iterations} iterations ({time.perf_counter() - started:.2f} s), EoM residual "
+            f"{c['eom_residual_max']:.2e}, periodicity {c['periodicity_error']:.2e}, hold drift "
+            f"{c['stance_foot_drift_m']:.2e} m, |τ| ≤ {c['max_abs_torque_nm']:.3f} N·m, min λn "
+            f"{c['min_normal_force_n']:.2f} N, friction ratio {c['max_friction_ratio']:.3g}")
+    return OptimiseOutput(optimised=result,
+                          baseline=hybrid_orbit.baseline_trajectory(problem, base, switches))
+
+
 def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
     human: HumanMotion = inputs["import"]
     basis: MotionBasis = inputs["reduce"]
-    if params.method == "sqp":
+    chosen = methods.method(params.method)
+    if chosen.problem != "two-link":
         return _core(params, human, basis, inputs["contact_schedule"], ctx)
     robot = load_robot(params.robot)
     limits = OrbitLimits(torque_limit_nm=params.torque_limit_nm or robot.torque_limit_nm,
@@ -254,14 +298,14 @@ def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) ->
     problem = orbit.build(robot, human, limits, weights, samples=params.samples_per_cycle or None,
                           subspace=subspace)
     baseline = orbit.human_baseline(problem)
-    settings = params.method_settings()
+    settings = params.method_params()
     total = getattr(settings, "iterations", None)
     started = time.perf_counter()
     with ctx.progress(f"{params.method} {robot.name}, {problem.grid.knots} knots", total=total) as bar:
         def progress(it):
             if it.iteration > 0:
                 bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4f}")
-        result = methods.solve(params.method, problem, human, settings, progress)
+        result = chosen.solve(problem, human, settings, progress)
     c = result.checks
     ctx.log(f"optimise ({params.method}): {'converged' if result.converged else 'NOT converged'} in {result.iterations} "
             f"iterations ({time.perf_counter() - started:.2f} s), EoM residual {c['eom_residual_max']:.1e}, "
@@ -286,8 +330,10 @@ STAGE = Stage(name="optimise", version=4, params=OptimiseParams,
 def run_recorded(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
     """The ``biped`` chain's optimise: a recorded stride (``import_markers``) under its gait
     schedule, on the core (sqp only)."""
-    if params.method != "sqp":
-        raise ParamError(f"[optimise] method = {params.method!r}: a recorded stride runs on the core (\"sqp\")")
+    if methods.method(params.method).problem == "two-link":
+        on_core = [m.name for m in methods.METHODS.values() if m.problem != "two-link"]
+        raise ParamError(f"[optimise] method = {params.method!r} poses the two-link tap dancer's problem; a "
+                         f"recorded stride runs on the core: {', '.join(on_core)}")
     return _core(params, inputs["import_markers"], inputs["reduce"], inputs["gait_schedule"], ctx)
 
 

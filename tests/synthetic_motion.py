@@ -65,3 +65,24 @@ def orbit_problem(torque_limit_nm: float = 1.5, min_normal_force_n: float = 1.0)
     limits = OrbitLimits(torque_limit_nm=torque_limit_nm, min_normal_force_n=min_normal_force_n,
                          friction_mu=0.8, head_limits_rad=robot.head_limits_rad)
     return orbit.build(robot, synthetic_human(), limits, OrbitWeights())
+
+
+def sampled_core_cycle(torque_limit_nm: float | None = None, min_normal_force_n: float = 1.0,
+                       samples: int = SAMPLES):
+    """The core's problem for tapdance_small on the synthetic human (its two stances), and its
+    baseline on ``samples`` uniform samples (``pipeline.optimise.sampled_cycle``): (cycle, human)."""
+    from pipeline.contact.from_stance import two_stance_schedule
+    from pipeline.optimise.hybrid_orbit import MotionReference, baseline, build_problem
+    from pipeline.optimise.sampled_cycle import sample_cycle
+    from pipeline.optimise.transcription import TranscriptionLimits, TranscriptionWeights
+    from pipeline.robots.multibody import load_multibody
+    human = synthetic_human()
+    robot = load_multibody("tapdance_small")
+    schedule = two_stance_schedule(human.period_s, human.switch_times_s, ("right_foot",),
+                                   ("left_foot",), "synthetic")
+    limit = robot.torque_limit if torque_limit_nm is None else np.full(robot.nu, torque_limit_nm)
+    problem, rd, rdd = build_problem(robot, schedule, MotionReference(human.evaluate, human.period_s,
+                                                                      human.switch_times_s),
+                                     TranscriptionWeights(tracking=(1.0, 0.05)),
+                                     TranscriptionLimits(min_normal_force_n, 0.8, limit), samples)
+    return sample_cycle(problem, baseline(problem, rd, rdd), samples, human.evaluate, human.period_s), human

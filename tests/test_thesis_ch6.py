@@ -1,7 +1,9 @@
-"""Thesis ch. 6 (acceleration series as design variables) on a small synthetic human cycle (n = 30).
+"""Thesis ch. 6 (acceleration series as design variables) on the core, for the tap dancer on a
+small synthetic human cycle (n = 30 samples) and for biped7 on the recorded walk.
 
 The human rocks sinusoidally, θ1 = 0.077 sin(2πt/T), θ2 = −0.09 sin(2πt/T), T = 1.27 s, sampled
-30 times a cycle (as in ``test_orbit_transcription``); only the fields the method reads are filled.
+30 times a cycle (as in ``test_orbit_transcription``); the robot's floating base is held by the
+mode's holds as penalties (J_c), its two stances from the human's switches.
 """
 from __future__ import annotations
 
@@ -9,15 +11,18 @@ import numpy as np
 import pytest
 
 from pipeline.optimise.integration_matrices import integration_matrices
-from pipeline.optimise.thesis_ch6 import Ch6Params, build_ch6, descend, solve_ch6
+from pipeline.optimise.thesis_ch6 import Ch6Params, Ch6Problem, descend, knot_series, solve_ch6
 from pipeline.optimise.trajectory import RobotTrajectory
 
-from synthetic_motion import orbit_problem, synthetic_human
+import recorded_walk
+from synthetic_motion import sampled_core_cycle
+
+TRACKING = np.array([1.0, 0.05])
 
 
 @pytest.fixture(scope="module")
-def human():
-    return synthetic_human()
+def cycle():
+    return sampled_core_cycle()[0]
 
 
 # -- integration matrices -------------------------------------------------------------------------
@@ -93,36 +98,37 @@ def test_zero_sums_of_accelerations_and_rates_close_the_series_on_itself(scheme)
 
 # -- the optimisation -----------------------------------------------------------------------------
 
-def test_start_is_the_human_closed_exactly(human):
-    p = build_ch6(orbit_problem(), human, Ch6Params())
-    theta, theta_dot, thdd, _ = p.motion(p.x0)
-    assert np.max(np.abs(p.closure_error(p.x0))) <= 1e-13
-    np.testing.assert_allclose(thdd, human.theta_ddot_rad_s2, atol=1e-13)   # a sinusoid sums to 0
-    # the scheme's O(Δt²) integration error from the human's own accelerations, n = 30
-    assert np.max(np.abs(theta - human.theta_rad)) <= 2e-3
-    assert np.max(np.abs(theta_dot - human.theta_dot_rad_s)) <= 5e-3
+def test_start_is_the_sampled_motion_closed_exactly(cycle):
+    p = Ch6Problem(cycle, Ch6Params(), TRACKING)
+    Q, V, A, U = p.motion(p.x0)
+    assert np.max(np.abs(p.closure @ p.x0)) <= 1e-12
+    # the periodic cubic spline through the sampled positions: the linear scheme integrates its
+    # accelerations back onto them
+    assert np.max(np.abs(Q - cycle.q)) <= 1e-12
+    assert np.max(np.abs(V - cycle.v)) <= 1e-12
+    assert np.max(np.abs(U)) <= float(np.max(p.torque_limit))
 
 
-def test_analytic_gradient_and_force_jacobian_match_central_differences(human):
-    p = build_ch6(orbit_problem(), human, Ch6Params())
+def test_analytic_gradient_and_force_jacobian_match_central_differences(cycle):
+    p = Ch6Problem(cycle, Ch6Params(), TRACKING)
     rng = np.random.default_rng(11)
     x = p.x0 + 0.02 * rng.standard_normal(p.x0.size) * np.abs(p.x0).clip(0.05)
     ev = p.evaluate(x)
     h = 1e-6 * np.maximum(1.0, np.abs(x))
-    grad, dlam = np.empty(x.size), np.empty((p.n, x.size))
+    grad, dforce = np.empty(x.size), np.empty((ev.forces.size, x.size))
     for j in range(x.size):
         dx = np.zeros(x.size)
         dx[j] = h[j]
         hi, lo = p.evaluate(x + dx, derivatives=False), p.evaluate(x - dx, derivatives=False)
         grad[j] = (hi.cost - lo.cost) / (2 * h[j])
-        dlam[:, j] = (hi.normal_force - lo.normal_force) / (2 * h[j])
-    assert np.max(np.abs(ev.gradient - grad)) <= 1e-6 * np.max(np.abs(grad))
-    assert np.max(np.abs(ev.normal_force_jacobian - dlam)) <= 1e-6 * np.max(np.abs(dlam))
+        dforce[:, j] = (hi.forces - lo.forces) / (2 * h[j])
+    assert np.max(np.abs(ev.gradient - grad)) <= 1e-5 * np.max(np.abs(grad))
+    assert np.max(np.abs(ev.forces_jacobian - dforce)) <= 1e-5 * np.max(np.abs(dforce))
 
 
 @pytest.fixture(scope="module")
-def hundred_steps(human):
-    p = build_ch6(orbit_problem(), human, Ch6Params(iterations=100))
+def hundred_steps(cycle):
+    p = Ch6Problem(cycle, Ch6Params(iterations=100), TRACKING)
     x, rows, _ = descend(p)
     return p, x, rows
 
@@ -130,8 +136,7 @@ def hundred_steps(human):
 def test_projection_keeps_the_series_closed_over_100_real_updates(hundred_steps):
     p, x, rows = hundred_steps
     assert len(rows) == 101
-    assert max(r.periodicity for r in rows) <= 1e-12
-    assert np.max(np.abs(p.closure_error(x))) <= 1e-12
+    assert max(r.periodicity for r in rows) <= 1e-11
     # the claim has teeth: the unprojected gradient step would open the cycle
     ev = p.evaluate(x)
     raw = -rows[-1].step_length * (p.scale ** 2) * ev.gradient
@@ -141,38 +146,75 @@ def test_projection_keeps_the_series_closed_over_100_real_updates(hundred_steps)
 def test_hundred_steps_lower_the_cost_and_the_dynamics_residual(hundred_steps):
     _, _, rows = hundred_steps
     cost = np.array([r.cost for r in rows])
-    assert cost[-1] <= 0.01 * cost[0]                       # measured: 321 → 1.15
-    assert rows[-1].constraint_violation <= 0.1 * rows[0].constraint_violation   # 19 → 1.0 rad/s²
+    assert cost[-1] <= 0.05 * cost[0]
+    assert rows[-1].constraint_violation <= 0.3 * rows[0].constraint_violation
 
 
-def test_torque_limit_holds_at_every_iterate_when_it_binds(human):
-    p = build_ch6(orbit_problem(torque_limit_nm=0.01), human, Ch6Params(iterations=30))
-    assert np.max(np.abs(p.unpack(p.x0)[3])) == pytest.approx(0.01)   # inverse dynamics peak 0.013
+def test_gauss_newton_steps_reach_a_lower_cost_in_fewer_iterations(cycle, hundred_steps):
+    p = Ch6Problem(cycle, Ch6Params(iterations=15, step="gauss-newton"), TRACKING)
+    _, rows, _ = descend(p)
+    assert rows[-1].cost < hundred_steps[2][-1].cost
+    assert max(r.periodicity for r in rows) <= 1e-11
+
+
+def test_torque_limit_holds_at_every_iterate_when_it_binds():
+    cycle, _ = sampled_core_cycle(torque_limit_nm=0.01)
+    p = Ch6Problem(cycle, Ch6Params(iterations=30), TRACKING)
+    assert np.max(np.abs(p.unpack(p.x0)[3])) == pytest.approx(0.01)   # inverse dynamics peak above it
     x, rows, _ = descend(p)
     assert max(r.max_abs_torque_nm for r in rows) <= 0.01
     assert rows[-1].cost < rows[0].cost
 
 
-def test_floor_force_correction_raises_the_smallest_normal_force(human):
-    """F_min above the start's min λ_n (31.44 N): 6.12–6.19 push it up within a few iterations."""
-    p = build_ch6(orbit_problem(min_normal_force_n=31.6), human, Ch6Params(iterations=10))
+def test_floor_force_correction_raises_the_smallest_normal_force(cycle):
+    start = Ch6Problem(cycle, Ch6Params(), TRACKING).evaluate(Ch6Problem(cycle, Ch6Params(), TRACKING).x0)
+    f_min = start.normal_force_min + 0.3                  # above the start's smallest λ_n
+    raised, _ = sampled_core_cycle(min_normal_force_n=f_min)
+    p = Ch6Problem(raised, Ch6Params(iterations=10), TRACKING)
     x, rows, _ = descend(p)
-    assert rows[0].min_normal_force_n < 31.45
+    assert rows[0].min_normal_force_n < f_min - 0.2
     assert rows[1].corrections > 0
-    assert rows[-1].min_normal_force_n >= 31.6 - 0.01
+    assert rows[-1].min_normal_force_n >= f_min - 0.02
 
 
-def test_solve_ch6_returns_a_checked_trajectory(human):
-    problem = orbit_problem()
+def test_solve_ch6_returns_a_checked_trajectory(cycle):
+    problem = cycle.problem
     seen = []
-    traj = solve_ch6(problem, human, Ch6Params(iterations=20), seen.append)
+    traj, motion = solve_ch6(cycle, Ch6Params(iterations=20), TRACKING,
+                             problem.grid.t0_s + problem.grid.t_s[problem.grid.start], seen.append)
     assert isinstance(traj, RobotTrajectory)
     assert traj.method == "thesis-ch6"
     assert traj.iterations == 20 == len(seen) - 1 == len(traj.history["cost"]) - 1
-    assert traj.theta_rad.shape == (problem.grid.knots, 2)
+    assert traj.q.shape == (problem.grid.knots, problem.robot.nq)
     assert traj.history["cost"][-1] < traj.history["cost"][0]
     for key, value in traj.checks.items():
         assert np.all(np.isfinite(value)), key
-    assert traj.checks["max_abs_torque_nm"] <= problem.limits.torque_limit_nm
+    assert traj.checks["max_abs_torque_nm"] <= float(np.max(problem.limits.torque_limit_nm)) + 1e-12
     # no impact model: the velocity jump the impact map asks for is not in the motion
-    assert traj.checks["periodicity_error"] > 1e-3
+    assert traj.checks["periodicity_error"] > 1e-4
+    # the holds are penalties, not constraints: the feet drift, by far less than a millimetre here
+    assert 1e-9 < traj.checks["stance_foot_drift_m"] < 1e-3
+
+
+@recorded_walk.needs_data
+def test_a_walking_base_travels_and_the_cycle_closes_modulo_its_travel():
+    experiment = recorded_walk.experiment()
+    stride = recorded_walk.stride(experiment)
+    from pipeline.optimise import hybrid_orbit
+    from pipeline.optimise.sampled_cycle import sample_cycle
+    from pipeline.optimise.transcription import Layout
+    problem, x0 = recorded_walk.problem(experiment, stride, samples=12)
+    base, _ = hybrid_orbit.unpack(problem, Layout(problem), x0)
+    cycle = sample_cycle(problem, base, 12, stride.evaluate, stride.period_s, stride.configuration)
+    p = Ch6Problem(cycle, Ch6Params(iterations=3), np.ones(len(problem.robot.motion_index)))
+    bx = problem.robot.base_index[0]
+    # one closure row fewer than 2 nv: the base's x rate sum is free (the gait advances)
+    assert p.closure.shape[0] == 2 * problem.robot.nv - 1
+    x, _, _ = descend(p)
+    q, v, a, u = knot_series(p, x)
+    g = problem.grid
+    travel = q[int(g.end[-1]), bx] - q[int(g.start[0]), bx]
+    assert travel > 0.05                                  # the stride's 0.1 m or so
+    rest = [i for i in range(problem.robot.nq) if i != bx]
+    assert np.max(np.abs(q[int(g.end[-1]), rest] - q[int(g.start[0]), rest])) < 1e-9
+    assert np.max(np.abs(v[int(g.end[-1])] - v[int(g.start[0])])) < 1e-9

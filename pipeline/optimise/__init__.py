@@ -1,8 +1,9 @@
 """Motion conversion as optimisation.
 
 The core (any robot description and contact schedule) is ``transcription`` + ``hybrid_orbit``,
-solved by ``sqp`` on ``qp``; the thesis' methods (``methods``: thesis-ch4/5/6) pose their
-problem in the two-link formulation. Modules, and the names a user imports from them:
+solved by ``sqp`` on ``qp``; thesis-ch6 solves n uniform samples of the same problem
+(``sampled_cycle``); thesis-ch4/5 pose theirs in the two-link formulation (``methods`` names each
+method's problem). Modules, and the names a user imports from them:
 
 - ``transcription``         the core's one hybrid transcription: ``build_transcription``, ``HybridProblem``,
   ``TranscriptionWeights``, ``TranscriptionLimits``
@@ -14,7 +15,10 @@ problem in the two-link formulation. Modules, and the names a user imports from 
   ``QpFailure``
 - ``sqp``                   SQP with an ℓ1 merit line search: ``solve_sqp``, ``SqpSettings``, ``SqpFailure``
 - ``trajectory``            the artefact every optimiser produces: ``RobotTrajectory``, ``OptimiseOutput``
-- ``methods``               the optimise stage's methods by name: ``SOLVERS``, ``names``, ``solve``
+- ``methods``               the optimise stage's methods behind one interface: ``Method``, ``METHODS``,
+  ``method``, ``names``
+- ``sampled_cycle``         a core problem on n uniform samples, for the series methods: ``sample_cycle``,
+  ``SampledCycle``, ``CycleDynamics``, ``knot_result``
 - ``refine``                a coarse grid's solution as the guess on a finer one: ``refine``
 - ``grid``                  the two-link knot grid on the human's switches: ``hybrid_grid``, ``HybridGrid``
 - ``orbit_transcription``   the two-link orbit as an NLP: ``build_orbit_problem``, ``OrbitWeights``,
@@ -27,10 +31,10 @@ problem in the two-link formulation. Modules, and the names a user imports from 
 - ``thesis_ch5``            time-series optimisation with differential relations (thesis-ch5): ``solve_ch5``,
   ``Ch5Params``
 - ``periodic_filters``      its periodic filters as circulant matrices: ``periodic_filters``
-- ``thesis_ch6``            the acceleration series as the design variable (thesis-ch6): ``solve_ch6``,
-  ``Ch6Params``
+- ``thesis_ch6``            the acceleration series as the design variable (thesis-ch6, on the core):
+  ``solve_ch6``, ``Ch6Params``
 - ``integration_matrices``  its integration as matrix products: ``integration_matrices``
 """
 __all__ = ["grid", "hybrid_orbit", "integration_matrices", "methods", "motion_checks", "nlp", "orbit",
-           "orbit_transcription", "periodic_filters", "qp", "refine", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
+           "orbit_transcription", "periodic_filters", "qp", "refine", "sampled_cycle", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
            "thesis_ch6", "trajectory", "transcription", "verify"]

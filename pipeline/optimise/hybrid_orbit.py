@@ -135,14 +135,16 @@ def _held_state(problem: HybridProblem, ref, ref_d, ref_dd, prior=None) -> tuple
     return q, v, a
 
 
-def _inverse_dynamics(problem: HybridProblem, q, v, a) -> tuple[np.ndarray, list]:
-    """Least-squares (u, λ) per knot for the given motion: [S, J_f c_f] [u; λ] = RNEA + D v."""
+def inverse_dynamics(problem: HybridProblem, q, v, a, phase: np.ndarray | None = None) -> tuple[np.ndarray, list]:
+    """Least-squares (u, λ) per knot for the given motion: [S, J_f c_f] [u; λ] = RNEA + D v;
+    ``phase``: the mode of each row of q (default: the grid's knots)."""
     robot, g = problem.robot, problem.grid
+    phase = g.phase if phase is None else phase
     model, data = robot.model, robot.new_data()
-    U = np.zeros((g.knots, robot.nu))
+    U = np.zeros((q.shape[0], robot.nu))
     lams = []
-    for k in range(g.knots):
-        T = problem.terms[g.phase[k]]
+    for k in range(q.shape[0]):
+        T = problem.terms[phase[k]]
         pin.computeJointJacobians(model, data, q[k])
         pin.updateFramePlacements(model, data)
         gen = pin.rnea(model, data, q[k], v[k], a[k]) + robot.damping * v[k]
@@ -162,8 +164,21 @@ def _inverse_dynamics(problem: HybridProblem, q, v, a) -> tuple[np.ndarray, list
 def baseline(problem: HybridProblem, ref_d: np.ndarray, ref_dd: np.ndarray, prior=None) -> KnotMotion:
     """The unoptimised reference on the robot (module docstring; ``prior``: see ``_held_state``)."""
     q, v, a = _held_state(problem, problem.reference, ref_d, ref_dd, prior)
-    u, lams = _inverse_dynamics(problem, q, v, a)
+    u, lams = inverse_dynamics(problem, q, v, a)
     return KnotMotion(q=q, v=v, a=a, u=u, lam=tuple(lams))
+
+
+def switch_impulses(problem: HybridProblem, m: KnotMotion) -> list[np.ndarray]:
+    """Per switch, the impulses Λ [N·s] of the mode after it that the impact map gives from the
+    motion's pre-switch state (``impact_map``)."""
+    g = problem.grid
+    out = []
+    for s in range(g.phases):
+        pre = int(g.end[s])
+        _, Lam = impact_map(problem.robot, m.q[pre], m.v[pre], problem.terms[(s + 1) % g.phases],
+                            problem.frame_ids)
+        out.append(np.asarray(Lam, dtype=float))
+    return out
 
 
 def pack(problem: HybridProblem, layout: Layout, m: KnotMotion) -> np.ndarray:
@@ -177,11 +192,8 @@ def pack(problem: HybridProblem, layout: Layout, m: KnotMotion) -> np.ndarray:
         x[layout.a[k]:layout.a[k] + layout.nv] = m.a[k]
         x[layout.u[k]:layout.u[k] + layout.nu] = m.u[k]
         x[layout.lam[k]:layout.lam[k] + m.lam[k].shape[0]] = m.lam[k]
-    for s in range(g.phases):
-        pre = int(g.end[s])
-        after = problem.terms[(s + 1) % g.phases]
-        _, Lam = impact_map(problem.robot, m.q[pre], m.v[pre], after, problem.frame_ids)
-        x[layout.Lam[s]:layout.Lam[s] + len(after.holds)] = Lam
+    for s, Lam in enumerate(switch_impulses(problem, m)):
+        x[layout.Lam[s]:layout.Lam[s] + Lam.shape[0]] = Lam
     bx = problem.robot.base_index[0]
     x[layout.d] = m.q[int(g.end[-1]), bx] - m.q[int(g.start[0]), bx]   # q(T) − q(0) along x
     if layout.T >= 0:
@@ -272,6 +284,14 @@ def decode(problem: HybridProblem, m: KnotMotion, extra: dict, *, human_switch_t
         mode_names=tuple(t_.mode.name for t_ in problem.terms))
 
 
+def baseline_trajectory(problem: HybridProblem, base: KnotMotion, human_switch_times_s) -> RobotTrajectory:
+    """The unoptimised baseline (``baseline``) as a checked ``RobotTrajectory``."""
+    layout = Layout(problem)
+    extra = unpack(problem, layout, pack(problem, layout, base))[1]
+    return decode(problem, base, extra, human_switch_times_s=human_switch_times_s,
+                  method="human-unoptimised", converged=False, iterations=0, history={})
+
+
 @dataclass(frozen=True)
 class HybridSolve:
     """The solved trajectory, the unoptimised baseline, the SQP's wall times [s], and the solution
@@ -298,10 +318,8 @@ def solve(problem: HybridProblem, ref_d: np.ndarray, ref_dd: np.ndarray, human_s
     result = solve_sqp(nlp, settings, callback)
     require_feasible(nlp, result, settings)
     m, extra = unpack(problem, layout, result.x)
-    base_extra = unpack(problem, layout, pack(problem, layout, base))[1]
     optimised = decode(problem, m, extra, human_switch_times_s=human_switch_times_s, method="sqp",
                        converged=result.converged, iterations=result.iterations, history=result.history)
-    unoptimised = decode(problem, base, base_extra, human_switch_times_s=human_switch_times_s,
-                         method="human-unoptimised", converged=False, iterations=0, history={})
+    unoptimised = baseline_trajectory(problem, base, human_switch_times_s)
     return HybridSolve(optimised=optimised, baseline=unoptimised, wall_time_s=result.wall_time_s,
                        motion=m, durations_s=np.asarray(extra["durations_s"], dtype=float))

@@ -1,50 +1,66 @@
-"""The conversion methods of the optimise stage, by name; each produces a ``RobotTrajectory``.
+"""The conversion methods of the optimise stage, behind one interface.
 
-- ``sqp`` — the core: one hybrid transcription with hard constraints for any robot description
-  and contact schedule, SQP on ProxSuite QPs (``hybrid_orbit``; the stage calls it directly,
-  as its problem is posed from the contact schedule).
+A method is a ``Method``: its name, the params class it owns (the experiment's
+``[optimise.<params_table>]`` table; ``None`` for the core SQP, whose settings are the
+``[optimise]`` table's own), the problem it poses, and its solve function.
 
-The thesis' methods are ``solve(problem, human, params, callback) -> RobotTrajectory`` on the
-two-link ``OrbitProblem`` (robot, knot grid on the human's switches, human reference, limits),
-each with its own params dataclass (the experiment's ``[optimise.thesis_ch…]`` table):
-- ``thesis-ch4`` — polynomial state-space map and gradient descent (``thesis_ch4``, thesis ch. 4).
-- ``thesis-ch5`` — angle and torque series, circulant pseudo-derivatives (``thesis_ch5``, ch. 5).
-- ``thesis-ch6`` — acceleration series, integration matrices, null-space projection of the
-  periodicity constraints (``thesis_ch6``, ch. 6).
+- ``sqp`` (problem "core") — one hybrid transcription with hard constraints for any robot
+  description and contact schedule, SQP on sparse QPs (``hybrid_orbit.solve``).
+- ``thesis-ch6`` (problem "sampled") — the acceleration series, integration matrices and the
+  null-space projection of the periodicity constraints (``thesis_ch6``, thesis ch. 6) on n uniform
+  samples of the same core problem (``sampled_cycle``): any robot description and schedule.
+- ``thesis-ch5`` (problem "two-link") — angle and torque series, circulant pseudo-derivatives
+  (``thesis_ch5``, ch. 5), on the two-link ``OrbitProblem``.
+- ``thesis-ch4`` (problem "two-link") — polynomial state-space map and gradient descent
+  (``thesis_ch4``, ch. 4), on the two-link ``OrbitProblem``.
 
-The thesis methods satisfy the dynamics only approximately and do not model the impacts; their
-trajectories carry the residuals as they are (``RobotTrajectory.checks``).
+A "sampled" method solves ``(cycle: SampledCycle, params, tracking, human_switch_times_s,
+callback) -> (RobotTrajectory, KnotMotion)``; a "two-link" one ``(problem: OrbitProblem, human,
+params, callback) -> RobotTrajectory``. The thesis' methods satisfy the dynamics only
+approximately and do not model the impacts; their trajectories carry the residuals as they are
+(``RobotTrajectory.checks``).
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+from dataclasses import dataclass
+from typing import Callable, Literal
 
 from pipeline.errors import UnknownNameError
-from pipeline.mocap.motion import HumanMotion
-from pipeline.optimise.orbit import OrbitProblem
-from pipeline.optimise.thesis_ch4 import solve_ch4
-from pipeline.optimise.thesis_ch5 import solve_ch5
-from pipeline.optimise.thesis_ch6 import solve_ch6
-from pipeline.optimise.trajectory import RobotTrajectory
+from pipeline.optimise.thesis_ch4 import Ch4Params, solve_ch4
+from pipeline.optimise.thesis_ch5 import Ch5Params, solve_ch5
+from pipeline.optimise.thesis_ch6 import Ch6Params, solve_ch6
 
 
-SOLVERS: dict[str, Callable[..., RobotTrajectory]] = {
-    "thesis-ch4": solve_ch4,
-    "thesis-ch5": solve_ch5,
-    "thesis-ch6": solve_ch6,
-}
+@dataclass(frozen=True)
+class Method:
+    """One conversion method: ``name``; ``problem`` the problem it solves ("core", "sampled" or
+    "two-link"); ``params_table`` the ``[optimise.…]`` sub-table of its params and ``params`` their
+    class (``None`` for the core SQP); ``solve`` (``None`` for the core SQP, which the optimise
+    stage runs through ``hybrid_orbit``)."""
+
+    name: str
+    problem: Literal["core", "sampled", "two-link"]
+    params_table: str | None = None
+    params: type | None = None
+    solve: Callable | None = None
+
+
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("sqp", "core"),
+    Method("thesis-ch4", "two-link", "thesis_ch4", Ch4Params, solve_ch4),
+    Method("thesis-ch5", "two-link", "thesis_ch5", Ch5Params, solve_ch5),
+    Method("thesis-ch6", "sampled", "thesis_ch6", Ch6Params, solve_ch6),
+)}
 
 
 def names() -> tuple[str, ...]:
-    """Every method: "sqp" (the core) and the thesis' methods."""
-    return ("sqp",) + tuple(SOLVERS)
+    """Every method's name, the core SQP first."""
+    return tuple(METHODS)
 
 
-def solve(method: str, problem: OrbitProblem, human: HumanMotion, params: Any,
-          callback: Callable | None = None) -> RobotTrajectory:
-    """Run thesis method ``method`` with its params."""
+def method(name: str) -> Method:
+    """The method called ``name``."""
     try:
-        solver = SOLVERS[method]
+        return METHODS[name]
     except KeyError:
-        raise UnknownNameError("thesis method", method, tuple(SOLVERS)) from None
-    return solver(problem, human, params, callback)
+        raise UnknownNameError("optimise method", name, tuple(METHODS)) from None
