@@ -69,7 +69,8 @@ class TrackingOutput:
     """The tracking yardstick's run: the robot, the controller's gains, the cycles asked for and
     the measured run (``TrackingRun``: cycles completed, fall, per-cycle errors, the log); then
     the perturbed starts (``PerturbedRun``: start and run, in draw order), their seed and
-    fraction, and the draws discarded as starting inside the floor."""
+    fraction, the draws discarded as starting inside the floor, the starts asked for and the
+    draws whose contacts could not be put back (``pipeline.sim.perturbed_starts``)."""
 
     robot: str
     kp_nm_per_rad: float
@@ -82,6 +83,8 @@ class TrackingOutput:
     perturbation_seed: int = 0
     perturbation_fraction: float = 0.0
     perturbation_discarded: int = 0
+    perturbation_requested: int = 0
+    perturbation_unprojected: int = 0
 
     def perturbed_survivors(self, min_cycles: int) -> int:
         """How many perturbed starts completed ``min_cycles`` phase-clock cycles."""
@@ -145,7 +148,8 @@ def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> Tr
         cycles = [p.result.cycles for p in perturbed]
         ctx.log(f"track: perturbed starts (seed {params.perturbation_seed}, ±"
                 f"{params.perturbation_fraction:g} of the amplitudes, {drawn.discarded} draws "
-                f"discarded inside the floor): cycles {cycles}, "
+                f"discarded inside the floor, {drawn.unprojected} whose contacts could not be put "
+                f"back): cycles {cycles}, "
                 f"{sum(not p.result.run.fell for p in perturbed)} of {len(perturbed)} without a fall")
     run_ = result.run
     ctx.log(f"track: {result.cycles} phase-clock cycles in {params.cycles} periods of run time"
@@ -159,7 +163,9 @@ def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> Tr
                           resync_at_touchdown=params.resync_at_touchdown, result=result,
                           perturbed=perturbed, perturbation_seed=params.perturbation_seed,
                           perturbation_fraction=params.perturbation_fraction,
-                          perturbation_discarded=drawn.discarded)
+                          perturbation_discarded=drawn.discarded,
+                          perturbation_requested=params.perturbed_starts,
+                          perturbation_unprojected=drawn.unprojected)
 
 
 def data_files(params: TrackParams) -> dict:

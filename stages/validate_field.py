@@ -65,7 +65,9 @@ class FieldValidation:
     """Runs by controller (``CONTROLLERS``): the reference start first, then the perturbed starts
     in draw order; the draws' seed and fraction, the draws discarded inside the floor, the
     motion's period [s] and travel per period [m]; the choice among the candidates (one row per
-    candidate: its σ, ε, cycles per selection run) and the chosen candidate's index."""
+    candidate: its σ, ε, cycles per selection run) and the chosen candidate's index; the starts
+    asked for and the draws whose contacts could not be put back (a motion that does not hold
+    its own contacts: fewer starts than asked, the missing ones count as not survived)."""
 
     robot: str
     runs: dict
@@ -77,6 +79,8 @@ class FieldValidation:
     travel_m: float
     selection: tuple = ()
     chosen: int = 0
+    perturbation_requested: int = 0
+    perturbation_unprojected: int = 0
 
     def survivors(self, controller: str, min_cycles: int) -> int:
         """Perturbed starts of ``controller`` that walked ``min_cycles`` cycles."""
@@ -158,12 +162,17 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
                 + (f" (fell at {ref.run.fall_time_s:.2f} s: {ref.run.fall_reason})" if ref.run.fell else
                    ", no fall") + f", speed {ref.speed_ratio:.2f} of the motion's; perturbed starts (seed "
                 f"{params.perturbation_seed}, ±{params.perturbation_fraction:g}): cycles "
-                f"{[r.cycles for r in rest]}")
+                f"{[r.cycles for r in rest]}"
+                + (f"; {drawn.unprojected} draws whose contacts could not be put back, "
+                   f"{params.perturbed_starts - len(rest)} of {params.perturbed_starts} starts missing"
+                   if len(rest) < params.perturbed_starts else ""))
     return FieldValidation(robot=motion.robot, runs=runs, cycles_asked=params.cycles,
                            perturbation_seed=params.perturbation_seed,
                            perturbation_fraction=params.perturbation_fraction,
                            perturbation_discarded=drawn.discarded, period_s=float(motion.period_s),
-                           travel_m=float(motion.travel_m), selection=selection, chosen=chosen)
+                           travel_m=float(motion.travel_m), selection=selection, chosen=chosen,
+                           perturbation_requested=params.perturbed_starts,
+                           perturbation_unprojected=drawn.unprojected)
 
 
 def data_files(params: ValidateFieldParams) -> dict:

@@ -101,6 +101,36 @@ def test_a_projection_that_does_not_converge_is_refused_naming_the_contacts(walk
         project_on_contacts(mb, motion, q, np.zeros(mb.nv), max_iterations=2)
 
 
+def test_draws_whose_contacts_cannot_be_put_back_are_counted_and_skipped(walk, monkeypatch):
+    """A motion that does not hold its own contacts (a thesis method's) can leave stance points
+    no nearby configuration reaches: such draws are skipped and counted, and when too few starts
+    are found the draw says so instead of stopping the stage."""
+    import pipeline.sim.perturbed_starts as ps
+    motion, mb = walk
+    unfailing = draw_perturbed_starts(mb, motion, 4, 0.1, SEED)
+    real, calls = ps.project_on_contacts, []
+
+    def first_fails(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise ValueError("could not be put back")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(ps, "project_on_contacts", first_fails)
+    drawn = draw_perturbed_starts(mb, motion, 3, 0.1, SEED)
+    assert (len(drawn.starts), drawn.unprojected, drawn.requested) == (3, 1, 3)
+    # the skipped draw consumed its random numbers: the starts are the seed's 2nd, 3rd, 4th draws
+    for start, expected in zip(drawn.starts, unfailing.starts[1:]):
+        np.testing.assert_array_equal(start.draw, expected.draw)
+
+    def always_fails(*args, **kwargs):
+        raise ValueError("could not be put back")
+
+    monkeypatch.setattr(ps, "project_on_contacts", always_fails)
+    drawn = draw_perturbed_starts(mb, motion, 3, 0.1, SEED, max_draws=7)
+    assert (len(drawn.starts), drawn.unprojected, drawn.discarded, drawn.requested) == (0, 7, 0, 3)
+
+
 @pytest.mark.parametrize("count, fraction, match", [(-1, 0.1, "must be ≥ 0"), (3, 0.0, "in \\(0, 1\\]"),
                                                     (3, 1.5, "in \\(0, 1\\]")])
 def test_bad_settings_are_refused(walk, count, fraction, match):

@@ -313,6 +313,20 @@ def test_the_field_rows_gate_on_the_validate_field_runs(walk, params):
     assert "not built for this chain" in c["pybullet.field.cycles"].description
 
 
+def test_starts_that_could_not_be_drawn_count_as_fallen(walk, params):
+    from dataclasses import replace
+    # five asked, two drawn (the stance contacts of the other draws could not be put back), both walk
+    validation = replace(_validation((30, 30, 30), (30, 30, 30)), perturbation_requested=5,
+                         perturbation_unprojected=40)
+    row = _evaluate(params, walk, validation=validation)["pybullet.field.perturbed_survivors"]
+    assert (row.value, row.threshold, row.passed) == (2, 4, False)
+    assert "only 2 of 5 could be drawn (40 draws" in row.description
+    # none drawn: the row is still there, and fails
+    validation = replace(_validation((30,), (30,)), perturbation_requested=5, perturbation_unprojected=100)
+    row = _evaluate(params, walk, validation=validation)["pybullet.field.perturbed_survivors"]
+    assert (row.value, row.threshold, row.passed) == (0, 4, False)
+
+
 def _rerun() -> str | None:
     local = Path(sys.executable).parent / "rerun"
     return str(local) if local.exists() else shutil.which("rerun")

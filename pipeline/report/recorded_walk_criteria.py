@@ -405,6 +405,11 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
                 f"{tracking_output.perturbation_fraction:g} of its amplitude, kept on the stance "
                 f"contacts): starts completing ≥ {n_min} cycles (cycles per start {cycles}; {role})")
         value = sum(c >= n_min for c in cycles)
+    elif getattr(tracking_output, "perturbation_requested", 0):
+        text = (f"perturbed starts of the yardstick completing ≥ {n_min} cycles: none of the "
+                f"{tracking_output.perturbation_requested} asked could be drawn (the stance contacts "
+                f"of {tracking_output.perturbation_unprojected} draws could not be put back; {role})")
+        value = 0
     else:
         text = f"perturbed starts of the yardstick completing ≥ {n_min} cycles: the track stage ran none ({role})"
         value = float("nan")
@@ -450,15 +455,20 @@ def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
                 f"{float(ref.travel_m):.3f} m in all ({ref.cycles} cycles walked); the largest over one "
                 f"of its {per.size} whole periods ≤ −{IN_PLACE_M:g} m: backwards every period",
                 worst, -IN_PLACE_M, "<=", "m", GROUP_PYBULLET, gating))
-        if rest:
+        asked = max(len(rest), int(getattr(validation, "perturbation_requested", 0) or 0))
+        if asked:
+            unprojected = int(getattr(validation, "perturbation_unprojected", 0) or 0)
+            missing = (f"; only {len(rest)} of {asked} could be drawn ({unprojected} draws whose "
+                       f"stance contacts could not be put back): the missing ones count as fallen"
+                       if len(rest) < asked else "")
             out.append(criterion(
                 f"pybullet.{controller}.perturbed_survivors",
-                f"PyBullet, {role}: of {len(rest)} random starts (seed {validation.perturbation_seed}, "
+                f"PyBullet, {role}: of {asked} random starts (seed {validation.perturbation_seed}, "
                 f"every coordinate within ±{validation.perturbation_fraction:g} of its amplitude, kept "
                 f"on the stance contacts; {validation.perturbation_discarded} draws discarded inside the "
-                f"floor), those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]})",
+                f"floor{missing}), those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]})",
                 int(validation.survivors(controller, n_min)),
-                int(min(params.min_perturbed_survivors, len(rest))), ">=", "runs", GROUP_PYBULLET, gating))
+                int(min(params.min_perturbed_survivors, asked)), ">=", "runs", GROUP_PYBULLET, gating))
     return out
 
 

@@ -19,8 +19,12 @@ A contact point not active at the first knot may rest on the floor there (a walk
 at the leading heel's strike): when a draw takes such a point below the floor, it is held at the
 floor's height as well (a resting contact, z = 0) and the projection repeated. A draw after which
 an inactive point would still be more than ``FLOOR_TOLERANCE_M`` below the floor (a start inside
-the floor, which no controller could be blamed for) is discarded and the next draw taken; the
-count of such draws is reported beside the starts, so nothing is chosen by how the runs turn out.
+the floor, which no controller could be blamed for) is discarded and the next draw taken; so is
+a draw whose contacts the projection cannot put back (a motion that does not itself hold its
+contacts, such as a thesis method's, can leave its stance points where no nearby configuration
+reaches them). Both counts are reported beside the starts, so nothing is chosen by how the runs
+turn out; after ``max_draws`` draws the starts found so far are returned, and a run that asked
+for more counts the missing ones as not survived.
 """
 from __future__ import annotations
 
@@ -58,13 +62,16 @@ class PerturbedStart:
 
 @dataclass(frozen=True)
 class PerturbedStarts:
-    """The starts drawn, the settings that drew them, and the draws discarded as starting inside
-    the floor (module docstring)."""
+    """The starts drawn, the settings that drew them, the draws discarded as starting inside
+    the floor, the draws whose contacts could not be put back (``unprojected``), and how many
+    starts were asked for (module docstring)."""
 
     starts: tuple[PerturbedStart, ...]
     seed: int
     fraction: float
     discarded: int
+    unprojected: int = 0
+    requested: int = 0
 
 
 def active_at_start(trajectory: RobotTrajectory) -> np.ndarray:
@@ -174,8 +181,8 @@ def _below_floor(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray,
 def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int, fraction: float,
                           seed: int, max_draws: int | None = None) -> PerturbedStarts:
     """``count`` starts around the motion's first knot (module docstring), labelled
-    ``perturbed-1`` … Raises ValueError when ``max_draws`` (default 20 × count) draws do not
-    give ``count`` starts outside the floor."""
+    ``perturbed-1`` …; fewer when ``max_draws`` (default 20 × count) draws do not give ``count``
+    starts outside the floor whose contacts can be put back (the counts say why)."""
     if count < 0:
         raise ValueError(f"{count} perturbed starts asked; must be ≥ 0")
     if not 0.0 < fraction <= 1.0:
@@ -190,22 +197,22 @@ def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int
     on_floor = {n for n in trajectory.contact_names
                 if abs(data.oMf[mb.contact_frame[n]].translation[Z]) <= FLOOR_TOLERANCE_M}
     limit = 20 * count if max_draws is None else max_draws
-    starts, discarded = [], 0
-    while len(starts) < count:
-        if len(starts) + discarded >= limit:
-            raise ValueError(f"perturbed starts of {mb.name}: {discarded} of {limit} draws (seed "
-                             f"{seed}, ±{fraction:g} of the amplitudes) put a contact point into the "
-                             f"floor; only {len(starts)} of {count} starts found")
+    starts, discarded, unprojected = [], 0, 0
+    while len(starts) < count and len(starts) + discarded + unprojected < limit:
         draw = rng.uniform(-1.0, 1.0, 2 * mb.nv)
         x = np.concatenate([q_ref[0], v_ref[0]]) + fraction * amp * draw
-        q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:])
-        resting = tuple(n for n in _below_floor(mb, trajectory, q0, 0.0) if n in on_floor)
-        if resting:
-            q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], resting=resting)
+        try:
+            q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:])
+            resting = tuple(n for n in _below_floor(mb, trajectory, q0, 0.0) if n in on_floor)
+            if resting:
+                q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], resting=resting)
+        except ValueError:
+            unprojected += 1
+            continue
         if _below_floor(mb, trajectory, q0, FLOOR_TOLERANCE_M):
             discarded += 1
             continue
         starts.append(PerturbedStart(label=f"perturbed-{len(starts) + 1}", q0=q0, v0=v0, draw=draw,
                                      dq=q0 - q_ref[0], dv=v0 - v_ref[0], resting=resting))
     return PerturbedStarts(starts=tuple(starts), seed=int(seed), fraction=float(fraction),
-                           discarded=discarded)
+                           discarded=discarded, unprojected=unprojected, requested=int(count))
