@@ -97,7 +97,8 @@ def sample_cycle(problem: HybridProblem, start: KnotMotion, samples: int,
     knots, e.g. ``hybrid_orbit.baseline``) interpolated onto them (``SampledCycle``);
     ``reference(t, 0)`` the motion joints' reference at source times t [s] (period ``period_s``).
     ``configuration(t, d)``: optionally the source's whole configuration on the robot (a kinematic
-    retargeting, (len(t), nq), d-th time derivative), used instead of ``start``'s positions: the
+    retargeting, (len(t), nq), d-th time derivative, its base's x advancing by the travel each
+    period, so read at source times past the period's end unwrapped), used instead of ``start``'s positions: the
     start solves the coordinates the reference leaves free from the holds, phase by phase, and
     they jump where the holds change (measured on the biped walk: spline accelerations of
     5 000 rad/s² at the ankles, inverse-dynamics torques of 30 N·m against 4.1 N·m motors)."""
@@ -107,13 +108,18 @@ def sample_cycle(problem: HybridProblem, start: KnotMotion, samples: int,
     dt = g.period_s / samples
     t = dt * np.arange(samples)
     phase = _phase_of(problem, t)
-    q = (_along_phases(problem, start.q, t, phase) if configuration is None
-         else np.asarray(configuration(np.mod(g.t0_s + t, period_s), 0), dtype=float))
-    # smooth and periodic: the periodic cubic spline through the sampled positions (the base's x
-    # less its travel d); the start's velocity jumps at impacts have no place in a series without them
     robot = problem.robot
     bx = robot.base_index[0] if robot.base_index else None
-    travel = float(start.q[int(g.end[-1]), bx] - start.q[int(g.start[0]), bx]) if bx is not None else 0.0
+    if configuration is None:
+        q = _along_phases(problem, start.q, t, phase)
+        travel = float(start.q[int(g.end[-1]), bx] - start.q[int(g.start[0]), bx]) if bx is not None else 0.0
+    else:
+        # source times not wrapped: the configuration's x carries the travel across the cycle's end
+        q = np.asarray(configuration(g.t0_s + t, 0), dtype=float)
+        ends = np.asarray(configuration(np.array([g.t0_s, g.t0_s + g.period_s]), 0), dtype=float)
+        travel = float(ends[1, bx] - ends[0, bx]) if bx is not None else 0.0
+    # smooth and periodic: the periodic cubic spline through the sampled positions (the base's x
+    # less its travel d); the start's velocity jumps at impacts have no place in a series without them
     trend = np.zeros(robot.nq)
     if bx is not None:
         trend[bx] = travel / g.period_s
