@@ -2,8 +2,8 @@
 
 The method (``pipeline.optimise.methods``) names the problem it solves: "sqp" the core's
 (``pipeline.optimise.hybrid_orbit``: any robot description, the contact schedule from stage
-``contact_schedule`` or ``gait_schedule``); "thesis-ch6" n uniform samples of the same core
-problem (``pipeline.optimise.sampled_cycle``); "thesis-ch4" and "thesis-ch5" the two-link
+``contact_schedule`` or ``gait_schedule``); "thesis-ch5" and "thesis-ch6" n uniform samples of
+the same core problem (``pipeline.optimise.sampled_cycle``); "thesis-ch4" the two-link
 formulation (``pipeline.optimise.orbit``, the tap dancer only). The thesis' methods report the
 residuals they leave."""
 from __future__ import annotations

@@ -1,8 +1,11 @@
-"""Thesis chapter 5 ("thesis-ch5"): the periodic filter matrices and the gradient method.
+"""Thesis ch. 5 ("thesis-ch5") on the core: the periodic filter matrices, and the method on
+position and torque series for the tap dancer on a small synthetic human cycle (n = 30 samples)
+and for biped7 on the recorded walk.
 
-The filters are checked on sampled sinusoids against their closed-form zero-phase gains; the
-method on a small synthetic human (n = 30) that rocks sinusoidally, θ1 = 0.077 sin(2πt/T),
-θ2 = −0.09 sin(2πt/T), T = 1.27 s (switches at t = 0 and T/2).
+The filters are checked on sampled sinusoids against their closed-form zero-phase gains. The
+human rocks sinusoidally, θ1 = 0.077 sin(2πt/T), θ2 = −0.09 sin(2πt/T), T = 1.27 s (switches at
+t = 0 and T/2); the robot's floating base is held by the mode's holds as penalties (J_c), its two
+stances from the human's switches (``synthetic_motion.sampled_core_cycle``).
 """
 from __future__ import annotations
 
@@ -15,8 +18,12 @@ from pipeline.optimise.periodic_filters import (periodic_filters, periodic_inter
                                                 pseudo_derivative_response,
                                                 zero_phase_derivative_gain,
                                                 zero_phase_second_derivative_gain)
+from pipeline.optimise.trajectory import RobotTrajectory
 
-from synthetic_motion import OMEGA, PERIOD, orbit_problem, synthetic_human
+import recorded_walk
+from synthetic_motion import OMEGA, PERIOD, sampled_core_cycle
+
+TRACKING = np.array([1.0, 0.05])
 
 
 # --- the filter matrices (5.3–5.15) ---------------------------------------------------------
@@ -79,108 +86,218 @@ def test_periodic_interpolation_reproduces_the_samples_and_a_harmonic_between_th
     np.testing.assert_allclose(periodic_interpolation(n, PERIOD, t_mid) @ x, exact, atol=1e-13)
 
 
-# --- the method (5.21–5.34) ----------------------------------------------------------------
+# --- the method on the core (5.21–5.34) ---------------------------------------------------
 
 
 @pytest.fixture(scope="module")
-def problem():
-    return orbit_problem()
+def cycle():
+    return sampled_core_cycle()[0]
 
 
-def test_analytic_gradient_equals_central_differences_at_a_seeded_point(problem):
-    params = ch5.Ch5Params(cutoff_rad_s=60.0, tracking_weight=50.0, weight_theta2=0.3)
-    built = ch5.build_ch5(problem, synthetic_human(), params)
-    rng = np.random.default_rng(3)
-    theta = built.theta0 + 0.01 * rng.standard_normal(built.theta0.shape)
-    tau = built.tau0 + 0.02 * rng.standard_normal(built.n)
-    ev = ch5.evaluate(built, theta, tau)
-    assert ev.cost > ev.j_m > 0.0
-    # central differences along the coordinate axes of a few samples and along random directions
-    h = 1e-6
-
-    def cost(th, ta):
-        return ch5.evaluate(built, th, ta).cost
-
-    scale = max(np.max(np.abs(ev.grad_theta)), np.max(np.abs(ev.grad_tau)))
-    for k in (0, 7, 15, 29):
-        for i in range(2):
-            d = np.zeros_like(theta)
-            d[k, i] = h
-            numeric = (cost(theta + d, tau) - cost(theta - d, tau)) / (2 * h)
-            assert abs(ev.grad_theta[k, i] - numeric) <= 1e-6 * scale
-        d = np.zeros_like(tau)
-        d[k] = h
-        numeric = (cost(theta, tau + d) - cost(theta, tau - d)) / (2 * h)
-        assert abs(ev.grad_tau[k] - numeric) <= 1e-6 * scale
-    for _ in range(4):
-        u, v = rng.standard_normal(theta.shape), rng.standard_normal(tau.shape)
-        numeric = (cost(theta + h * u, tau + h * v) - cost(theta - h * u, tau - h * v)) / (2 * h)
-        analytic = float(np.sum(ev.grad_theta * u) + ev.grad_tau @ v)
-        assert analytic == pytest.approx(numeric, rel=1e-7)
+def central_differences(f, z, h):
+    """(∂f/∂z_j) for every j by central differences of steps h (m,)."""
+    cols = []
+    for j in range(z.size):
+        dz = np.zeros(z.size)
+        dz[j] = h[j]
+        cols.append((np.asarray(f(z + dz)) - np.asarray(f(z - dz))) / (2 * h[j]))
+    return np.array(cols).T
 
 
-def test_initial_point_is_the_human_angles_with_inverse_dynamics_inside_the_limit(problem):
-    built = ch5.build_ch5(problem, synthetic_human(), ch5.Ch5Params())
-    human = synthetic_human()
-    np.testing.assert_array_equal(built.theta0, human.theta_rad)
-    np.testing.assert_array_equal(built.sides, human.stance)          # condition (a)
-    assert float(np.max(np.abs(built.tau0))) <= 1.5
+def test_start_is_the_sampled_motion_and_its_series_close_on_themselves(cycle):
+    p = ch5.Ch5Problem(cycle, ch5.Ch5Params(), TRACKING)
+    Q, V, A, U = p.series(p.z0)
+    assert p.m == cycle.n * (p.nq + p.nu)                     # no travel: no d
+    assert np.max(np.abs(Q - cycle.q)) <= 1e-12
+    assert np.max(np.abs(U)) <= float(np.max(p.torque_limit))
+    # V = D1 Q against the start's periodic spline: they agree to 1 % of the peak (measured 0.35 %)
+    assert np.max(np.abs(V - cycle.v)) <= 0.01 * np.max(np.abs(cycle.v))
+    # periodic by construction: the knots' last state is the first
+    q, v, a, u = ch5.knot_series(p, p.z0)
+    g = cycle.problem.grid
+    first, last = int(g.start[0]), int(g.end[-1])
+    for series in (q, v, a, u):
+        assert np.max(np.abs(series[last] - series[first])) <= 1e-12
+    np.testing.assert_allclose(q[g.start], Q[np.searchsorted(cycle.t_s, g.t_s[g.start])], atol=0.02)
 
 
-def test_short_run_lowers_the_cost_monotonically_with_the_torque_held_inside_its_limit():
-    tight = orbit_problem(torque_limit_nm=0.005)
-    params = ch5.Ch5Params(iterations=10, cutoff_rad_s=60.0)
-    built = ch5.build_ch5(tight, synthetic_human(), params)
-    free = ch5.build_ch5(orbit_problem(), synthetic_human(), params)
-    assert float(np.max(np.abs(free.tau0))) > 0.005                   # the limit bites at the start
-    rows = []
-    theta, tau, history, converged = ch5.optimise(built, params, rows.append)
+def test_analytic_gradient_and_force_rows_match_central_differences(cycle):
+    p = ch5.Ch5Problem(cycle, ch5.Ch5Params(), TRACKING)
+    rng = np.random.default_rng(11)
+    z = p.z0 + 0.02 * rng.standard_normal(p.m) * np.abs(p.z0).clip(0.05)
+    ev = p.evaluate(z)
+    h = 1e-6 * np.maximum(1.0, np.abs(z))
+    def cost_and_forces(x):
+        e = p.evaluate(x, derivatives=False)
+        return np.concatenate([[e.cost], e.forces])
+
+    numeric = central_differences(cost_and_forces, z, h)
+    grad, forces = numeric[0], numeric[1:]
+    assert np.max(np.abs(ev.gradient - grad)) <= 1e-6 * np.max(np.abs(grad))
+    analytic = p.row_gradients(ev.force_rows)
+    assert np.max(np.abs(analytic - forces)) <= 1e-6 * np.max(np.abs(forces))
+    # the residual's Jacobian operator and its adjoint agree: ⟨J dz, w⟩ = ⟨dz, Jᵀ w⟩
+    dz, w = rng.standard_normal(p.m), rng.standard_normal(ev.residual.size)
+    assert float(p.jvp(ev, dz) @ w) == pytest.approx(float(dz @ p.vjp(ev, w)), rel=1e-12)
+
+
+def test_spectral_metric_is_the_gauss_newton_curvature_of_each_harmonic(cycle):
+    """1/M on coordinate j, harmonic m is 2 |∂R/∂z · e|² for the unit harmonic e_k = e^{iω_m t_k}/√n
+    of that coordinate (|J e|² = |J Re e|² + |J Im e|²); 1/M on a torque sample is 2 |∂R/∂u_k|²."""
+    p = ch5.Ch5Problem(cycle, ch5.Ch5Params(), TRACKING)
+    ev = p.evaluate(p.z0)
+    metric = p.metric(ev)
+    n = p.n
+    for j, m in ((0, 0), (1, 1), (2, 3), (3, 1), (2, 14), (3, 29)):
+        e = np.exp(2j * np.pi * m * np.arange(n) / n) / np.sqrt(n)
+        parts = []
+        for part in (e.real, e.imag):
+            P = np.zeros((n, p.nq))
+            P[:, j] = part
+            parts.append(p.jvp(ev, p.pack(P, np.zeros((n, p.nu)))))
+        kappa = 2.0 * sum(float(x @ x) for x in parts)
+        if metric.position[m, j] > 0.0:
+            assert 1.0 / metric.position[m, j] == pytest.approx(kappa, rel=1e-10)
+        else:
+            assert kappa <= 1e-9
+    for k in (0, 11, 29):
+        U = np.zeros((n, p.nu))
+        U[k, 0] = 1.0
+        ju = p.jvp(ev, p.pack(np.zeros((n, p.nq)), U))
+        assert 1.0 / metric.torque[k, 0] == pytest.approx(2.0 * float(ju @ ju), rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def hundred_steps(cycle):
+    p = ch5.Ch5Problem(cycle, ch5.Ch5Params(iterations=100), TRACKING)
+    return ch5.descend(p)
+
+
+def test_hundred_steps_lower_the_cost_and_the_dynamics_residual(hundred_steps):
+    _, rows, _ = hundred_steps
     cost = np.array([r.cost for r in rows])
-    assert len(rows) == 11 and not converged
-    assert np.all(np.diff(cost) < 0.0)
-    assert cost[-1] < 1e-5 * cost[0]                                  # measured: 7e-7
-    assert max(r.max_abs_torque_nm for r in rows) <= 0.005
-    assert float(np.max(np.abs(tau))) <= 0.005
-    assert float(np.mean(np.abs(tau) >= 0.005 - 1e-12)) > 0.5          # saturated most of the cycle (0.8)
+    assert len(rows) == 101
+    assert np.all(np.diff(cost) <= 0.0)                    # no correction fired: every step descends
+    assert all(r.corrections == 0 for r in rows)
+    assert cost[-1] <= 0.01 * cost[0]                      # measured 0.0037
+    assert rows[-1].constraint_violation <= 0.05 * rows[0].constraint_violation   # measured 0.027
+    assert rows[-1].hold_error_m <= 1e-3                   # measured 1.2e-4 m
 
 
-def test_floor_force_correction_raises_the_violating_normal_forces(problem):
-    built = ch5.build_ch5(problem, synthetic_human(), ch5.Ch5Params(cutoff_rad_s=60.0))
-    ev = ch5.evaluate(built, built.theta0, built.tau0)
-    lam_n = ev.lam[:, 1]
-    f_min = float(np.min(lam_n)) + 0.2                                # a few samples violate it
-    demanding = ch5.build_ch5(orbit_problem(min_normal_force_n=f_min), synthetic_human(),
-                              ch5.Ch5Params(cutoff_rad_s=60.0))
-    p_theta, step_tau = ch5.step_sizes(demanding, ev, 0.9)
-    d_theta, d_tau, count = ch5.floor_force_correction(demanding, ev, p_theta, step_tau, 1.0)
-    violating = lam_n < f_min
-    assert count == int(np.count_nonzero(violating)) >= 1
-    after = ch5.evaluate(demanding, built.theta0 + d_theta, built.tau0 + d_tau).lam[:, 1]
-    rise = after[violating] - lam_n[violating]
-    deficit = f_min - lam_n[violating]
-    assert np.all(rise > 0.5 * deficit)
-    assert float(np.min(after[violating])) > f_min - 0.05
+def test_the_spectral_metric_beats_the_thesis_single_step_size(cycle, hundred_steps):
+    p = ch5.Ch5Problem(cycle, ch5.Ch5Params(iterations=100, step_metric="euclidean"), TRACKING)
+    _, rows, _ = ch5.descend(p)
+    assert hundred_steps[1][-1].cost <= 0.5 * rows[-1].cost   # measured 1.19 against 6.42
 
 
-def test_solve_ch5_returns_a_thesis_ch5_trajectory_with_finite_checks(problem):
-    params = ch5.Ch5Params(cutoff_rad_s=60.0, iterations=200)
-    calls = []
-    result = ch5.solve_ch5(problem, synthetic_human(), params, calls.append)
-    assert result.method == "thesis-ch5"
-    assert result.converged and 0 < result.iterations < 200
-    assert len(calls) == result.iterations + 1
-    for key in ("cost", "j_m", "constraint_violation", "time_s", "min_normal_force_n"):
-        assert result.history[key].shape == (result.iterations + 1,)
-    assert result.history["constraint_violation"][-1] <= params.acceleration_tolerance_rad_s2
-    assert result.theta_rad.shape == (problem.grid.knots, 2)
-    for name, value in result.checks.items():
-        assert np.all(np.isfinite(value)), name
-    assert result.checks["max_abs_torque_nm"] <= 1.5
-    assert result.checks["min_normal_force_n"] > 1.0
+def test_torque_limit_holds_at_every_iterate_when_it_binds():
+    cycle, _ = sampled_core_cycle(torque_limit_nm=0.01)
+    p = ch5.Ch5Problem(cycle, ch5.Ch5Params(iterations=30), TRACKING)
+    assert np.max(np.abs(cycle.u)) > 0.01                  # the inverse dynamics ask for more
+    assert np.max(np.abs(p.unpack(p.z0)[1])) == pytest.approx(0.01)
+    z, rows, _ = ch5.descend(p)
+    assert max(r.max_abs_torque_nm for r in rows) <= 0.01
+    assert np.mean(np.abs(p.unpack(z)[1]) >= 0.01 - 1e-12) > 0.2   # the limit binds on the way
+    assert rows[-1].cost < 0.1 * rows[0].cost
 
 
-def test_params_reject_an_unknown_metric_and_a_non_positive_cut_off():
+def test_floor_force_correction_raises_the_smallest_normal_force(cycle):
+    start = ch5.Ch5Problem(cycle, ch5.Ch5Params(), TRACKING)
+    f_min = start.evaluate(start.z0).normal_force_min + 0.3  # above the start's smallest λ_n
+    raised, _ = sampled_core_cycle(min_normal_force_n=f_min)
+    p = ch5.Ch5Problem(raised, ch5.Ch5Params(iterations=10), TRACKING)
+    # one correction alone, from the start: the violated rows lifted to f_min to first order
+    ev = p.evaluate(p.z0)
+    grads, values = p.limit_rows(p.z0, ev, np.zeros(p.m))
+    assert values.size >= 1 and np.all(values < 0.0)
+    dz, count = p.correct(p.z0, ev, np.zeros(p.m), p.metric(ev))
+    assert count == values.size
+    np.testing.assert_allclose(grads @ dz, -values, rtol=1e-8, atol=1e-9)
+    # right to first order: a tenth of it lifts the smallest λ_n by a tenth of the deficit (to 2 %);
+    # the whole of it by a third (measured 0.10 N of 0.3 N: in the spectral metric the correction
+    # moves the joints' low harmonics, 0.03 rad, where λ_n is far from linear)
+    deficit = f_min - ev.normal_force_min
+    rise = p.evaluate(p.z0 + 0.1 * dz).normal_force_min - ev.normal_force_min
+    assert rise == pytest.approx(0.1 * deficit, rel=0.02)
+    assert p.evaluate(p.z0 + dz).normal_force_min > ev.normal_force_min + 0.3 * deficit
+    # and along the iterations
+    _, rows, _ = ch5.descend(p)
+    assert rows[0].min_normal_force_n < f_min - 0.2
+    assert rows[1].corrections > 0
+    assert rows[-1].min_normal_force_n >= f_min - 0.02
+
+
+def test_solve_ch5_returns_a_checked_trajectory(cycle):
+    problem = cycle.problem
+    seen = []
+    traj, motion = ch5.solve_ch5(cycle, ch5.Ch5Params(iterations=20), TRACKING,
+                                 problem.grid.t0_s + problem.grid.t_s[problem.grid.start], seen.append)
+    assert isinstance(traj, RobotTrajectory)
+    assert traj.method == "thesis-ch5"
+    assert traj.iterations == 20 == len(seen) - 1 == len(traj.history["cost"]) - 1
+    assert traj.q.shape == (problem.grid.knots, problem.robot.nq)
+    assert traj.history["cost"][-1] < traj.history["cost"][0]
+    for key, value in traj.checks.items():
+        assert np.all(np.isfinite(value)), key
+    assert traj.checks["max_abs_torque_nm"] <= float(np.max(problem.limits.torque_limit_nm)) + 1e-12
+    # no impact model: the velocity jump the impact map asks for is not in the motion
+    assert traj.checks["periodicity_error"] > 1e-4
+    # the holds are penalties, not constraints: the feet drift, by far less than a millimetre here
+    assert 1e-9 < traj.checks["stance_foot_drift_m"] < 1e-3
+
+
+@pytest.fixture(scope="module")
+def walk():
+    """biped7 on the recorded walk, the core problem at N = 12 and its 12-sample cycle."""
+    from pipeline.optimise import hybrid_orbit
+    from pipeline.optimise.sampled_cycle import sample_cycle
+    from pipeline.optimise.transcription import Layout
+    experiment = recorded_walk.experiment()
+    stride = recorded_walk.stride(experiment)
+    problem, x0 = recorded_walk.problem(experiment, stride, samples=12)
+    base, _ = hybrid_orbit.unpack(problem, Layout(problem), x0)
+    return sample_cycle(problem, base, 12, stride.evaluate, stride.period_s, stride.configuration)
+
+
+@recorded_walk.needs_data
+def test_on_a_walk_the_gradient_in_the_travel_is_exact(walk):
+    p = ch5.Ch5Problem(walk, ch5.Ch5Params(), np.ones(len(walk.problem.robot.motion_index)))
+    assert walk.problem.travel == "forward" and p.m == 12 * (p.nq + p.nu) + 1
+    rng = np.random.default_rng(5)
+    z = p.z0 + 1e-3 * rng.standard_normal(p.m)
+    ev = p.evaluate(z)
+    h = 1e-6 * np.maximum(1.0, np.abs(z))
+    grad = central_differences(lambda x: p.evaluate(x, derivatives=False).cost, z, h)
+    assert np.max(np.abs(ev.gradient - grad)) <= 1e-6 * np.max(np.abs(grad))
+    assert abs(ev.gradient[-1] - grad[-1]) <= 1e-6 * abs(grad[-1])
+
+
+@recorded_walk.needs_data
+def test_a_walking_base_travels_and_the_cycle_closes_modulo_its_travel(walk):
+    problem = walk.problem
+    p = ch5.Ch5Problem(walk, ch5.Ch5Params(iterations=5), np.ones(len(problem.robot.motion_index)))
+    bx = problem.robot.base_index[0]
+    # the start's x is the sampled motion: its periodic part plus the start's travel d
+    np.testing.assert_allclose(p.series(p.z0)[0], walk.q, rtol=0, atol=1e-12)
+    assert float(p.z0[-1]) == walk.travel_m
+    z, rows, _ = ch5.descend(p)
+    assert rows[-1].cost < rows[0].cost
+    assert rows[-1].travel_m != rows[0].travel_m            # d is a design variable
+    q, v, a, u = ch5.knot_series(p, z)
+    g = problem.grid
+    first, last = int(g.start[0]), int(g.end[-1])
+    travel = q[last, bx] - q[first, bx]
+    assert travel == pytest.approx(rows[-1].travel_m, abs=1e-12)
+    assert travel > 0.05                                    # forward, the stride's length or so
+    rest = [i for i in range(problem.robot.nq) if i != bx]
+    assert np.max(np.abs(q[last, rest] - q[first, rest])) < 1e-9
+    assert np.max(np.abs(v[last] - v[first])) < 1e-9
+
+
+def test_params_reject_an_unknown_metric_a_non_positive_cut_off_and_the_two_link_weights():
     with pytest.raises(ParamError, match="step_metric"):
         ch5.Ch5Params(step_metric="newton")
     with pytest.raises(ParamError, match="cutoff_rad_s"):
         ch5.Ch5Params(cutoff_rad_s=0.0)
+    with pytest.raises(ParamError, match="weight_theta1"):
+        ch5.Ch5Params(weight_theta1=1.0)

@@ -1,8 +1,8 @@
 """Motion conversion as optimisation.
 
 The core (any robot description and contact schedule) is ``transcription`` + ``hybrid_orbit``,
-solved by ``sqp`` on ``qp``; thesis-ch6 solves n uniform samples of the same problem
-(``sampled_cycle``); thesis-ch4/5 pose theirs in the two-link formulation (``methods`` names each
+solved by ``sqp`` on ``qp``; thesis-ch5 and thesis-ch6 solve n uniform samples of the same problem
+(``sampled_cycle``); thesis-ch4 poses its problem in the two-link formulation (``methods`` names each
 method's problem). Modules, and the names a user imports from them:
 
 - ``transcription``         the core's one hybrid transcription: ``build_transcription``, ``HybridProblem``,
@@ -28,8 +28,8 @@ method's problem). Modules, and the names a user imports from them:
 - ``verify``                independent checks of a two-link trajectory: ``check_trajectory``
 - ``thesis_ch4``            mapping-based conversion by gradient descent (thesis-ch4): ``solve_ch4``, ``Ch4Params``
 - ``state_map``             its polynomial state map ξ = T(x): ``state_map``, ``StateMap``
-- ``thesis_ch5``            time-series optimisation with differential relations (thesis-ch5): ``solve_ch5``,
-  ``Ch5Params``
+- ``thesis_ch5``            time-series optimisation with differential relations (thesis-ch5, on the core):
+  ``solve_ch5``, ``Ch5Params``
 - ``periodic_filters``      its periodic filters as circulant matrices: ``periodic_filters``
 - ``thesis_ch6``            the acceleration series as the design variable (thesis-ch6, on the core):
   ``solve_ch6``, ``Ch6Params``

@@ -9,8 +9,9 @@ A method is a ``Method``: its name, the params class it owns (the experiment's
 - ``thesis-ch6`` (problem "sampled") — the acceleration series, integration matrices and the
   null-space projection of the periodicity constraints (``thesis_ch6``, thesis ch. 6) on n uniform
   samples of the same core problem (``sampled_cycle``): any robot description and schedule.
-- ``thesis-ch5`` (problem "two-link") — angle and torque series, circulant pseudo-derivatives
-  (``thesis_ch5``, ch. 5), on the two-link ``OrbitProblem``.
+- ``thesis-ch5`` (problem "sampled") — position and torque series, circulant zero-phase
+  pseudo-derivatives (``thesis_ch5``, ch. 5), on the same n uniform samples: any robot
+  description and schedule.
 - ``thesis-ch4`` (problem "two-link") — polynomial state-space map and gradient descent
   (``thesis_ch4``, ch. 4), on the two-link ``OrbitProblem``.
 
@@ -48,7 +49,7 @@ class Method:
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("sqp", "core"),
     Method("thesis-ch4", "two-link", "thesis_ch4", Ch4Params, solve_ch4),
-    Method("thesis-ch5", "two-link", "thesis_ch5", Ch5Params, solve_ch5),
+    Method("thesis-ch5", "sampled", "thesis_ch5", Ch5Params, solve_ch5),
     Method("thesis-ch6", "sampled", "thesis_ch6", Ch6Params, solve_ch6),
 )}
 
