@@ -92,7 +92,7 @@ def main() -> None:
         cl = Layout(coarse_problem)
         coarse_nlp, cl = build_transcription(coarse_problem, hybrid_orbit.pack(coarse_problem, cl, coarse_guess))
         start = time.perf_counter()
-        coarse = solve_sqp(coarse_nlp, replace(p.method_settings(), max_iterations=args.iterations))
+        coarse = solve_sqp(coarse_nlp, replace(p.sqp_settings(), max_iterations=args.iterations))
         coarse_s = time.perf_counter() - start
         motion, extra = hybrid_orbit.unpack(coarse_problem, cl, coarse.x)
         guess = refine(coarse_problem.grid, motion, problem.grid, extra["durations_s"])
@@ -113,7 +113,7 @@ def main() -> None:
               flush=True)
 
     # the optimise stage's own SQP settings (ProxQP's μ among them), at this run's iteration cap
-    result = solve_sqp(nlp, replace(p.method_settings(), max_iterations=args.iterations), report)
+    result = solve_sqp(nlp, replace(p.sqp_settings(), max_iterations=args.iterations), report)
     print(result.message + (f"; with the coarse solve {time.perf_counter() - start + coarse_s:.2f} s"
                             if coarse_s else ""))
     for name, value in nlp.worst_constraints(result.x, 8):

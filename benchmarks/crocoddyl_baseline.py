@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import multiprocessing
 import os
 import queue
@@ -280,39 +279,44 @@ def trajectory_warm_start(traj) -> tuple[tuple, np.ndarray]:
 
 
 def thesis_methods(problem, human) -> tuple[list[tuple[str, dict]], list[str], dict]:
-    """Rows for every method of ``stages.optimise.METHODS`` except "sqp", run through
-    ``pipeline.optimise.methods.solve(method, problem, human, params)`` if that exists, and their
-    trajectories by name (the warm starts)."""
-    from stages import optimise as stage
+    """Rows for every thesis method (``pipeline.optimise.methods``), and their trajectories by name
+    (the warm starts). A method posed on the two-link problem is solved here on ``problem``; one
+    posed on the core's sampled problem (thesis-ch5, thesis-ch6) is read from its experiment
+    ``tapdance-small-<method>`` through the pipeline's cache (run up to optimise), and used when
+    its knots are this problem's (same count and instants; the tap dancer's core and two-link
+    models share the URDF's coordinates)."""
+    from pipeline.engine.runner import run as run_experiment
+    from pipeline.experiment import load_experiment
+    from pipeline.optimise import methods
 
-    names = [m for m in getattr(stage, "METHODS", ()) if m != "sqp"]
     rows, notes, trajs = [], [], {}
-    if not names:
-        return rows, ["thesis methods: none registered in stages.optimise.METHODS yet"], trajs
-    try:
-        methods = importlib.import_module("pipeline.optimise.methods")
-        solve = getattr(methods, "solve")
-    except (ImportError, AttributeError):
-        return rows, [f"thesis methods {', '.join(names)}: not available "
-                      f"(no pipeline.optimise.methods.solve)"], trajs
-    for name in names:
+    for m in methods.METHODS.values():
+        if m.problem == "core":
+            continue
         try:
-            params = OptimiseParams(method=name)
-            # the method's own default settings (its sub-table of [optimise]), else the params
-            settings = params.method_settings() if hasattr(params, "method_settings") else params
             t0 = time.perf_counter()
-            traj = solve(name, problem, human, settings)
-            wall = time.perf_counter() - t0
-        except Exception as err:  # a method under construction: report, do not stop the benchmark
-            notes.append(f"{name}: failed ({type(err).__name__}: {err})")
+            if m.problem == "two-link":
+                traj = m.solve(problem, human, getattr(OptimiseParams(method=m.name), m.params_table))
+                wall = time.perf_counter() - t0
+            else:
+                out = run_experiment(load_experiment(f"tapdance-small-{m.name}"), until="optimise")
+                traj = out.output("optimise").optimised
+                wall = float(np.nan)
+                t_knots = np.asarray(problem.grid.t0_s + problem.grid.t_s)
+                if traj.q.shape[0] != problem.grid.knots or not np.allclose(traj.t_s, t_knots, atol=1e-9):
+                    notes.append(f"{m.name}: its knots ({traj.q.shape[0]}) are not this problem's "
+                                 f"({problem.grid.knots}); not compared")
+                    continue
+        except Exception as err:  # a method that fails: report, do not stop the benchmark
+            notes.append(f"{m.name}: failed ({type(err).__name__}: {err})")
             continue
         mask = np.ones(problem.grid.knots, bool)
-        m = knot_metrics(problem, traj.q, traj.v, traj.a, traj.tau_nm, traj.contact_force_n,
-                         traj.theta_rad, traj.theta_dot_rad_s, mask)
-        m.update(setup_s=float("nan"), wall_s=wall, walls=[wall], iterations=int(traj.iterations),
-                 converged=bool(traj.converged), t_tol="n/a")
-        rows.append((name, m))
-        trajs[name] = traj
+        metrics = knot_metrics(problem, traj.q, traj.v, traj.a, traj.tau_nm, traj.contact_force_n,
+                               traj.theta_rad, traj.theta_dot_rad_s, mask)
+        metrics.update(setup_s=float("nan"), wall_s=wall, walls=[wall], iterations=int(traj.iterations),
+                       converged=bool(traj.converged), t_tol="n/a")
+        rows.append((m.name, metrics))
+        trajs[m.name] = traj
     return rows, notes, trajs
 
 

@@ -66,7 +66,7 @@ def problem_for(samples: int, robot_name: str, qp_solver: str = "proxqp"):
         TranscriptionWeights(tracking=(p.weight_theta1, p.weight_theta2), effort=p.weight_effort,
                              torque_rate=p.weight_torque_rate),
         TranscriptionLimits(p.min_normal_force_n, p.friction_mu, robot.torque_limit), samples)
-    return human, problem, rd, rdd, p.method_settings()
+    return human, problem, rd, rdd, p.sqp_settings()
 
 
 def solve_timed(samples: int, robot_name: str, qp_solver: str = "proxqp"):

@@ -135,7 +135,7 @@ def test_the_core_solves_the_moonwalk_travelling_backwards(moon):
     prob, x0 = problem(e, cycle, 40)      # the experiment's N (at N = 12 PIQP's first elastic QP stalls)
     nlp, layout = build_transcription(prob, x0)
     from pipeline.optimise.sqp import solve_sqp
-    result = solve_sqp(nlp, e.params["optimise"].method_settings())
+    result = solve_sqp(nlp, e.params["optimise"].sqp_settings())
     assert result.converged, result.message
     assert result.x[layout.d] < -0.5 * st.step_m
 

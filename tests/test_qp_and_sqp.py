@@ -157,7 +157,7 @@ def test_piqp_reports_an_infeasible_qp_as_a_qp_failure_the_sqp_takes_elastic():
 def test_the_optimise_stage_accepts_piqp_and_names_the_choices_otherwise():
     from pipeline.errors import ParamError
     from stages.optimise import OptimiseParams
-    assert OptimiseParams(qp_solver="piqp").method_settings().qp.solver == "piqp"
+    assert OptimiseParams(qp_solver="piqp").sqp_settings().qp.solver == "piqp"
     with pytest.raises(ParamError) as info:
         OptimiseParams(qp_solver="osqp")
     assert str(info.value) == "[optimise] qp_solver = 'osqp': must be one of 'proxqp', 'clarabel', 'piqp'"

@@ -38,7 +38,7 @@ def _solve(e, cycle, samples, guess=None):
                             torque_limit_nm=robot.torque_limit), samples=samples)
     t = np.mod(problem.grid.t0_s + problem.grid.t_s, cycle.period_s)
     prior = tuple(cycle.configuration(t, k) for k in (0, 1, 2))
-    settings = replace(p.method_settings(), max_iterations=40)
+    settings = replace(p.sqp_settings(), max_iterations=40)
     return problem, hybrid_orbit.solve(problem, d, dd, sched.switch_times_s, settings, prior=prior, guess=guess)
 
 
