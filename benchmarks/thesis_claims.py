@@ -4,7 +4,11 @@ For each method (sqp, thesis-ch4, thesis-ch5, thesis-ch6) it runs, through the p
 cache, the experiments `tapdance-small[-thesis-chN]` and `tapdance-large-heavy[-thesis-chN]`,
 measures each optimised motion (`pipeline.report.claims.motion_figures`) and judges the claims;
 with `--with-simulation` it runs them end to end and adds which motions hold in PyBullet.
-Writes `reports/benchmarks/claims.md` and prints it.
+Then the same side by side on the 7-link biped (ch. 5 and ch. 6 run on the core's sampled problem,
+ch. 4 only on the tap dancer's two-link one): sqp, thesis-ch5 and thesis-ch6 on `biped-walk[-…]`
+and `biped-moonwalk[-…]`, each motion's figures as the report checks them, and with
+`--with-simulation` the clock-free field's PyBullet cycles. Writes `reports/benchmarks/claims.md`
+and prints it.
 
     .venv/bin/python benchmarks/thesis_claims.py [--with-simulation]
 """
@@ -13,11 +17,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import numpy as np
+
 from pipeline.engine.runner import reports_root, run
 from pipeline.experiment import load_experiment
 from pipeline.report.claims import compare_small_and_large, motion_figures, single_robot_claims
 
 METHODS = ("sqp", "thesis-ch4", "thesis-ch5", "thesis-ch6")
+BIPED_METHODS = ("sqp", "thesis-ch5", "thesis-ch6")
+BIPED_EXPERIMENTS = ("biped-walk", "biped-moonwalk")
 
 
 def experiment(robot: str, method: str) -> str:
@@ -31,6 +39,31 @@ def pybullet_summary(result) -> str:
     survived = sum(1 for r in runs[1:] if not r.fell and r.cycles >= 30)
     return (f"{ref.cycles} cycles from the reference start{' (fell)' if ref.fell else ''}, "
             f"{survived}/{len(runs) - 1} perturbed starts ≥ 30 cycles, period {ref.period_s:.3f} s")
+
+
+def biped_rows(with_simulation: bool) -> list[str]:
+    """The biped's table: per experiment and method, the optimised motion's figures (its checks)
+    and, with the simulation, the field's PyBullet runs (``validate_field``)."""
+    rows = ["| experiment | method | converged (iterations) | EoM residual N·m | periodicity | hold drift m "
+            "(y_m for the moonwalk) | min λn N | max \\|τ\\| N·m | tracking RMS ° (mean) | PyBullet field |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
+    for base in BIPED_EXPERIMENTS:
+        for method in BIPED_METHODS:
+            name = base + ("" if method == "sqp" else f"-{method}")
+            result = run(load_experiment(name), until=None if with_simulation else "optimise")
+            traj = result.output("optimise").optimised
+            c = traj.checks
+            sim = "not run"
+            if with_simulation:
+                v = result.output("validate_field")
+                runs = v.runs["field"]
+                sim = (f"{runs[0].cycles} cycles from the first knot; perturbed "
+                       f"{[r.cycles for r in runs[1:]]} of {max(len(runs) - 1, v.perturbation_requested)}")
+            rows.append(f"| {base} | {method} | {'yes' if traj.converged else 'no'} ({traj.iterations}) | "
+                        f"{c['eom_residual_max']:.2g} | {c['periodicity_error']:.2g} | "
+                        f"{c['stance_foot_drift_m']:.2g} | {c['min_normal_force_n']:.3g} | "
+                        f"{c['max_abs_torque_nm']:.3g} | {np.degrees(np.mean(c['tracking_rms_rad'])):.1f} | {sim} |")
+    return rows
 
 
 def main() -> None:
@@ -67,6 +100,7 @@ def main() -> None:
                      f"{'yes' if v.confirmed else 'no'} |")
     confirmed = sum(v.confirmed for _, _, v in verdicts)
     lines += ["", f"{confirmed} of {len(verdicts)} claim checks confirmed by our numbers."]
+    lines += ["", "## The 7-link biped", ""] + biped_rows(args.with_simulation)
     text = "\n".join(lines) + "\n"
     out = reports_root() / "benchmarks" / "claims.md"
     out.parent.mkdir(parents=True, exist_ok=True)
