@@ -16,21 +16,24 @@
 An experiment picks its chain with the top-level key ``pipeline = "…"`` (default ``DEFAULT``).
 Each module declares ``STAGE`` (``pipeline.engine.stage.Stage``): its name (the table of its
 params in experiment files), version, params dataclass, inputs, output type and run function.
+Every chain ends with a report stage of ``stages.report``, made by ``report.report_stage`` from
+the chain's ``ReportPart`` (``pipeline.report.part``): ``report.STAGE``, ``RECORDED_STAGE``,
+``LINEAR_MAP_STAGE``, ``STRUCTURE_MAP_STAGE``.
 A stage shared by two chains is the same object, so its cached artefacts serve both.
 """
 from pipeline.experiment import DEFAULT_PIPELINE
 from stages import (contact_schedule, fit_core_field, gait_schedule, import_markers, fit_field, fit_smooth_field, import_motion, linear_models, map_linear,
-                    map_structure, optimise, reduce, regulated_motion, report, report_linear_map, report_structure_map,
-                    simulate, simulate_linear_map, simulate_structure_map, track, validate_field)
+                    map_structure, optimise, reduce, regulated_motion, report, simulate, simulate_linear_map,
+                    simulate_structure_map, track, validate_field)
 
 TAPDANCE = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, simulate.STAGE,
             track.STAGE, report.STAGE)
 
 LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAGE, map_linear.STAGE,
-              simulate_linear_map.STAGE, report_linear_map.STAGE)
+              simulate_linear_map.STAGE, report.LINEAR_MAP_STAGE)
 
 TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_field.STAGE, map_structure.STAGE,
-                simulate_structure_map.STAGE, report_structure_map.STAGE)
+                simulate_structure_map.STAGE, report.STRUCTURE_MAP_STAGE)
 
 BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE,
          fit_core_field.STAGE, validate_field.STAGE, track.STAGE, report.RECORDED_STAGE)

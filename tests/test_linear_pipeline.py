@@ -163,7 +163,7 @@ def test_the_linear_map_validation_fails_when_the_target_diverges_or_t_misses_it
 
     from pipeline.linear.map_runs import LinearMapSimulation
     from pipeline.report.linear_map_criteria import evaluate_linear_map
-    from stages.report_linear_map import ReportLinearMapParams
+    from pipeline.report.linear_map_part import ReportLinearMapParams
 
     m = linear_map(small.A, small.B, linear_body("cartpole_large").A, linear_body("cartpole_large").B)
     cycle = np.tile(motion.x, (40, 1))                       # 40 periods exactly on the orbit

@@ -169,7 +169,7 @@ def test_a_runs_travel_per_period_shows_a_period_that_went_forward():
 
 def test_the_backward_rows_fail_a_forward_cycle_a_lifted_heel_and_a_schedule_without_rollers():
     from pipeline.report.recorded_walk_criteria import backward_criteria
-    from stages.report import RecordedReportParams
+    from pipeline.report.recorded_walk_part import RecordedReportParams
     params = RecordedReportParams()
 
     def rows(travel_m, heights):

@@ -29,9 +29,11 @@ from pipeline.report.criteria import Criterion, evaluate
 from pipeline.report.figures import CAPTIONS
 from pipeline.report.recording import (ENTITY_PATHS, RobotGeometry, expected_entity_paths,
                                        robot_points, write_recording)
+from pipeline.report.tapdance_part import ReportParams
 from pipeline.sim.rollout import Rollout, SimulationOutput
-from stages.report import STAGE, ReportParams, run
+from stages.report import STAGE
 
+run = STAGE.run  # the tap dance's report: run(params, inputs, ctx)
 PERIOD = 0.6
 A1, A2, PHI = 0.12, 0.5, 0.8
 OMEGA = 2 * math.pi / PERIOD
@@ -389,7 +391,7 @@ def test_recording_verifies_and_holds_the_documented_entity_paths(tmp_path):
 
 
 def test_the_robot_is_drawn_with_the_lengths_of_the_robot_the_motion_was_made_for():
-    from stages.report import _geometry
+    from pipeline.report.tapdance_part import _geometry
     assert _geometry("tapdance_small") == RobotGeometry(0.05, 0.21, 0.11)
     assert _geometry("tapdance_large_heavy") == RobotGeometry(0.065, 0.26, 0.12)
 

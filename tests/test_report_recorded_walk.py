@@ -65,7 +65,7 @@ def walk():
 
 @pytest.fixture(scope="module")
 def params():
-    from stages.report import RecordedReportParams
+    from pipeline.report.recorded_walk_part import RecordedReportParams
     return RecordedReportParams()
 
 
@@ -264,7 +264,7 @@ def test_tracking_rows_are_informational_and_follow_the_angles(walk, params, rob
 
 
 def test_the_yardstick_reads_the_track_stage_with_or_without_perturbed_starts(walk, params):
-    from stages.report import RecordedReportParams
+    from pipeline.report.recorded_walk_part import RecordedReportParams
     tracking = walk["track"]
     c = _evaluate(params, walk)
     # two periods of the N = 12 walk: too few for the 10 cycles the row asks (1 or 2 walked)

@@ -14,23 +14,32 @@ Modules, and the names a user imports from them:
 - ``validation_files``         ``validation.json`` and JUnit ``validation.xml``: ``write_validation_json``,
   ``write_validation_xml``
 - ``publish``                  what every report stage writes, and its manifest: ``publish``, ``log_verdict``
+- ``part``                     one pipeline's report as a value: its params, inputs and the functions making
+  its pieces: ``ReportPart``, ``Inputs``, ``FigureList``
+- ``tapdance_part``            the tap dance's report: its ``[report]`` params and part: ``ReportParams``,
+  ``PART``
 - ``linear_map_criteria``      a linear-map experiment's criteria: ``evaluate_linear_map``
 - ``linear_map_figures``       its figures: ``linear_map_figures``
 - ``linear_map_recording``     its recording: ``write_linear_map_recording``
 - ``linear_map_markdown``      its report: ``write_linear_map_report``
+- ``linear_map_part``          its ``[report_linear_map]`` params and part: ``ReportLinearMapParams``, ``PART``
 - ``structure_map_criteria``   a nonlinear-map experiment's criteria: ``evaluate_structure_map``
 - ``structure_map_figures``    its figures: ``structure_map_figures``
 - ``structure_map_recording``  its recording: ``write_structure_map_recording``
 - ``structure_map_markdown``   its report: ``write_structure_map_report``
+- ``structure_map_part``       its ``[report_structure_map]`` params and part: ``ReportStructureMapParams``,
+  ``PART``
 - ``recorded_walk_criteria``   a recorded walk's criteria on any legged robot: ``evaluate_recorded_walk``
 - ``recorded_walk_figures``    its figures: ``recorded_walk_figures``
 - ``recorded_walk_recording``  its recording: ``write_recorded_walk_recording``
 - ``recorded_walk_markdown``   its report and key figures: ``write_recorded_walk_report``,
   ``recorded_walk_key_figures``
+- ``recorded_walk_part``       its ``[report]`` params and part: ``RecordedReportParams``, ``PART``
 - ``robot_drawing``            a robot as line segments from Pinocchio's forward kinematics: ``segments``
 """
 __all__ = ["basin_figure", "claims", "criteria", "figures", "linear_map_criteria", "linear_map_figures",
-           "linear_map_markdown", "linear_map_recording", "markdown", "publish", "recorded_walk_criteria",
-           "recorded_walk_figures", "recorded_walk_markdown", "recorded_walk_recording", "recording",
-           "robot_drawing", "robustness_criteria", "robustness_markdown", "structure_map_criteria", "structure_map_figures",
-           "structure_map_markdown", "structure_map_recording", "validation_files"]
+           "linear_map_markdown", "linear_map_part", "linear_map_recording", "markdown", "part", "publish",
+           "recorded_walk_criteria", "recorded_walk_figures", "recorded_walk_markdown", "recorded_walk_part",
+           "recorded_walk_recording", "recording", "robot_drawing", "robustness_criteria", "robustness_markdown",
+           "structure_map_criteria", "structure_map_figures", "structure_map_markdown", "structure_map_part",
+           "structure_map_recording", "tapdance_part", "validation_files"]

@@ -327,7 +327,7 @@ def evaluate(params: Any, human: HumanMotion | None, optimise_output: OptimiseOu
              tracking_output: Any = None) -> list[Criterion]:
     """Every criterion of the run, in report order (motion, pybullet, baseline, hybrid).
 
-    ``params`` is a ``stages.report.ReportParams`` (any object with its threshold attributes);
+    ``params`` is a ``tapdance_part.ReportParams`` (any object with its threshold attributes);
     ``tracking_output`` a ``stages.track.TrackingOutput`` or None.
     """
     period = float(simulation_output.reference_period_s)

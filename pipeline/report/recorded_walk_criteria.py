@@ -466,7 +466,7 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
                            optimise_output: Any, tracking_output: Any = None,
                            validation: Any = None) -> list[Criterion]:
     """Every criterion of a recorded walk, in report order (motion, tracking, pybullet).
-    ``params``: a ``stages.report.RecordedReportParams`` (any object with its attributes)."""
+    ``params``: a ``recorded_walk_part.RecordedReportParams`` (any object with its attributes)."""
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
     out = motion_criteria(params, robot, trajectory, schedule, human)

@@ -1,0 +1,110 @@
+"""A recorded walk's report on any legged robot (the ``biped`` chain's ``report`` stage): its
+``[report]`` params and its ``ReportPart``, wiring ``recorded_walk_criteria``, ``_figures``,
+``_markdown`` (key figures and ``report.md``) and ``_recording``.
+
+It reads ``import_markers``, ``reduce``, ``gait_schedule``, ``optimise``, ``validate_field`` and
+``track``: the optimised motion checked against the robot's description and the gait schedule, the
+clock-free field's PyBullet runs (``validate_field``) and the tracking yardstick (``track``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Mapping, Sequence
+
+from pydantic import Field
+
+from pipeline.params import Count, PositiveFinite, stage_params
+from pipeline.report.criteria import Criterion
+from pipeline.report.part import FigureList, Inputs, ReportPart
+from pipeline.report.recorded_walk_criteria import evaluate_recorded_walk
+from pipeline.report.recorded_walk_figures import recorded_walk_figures
+from pipeline.report.recorded_walk_markdown import recorded_walk_key_figures, write_recorded_walk_report
+from pipeline.report.recorded_walk_recording import write_recorded_walk_recording
+
+
+@stage_params("report")
+class RecordedReportParams:
+    """Thresholds of a recorded walk's report (the ``biped`` chain's ``[report]`` table).
+
+    Attributes:
+        eom_residual_max: max equation-of-motion residual, every coordinate including the base's
+            rows [N, N·m].
+        periodicity_tolerance: max |x(T⁺) − x(0)| modulo the forward travel, and max jump at a
+            switch against the impact map [m, rad, m/s, rad/s].
+        normal_force_tolerance_n: how far below f_min (``[optimise] min_normal_force_n``) an active
+            point's normal force may be, and the largest force on an inactive point [N].
+        friction_tolerance_n: max |f_t| − μ f_n of an active point [N].
+        torque_slack_nm: allowed excess over each motor's limit in the robot's description [N·m].
+        joint_limit_tolerance_rad: max excess past a URDF position limit [rad].
+        hold_tolerance_m: max drift of a held contact coordinate (a sticking point's x from its
+            touchdown, an active point's height) [m].
+        hold_speed_tolerance_m_s: max speed of a held contact coordinate [m/s].
+        clearance_min_m: min height of an inactive contact point [m] (≤ 0: a tolerance).
+        switch_time_tolerance_s: max |switch instant − the schedule's| and |period − the
+            schedule's| [s].
+        max_tracking_rms_deg: RMS of robot − human per motion joint [deg] (informational rows).
+        yardstick_min_cycles: cycles the PyBullet tracking yardstick should complete [cycles].
+        min_perturbed_survivors: perturbed yardstick starts that should complete
+            ``yardstick_min_cycles`` [runs].
+        yardstick_gating: whether the yardstick's rows decide the run (false: informational; the
+            project's controller is the clock-free field).
+        field_min_cycles: cycles the clock-free field must complete in PyBullet [cycles] (gating).
+        sliding_height_max_m: max height y_m of a sliding (roller) heel while it slides [m]; a row
+            of a schedule travelling backward (the moonwalk; thesis eqs. 5.37–5.38).
+        max_rate_hz: max sample rate of the series in ``run.rrd`` [Hz].
+    """
+
+    eom_residual_max: PositiveFinite = 1e-6
+    periodicity_tolerance: PositiveFinite = 1e-6
+    normal_force_tolerance_n: PositiveFinite = 1e-6
+    friction_tolerance_n: PositiveFinite = 1e-6
+    torque_slack_nm: Annotated[float, Field(ge=0, le=1e-6)] = 1e-9
+    joint_limit_tolerance_rad: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    hold_tolerance_m: PositiveFinite = 1e-9
+    hold_speed_tolerance_m_s: PositiveFinite = 1e-6
+    clearance_min_m: Annotated[float, Field(allow_inf_nan=False)] = -1e-9
+    switch_time_tolerance_s: PositiveFinite = 1e-9
+    max_tracking_rms_deg: PositiveFinite = 5.0
+    yardstick_min_cycles: Annotated[int, Field(ge=1)] = 10
+    min_perturbed_survivors: Count = 4
+    yardstick_gating: bool = False
+    field_min_cycles: Annotated[int, Field(ge=1)] = 10
+    sliding_height_max_m: PositiveFinite = 1e-6
+    max_rate_hz: PositiveFinite = 200.0
+
+
+def _criteria(params: RecordedReportParams, inputs: Inputs) -> list[Criterion]:
+    return evaluate_recorded_walk(params, inputs["import_markers"], inputs["gait_schedule"], inputs["optimise"],
+                                  inputs.get("track"), inputs.get("validate_field"))
+
+
+def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> FigureList:
+    return recorded_walk_figures(inputs["import_markers"], inputs["gait_schedule"], inputs["optimise"],
+                                 inputs.get("track"), fig_dir, validation=inputs.get("validate_field"),
+                                 min_cycles=params.field_min_cycles)
+
+
+def _key_figures(params: RecordedReportParams, inputs: Inputs, criteria: Sequence[Criterion],
+                 stage_seconds: Mapping[str, float | None]) -> dict:
+    return recorded_walk_key_figures(inputs["import_markers"], inputs.get("reduce"), inputs["gait_schedule"],
+                                     inputs["optimise"], inputs.get("track"), criteria,
+                                     optimise_seconds=stage_seconds.get("optimise"),
+                                     validation=inputs.get("validate_field"))
+
+
+def _recording(params: RecordedReportParams, inputs: Inputs, path: Path) -> object:
+    validation = inputs.get("validate_field")
+    return write_recorded_walk_recording(
+        path, inputs["import_markers"], inputs["optimise"], inputs.get("track"), params.max_rate_hz,
+        field_run=validation.runs["field"][0].run if validation is not None else None)
+
+
+def _markdown(params: RecordedReportParams, inputs: Inputs, path: Path, experiment: str, created: str,
+              criteria: Sequence[Criterion], figure_list: Sequence[tuple[str, str]], figures: dict) -> object:
+    return write_recorded_walk_report(path, experiment, created, criteria, figure_list, figures)
+
+
+PART = ReportPart(params=RecordedReportParams,
+                  inputs=("import_markers", "reduce", "gait_schedule", "optimise", "validate_field", "track"),
+                  criteria=_criteria, figures=_figures, key_figures=_key_figures, recording=_recording,
+                  markdown=_markdown)
