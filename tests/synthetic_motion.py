@@ -86,3 +86,21 @@ def sampled_core_cycle(torque_limit_nm: float | None = None, min_normal_force_n:
                                      TranscriptionWeights(tracking=(1.0, 0.05)),
                                      TranscriptionLimits(min_normal_force_n, 0.8, limit), samples)
     return sample_cycle(problem, baseline(problem, rd, rdd), samples, human.evaluate, human.period_s), human
+
+
+def check_series_result(traj, seen: list, problem, method: str, iterations: int) -> None:
+    """What a thesis series method's result on ``sampled_core_cycle`` must show: a checked
+    trajectory of ``method`` after ``iterations`` iterations (each one passed to the callback), a
+    lower cost, torques within the limit, and — holds being penalties and impacts not modelled —
+    feet drifting by less than a millimetre and a velocity jump left at the switches."""
+    from pipeline.optimise.trajectory import RobotTrajectory
+    assert isinstance(traj, RobotTrajectory)
+    assert traj.method == method
+    assert traj.iterations == iterations == len(seen) - 1 == len(traj.history["cost"]) - 1
+    assert traj.q.shape == (problem.grid.knots, problem.robot.nq)
+    assert traj.history["cost"][-1] < traj.history["cost"][0]
+    for key, value in traj.checks.items():
+        assert np.all(np.isfinite(value)), key
+    assert traj.checks["max_abs_torque_nm"] <= float(np.max(problem.limits.torque_limit_nm)) + 1e-12
+    assert traj.checks["periodicity_error"] > 1e-4
+    assert 1e-9 < traj.checks["stance_foot_drift_m"] < 1e-3

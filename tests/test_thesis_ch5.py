@@ -18,10 +18,9 @@ from pipeline.optimise.periodic_filters import (periodic_filters, periodic_inter
                                                 pseudo_derivative_response,
                                                 zero_phase_derivative_gain,
                                                 zero_phase_second_derivative_gain)
-from pipeline.optimise.trajectory import RobotTrajectory
 
 import recorded_walk
-from synthetic_motion import OMEGA, PERIOD, sampled_core_cycle
+from synthetic_motion import OMEGA, PERIOD, check_series_result, sampled_core_cycle
 
 TRACKING = np.array([1.0, 0.05])
 
@@ -232,18 +231,7 @@ def test_solve_ch5_returns_a_checked_trajectory(cycle):
     seen = []
     traj, motion = ch5.solve_ch5(cycle, ch5.Ch5Params(iterations=20), TRACKING,
                                  problem.grid.t0_s + problem.grid.t_s[problem.grid.start], seen.append)
-    assert isinstance(traj, RobotTrajectory)
-    assert traj.method == "thesis-ch5"
-    assert traj.iterations == 20 == len(seen) - 1 == len(traj.history["cost"]) - 1
-    assert traj.q.shape == (problem.grid.knots, problem.robot.nq)
-    assert traj.history["cost"][-1] < traj.history["cost"][0]
-    for key, value in traj.checks.items():
-        assert np.all(np.isfinite(value)), key
-    assert traj.checks["max_abs_torque_nm"] <= float(np.max(problem.limits.torque_limit_nm)) + 1e-12
-    # no impact model: the velocity jump the impact map asks for is not in the motion
-    assert traj.checks["periodicity_error"] > 1e-4
-    # the holds are penalties, not constraints: the feet drift, by far less than a millimetre here
-    assert 1e-9 < traj.checks["stance_foot_drift_m"] < 1e-3
+    check_series_result(traj, seen, problem, "thesis-ch5", 20)
 
 
 @pytest.fixture(scope="module")

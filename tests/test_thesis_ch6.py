@@ -12,10 +12,9 @@ import pytest
 
 from pipeline.optimise.integration_matrices import integration_matrices
 from pipeline.optimise.thesis_ch6 import Ch6Params, Ch6Problem, descend, knot_series, solve_ch6
-from pipeline.optimise.trajectory import RobotTrajectory
 
 import recorded_walk
-from synthetic_motion import sampled_core_cycle
+from synthetic_motion import check_series_result, sampled_core_cycle
 
 TRACKING = np.array([1.0, 0.05])
 
@@ -182,18 +181,7 @@ def test_solve_ch6_returns_a_checked_trajectory(cycle):
     seen = []
     traj, motion = solve_ch6(cycle, Ch6Params(iterations=20), TRACKING,
                              problem.grid.t0_s + problem.grid.t_s[problem.grid.start], seen.append)
-    assert isinstance(traj, RobotTrajectory)
-    assert traj.method == "thesis-ch6"
-    assert traj.iterations == 20 == len(seen) - 1 == len(traj.history["cost"]) - 1
-    assert traj.q.shape == (problem.grid.knots, problem.robot.nq)
-    assert traj.history["cost"][-1] < traj.history["cost"][0]
-    for key, value in traj.checks.items():
-        assert np.all(np.isfinite(value)), key
-    assert traj.checks["max_abs_torque_nm"] <= float(np.max(problem.limits.torque_limit_nm)) + 1e-12
-    # no impact model: the velocity jump the impact map asks for is not in the motion
-    assert traj.checks["periodicity_error"] > 1e-4
-    # the holds are penalties, not constraints: the feet drift, by far less than a millimetre here
-    assert 1e-9 < traj.checks["stance_foot_drift_m"] < 1e-3
+    check_series_result(traj, seen, problem, "thesis-ch6", 20)
 
 
 @recorded_walk.needs_data

@@ -246,6 +246,16 @@ class CycleDynamics:
                       width=self.width), np.array(lo, dtype=float), np.array(hi, dtype=float))
 
 
+def knot_torques(cycle: SampledCycle, U: np.ndarray) -> np.ndarray:
+    """(K, nu) the samples' torques U (n, nu) [N·m] at the core grid's knots, linear between samples
+    and periodic (a series method's torque at the knots)."""
+    g = cycle.problem.grid
+    period = g.period_s
+    t_samples = np.append(cycle.t_s, period)
+    return np.column_stack([np.interp(np.mod(g.t_s, period), t_samples, np.append(U[:, i], U[0, i]))
+                            for i in range(U.shape[1])])
+
+
 def knot_result(cycle: SampledCycle, q: np.ndarray, v: np.ndarray, a: np.ndarray, u: np.ndarray, *,
                 method: str, converged: bool, iterations: int, history: dict,
                 human_switch_times_s) -> tuple[RobotTrajectory, KnotMotion]:

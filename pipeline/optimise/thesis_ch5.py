@@ -106,7 +106,7 @@ from pydantic import Field
 from pipeline.errors import InputError
 from pipeline.optimise.motion_checks import KnotMotion
 from pipeline.optimise.periodic_filters import periodic_filters, periodic_interpolation
-from pipeline.optimise.sampled_cycle import CycleDynamics, SampledCycle, SampleRows, knot_result
+from pipeline.optimise.sampled_cycle import CycleDynamics, SampledCycle, SampleRows, knot_result, knot_torques
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.params import Count, NonNegative, Positive, stage_params
 
@@ -586,9 +586,7 @@ def knot_series(p: Ch5Problem, z: np.ndarray) -> tuple[np.ndarray, ...]:
     if p.bx is not None:
         q[:, p.bx] += d * g.t_s / p.period_s
         v[:, p.bx] += d / p.period_s
-    t_samples = np.append(p.cycle.t_s, p.period_s)
-    u = np.column_stack([np.interp(np.mod(g.t_s, p.period_s), t_samples, np.append(U[:, i], U[0, i]))
-                         for i in range(p.nu)])
+    u = knot_torques(p.cycle, U)
     return q, v, a, u
 
 

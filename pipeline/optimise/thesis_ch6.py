@@ -55,7 +55,7 @@ from pydantic import Field
 
 from pipeline.optimise.integration_matrices import SCHEMES, IntegrationMatrices, integration_matrices
 from pipeline.optimise.motion_checks import KnotMotion
-from pipeline.optimise.sampled_cycle import CycleDynamics, SampledCycle, SampleRows, knot_result
+from pipeline.optimise.sampled_cycle import CycleDynamics, SampledCycle, SampleRows, knot_result, knot_torques
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.params import Count, NonNegative, Positive, stage_params
 
@@ -427,9 +427,7 @@ def knot_series(p: Ch6Problem, x: np.ndarray) -> tuple[np.ndarray, ...]:
     period = p.n * p.integ.dt_s
     q1, v1, A, U = p.unpack(x)
     q, v, a = p.integ.evaluate(q1, v1, A, g.t_s)
-    t_samples = np.append(p.cycle.t_s, period)
-    u = np.column_stack([np.interp(np.mod(g.t_s, period), t_samples, np.append(U[:, i], U[0, i]))
-                         for i in range(p.nu)])
+    u = knot_torques(p.cycle, U)
     robot = p.robot
     if robot.base_index:
         bx = robot.base_index[0]
