@@ -131,6 +131,10 @@ class OptimiseParams:
                 raise Refusal("com_between", 'must be empty unless method = "sqp"', self.com_between)
             if self.free_period:
                 raise Refusal("free_period", 'must be false unless method = "sqp"', self.free_period)
+        if self.use_reduced_coordinates and methods.method(self.method).problem == "sampled":
+            raise Refusal("use_reduced_coordinates", f'must be false for method = "{self.method}" (its '
+                          f"series are not restricted to the reduce stage's subspace)",
+                          self.use_reduced_coordinates)
         return self
 
     def method_params(self):
@@ -329,7 +333,7 @@ STAGE = Stage(name="optimise", version=4, params=OptimiseParams,
 
 def run_recorded(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
     """The ``biped`` chain's optimise: a recorded stride (``import_markers``) under its gait
-    schedule, on the core (sqp only)."""
+    schedule, on the core (the methods whose problem is the core's or its samples')."""
     if methods.method(params.method).problem == "two-link":
         on_core = [m.name for m in methods.METHODS.values() if m.problem != "two-link"]
         raise ParamError(f"[optimise] method = {params.method!r} poses the two-link tap dancer's problem; a "

@@ -39,3 +39,9 @@ def test_a_recorded_stride_refuses_a_two_link_method_naming_the_core_ones():
     params = stage.OptimiseParams(method="thesis-ch4")
     with pytest.raises(ParamError, match=r"thesis-ch4.*two-link.*sqp, thesis-ch5, thesis-ch6"):
         stage.run_recorded(params, {}, None)
+
+
+def test_the_series_methods_refuse_reduced_coordinates_they_do_not_keep():
+    with pytest.raises(ParamError, match=r"\[optimise\] use_reduced_coordinates = True: must be false.*thesis-ch6"):
+        stage.OptimiseParams(method="thesis-ch6", use_reduced_coordinates=True)
+    assert stage.OptimiseParams(method="sqp", use_reduced_coordinates=True).use_reduced_coordinates
