@@ -76,13 +76,8 @@ The motion satisfies the dynamics only in J_m's least-squares sense, the holds o
 and has no impacts (v is continuous through the switches); D1, D2 differ from the exact
 derivatives by the zero-phase gain f²/(f² + ω²): the checks report all of it.
 
-Measured with the default params (250 iterations, neither converged; ch. 6's defaults on the same
-problems in brackets): tapdance-small at n = 200, 45 s [84 s on the same busy machine], J 712 →
-1.26 [3.77], max |a − â| at the samples 74.9 → 1.7 [5.5], at the knots 1.71 [2.04], hold drift
-0.4 mm [0.4], min λn 31.9 N [28.1], |τ| ≤ 0.17 N·m; the biped walk at n = 40, 32 s [58 s], J 6.4e6 →
-678 [5.9e6], max |a − â| 7 980 → 21 [4 090], hold drift 20 mm [200], λn ≥ f_min at the samples
-[−31 N] (−154 N at the knots, where the forces are the least-squares ones of a motion with an EoM
-residual of 8.4), travel 0.41 → 0.26 m. On the synthetic rocking cycle (n = 30, 100 iterations)
+Measured with the default params (250 iterations; none converges) on the tap dancer and the
+biped walk and moonwalk: README, "The thesis' methods on the biped". On the synthetic rocking cycle (n = 30, 100 iterations)
 "spectral" ends at J = 1.19, "euclidean" at 6.42. A full correction in the spectral metric lifts
 the smallest λn by a third of its deficit in one iteration (it moves the joints' low harmonics,
 where λ is far from linear; "euclidean" moves the torques, in which λ is linear); the next
