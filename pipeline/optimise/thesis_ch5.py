@@ -77,8 +77,8 @@ and has no impacts (v is continuous through the switches); D1, D2 differ from th
 derivatives by the zero-phase gain f²/(f² + ω²): the checks report all of it.
 
 Measured with the default params (250 iterations; none converges) on the tap dancer and the
-biped walk and moonwalk: README, "The thesis' methods on the biped". On the synthetic rocking cycle (n = 30, 100 iterations)
-"spectral" ends at J = 1.19, "euclidean" at 6.42. A full correction in the spectral metric lifts
+biped walk and moonwalk: README, "The thesis' methods on the biped". On the synthetic rocking
+cycle (n = 30, 100 iterations) "spectral" ends at J = 1.19, "euclidean" at 6.42. A full correction in the spectral metric lifts
 the smallest λn by a third of its deficit in one iteration (it moves the joints' low harmonics,
 where λ is far from linear; "euclidean" moves the torques, in which λ is linear); the next
 iterations' corrections finish the lift.
