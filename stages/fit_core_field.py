@@ -6,17 +6,24 @@ The motion's hybrid dynamics are linearised along it under its contact schedule
 floor nothing depends on where the robot stands; checked, ``core_linearise.without``), the
 pull-back law of eq. 2.21 built at every reference point, and its local affine pieces blended by the state's distance to the cycle
 (``pipeline.field.local_affine``: why not the thesis' polynomial is said there, measured).
+
+With ``coordinates = "tangent"`` the law is built on the cycle restricted to the states the
+contacts allow (``pipeline.field.contact_tangent``) and its gains mapped back to the measured
+state; ``touchdown = "event"`` linearises each touchdown across the landing instead of at the
+reference instant (``pipeline.field.core_linearise``). Both default to what biped7's walk was
+validated with ("full", "fixed").
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field
 
 from pipeline.contact.schedule import ContactSchedule
 from pipeline.engine.stage import Stage, StageContext
-from pipeline.field.core_linearise import CoreLinearisedCycle, linearise_core_cycle, without
+from pipeline.field.contact_tangent import TangentCycle, tangent_cycle
+from pipeline.field.core_linearise import ContactDynamics, CoreLinearisedCycle, linearise_core_cycle, without
 from pipeline.field.local_affine import LocalAffineField, LocalFieldSettings, fit_local_field
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.params import NonNegative, Positive, stage_params
@@ -37,6 +44,32 @@ class CoreFieldParams:
         blend_widths, input_ridges: further candidates (empty: the single ``blend_width``,
             ``input_ridge``); every combination is built, the first being (``blend_width``,
             ``input_ridge``), and ``validate_field`` chooses among them on starts of its own.
+        coordinates: "full" — the law on the linear model in all field coordinates; "tangent" —
+            on the model restricted to the tangent space of the active contacts' holds, gains
+            mapped back (``contact_tangent``). Measured on tapdance_small's core motion (N = 200,
+            ε 1, velocity weight 0.3), cycle multiplier on the model the law is built on and
+            |K|max [N·m per unit]: with fixed-time touchdowns, full j 20: 4.1e3, 360; j 60: 2.4e3,
+            1.0e3; tangent j 20: 4.0e3, 7.3; j 60: 1.6e3, 64 — the unstable mode lies in the
+            tangent space (off it by 5e-3 of its size), so the restriction alone does not
+            stabilise it; with event touchdowns, full j 20: 13.7, 306; j 60: 1.98, 5.4e3; j 100:
+            0.0024, 1.5e4; tangent j 20: 13.7, 16; j 60: 1.98, 123; j 100: 0.0024, 376. On biped7's
+            walk (fixed touchdowns, j 20, ε 3) tangent gives 0.25 on the reduced model (full:
+            0.18) with |K| ≤ 5.5 (83), but its gains leave the full model's off-floor directions
+            unstable (5.25: at a fixed-time touchdown they carry the landing's timing) and the
+            walk falls in PyBullet within 0.92 s from the first knot, where "full" walks 30 cycles.
+        touchdown: "fixed" or "event" (``core_linearise``; "event" is refused where a landing
+            contact does not approach the floor, as biped7's toe-down does). In PyBullet on
+            tapdance_small, 30 periods from the first knot, the clock-free field with event
+            touchdowns rocked all 30 (no fall) at j 60 (full: period 1.327 s of the motion's
+            1.267 s; tangent: 1.080 s), j 100 (full 1.178 s; tangent 0.984 s) and tangent j 20
+            (1.550 s); full j 20 fell after 7. With fixed touchdowns full j 20 rocked 30 (1.614 s),
+            tangent j 20 and j 100 stopped rocking without falling, full j 60, j 100 and tangent
+            j 60 fell within 2. The tap-dance chain's two-link field in the same world: 30, 1.174 s.
+            Of 5 perturbed starts (seed 20261215, ±10 %) two fall within the first period under
+            every controller, the two-link field too; the event fields at j 60 rocked from one more
+            (as the two-link field), at j 100 from two. The same pieces on a clock fell within 4
+            cycles in every case (a plain clock does not hold the unactuated tilt in phase;
+            ``pipeline.sim.tracking``).
     """
 
     j: Annotated[int, Field(ge=1, le=200)] = 20
@@ -46,17 +79,20 @@ class CoreFieldParams:
     substeps: Annotated[int, Field(ge=1, le=200)] = 16
     blend_widths: tuple[NonNegative, ...] = ()
     input_ridges: tuple[Positive, ...] = ()
+    coordinates: Literal["full", "tangent"] = "full"
+    touchdown: Literal["fixed", "event"] = "fixed"
 
 
 @dataclass(frozen=True)
 class CoreFieldOutput:
-    """The field (the first candidate), every candidate, and the linearised cycle they were built
-    on (in full coordinates)."""
+    """The field (the first candidate), every candidate, the linearised cycle they were built on
+    (in full coordinates) and, in tangent coordinates, its reduced model."""
 
     robot: str
     field: LocalAffineField
     cycle: CoreLinearisedCycle
     candidates: tuple = ()
+    tangent: TangentCycle | None = None
 
 
 def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
@@ -64,7 +100,8 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
     motion = optimise.optimised
     mb = load_multibody(motion.robot)
     with ctx.progress(f"linearise {motion.robot}'s hybrid dynamics along the motion", total=None):
-        cycle = linearise_core_cycle(mb, motion, gait_schedule, substeps=params.substeps)
+        cycle = linearise_core_cycle(mb, motion, gait_schedule, substeps=params.substeps,
+                                     touchdown=params.touchdown)
     drop, lin = None, cycle
     if mb.base_index:
         try:                          # on a flat floor nothing depends on where the robot stands
@@ -72,6 +109,15 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
         except ValueError as exc:
             ctx.log(f"fit_core_field: the base's x stays in the field's state ({exc})")
     index = tuple(c for c in range(mb.nq + mb.nv) if c != drop)
+    tangent = None
+    if params.coordinates == "tangent":
+        dyn = ContactDynamics(mb, tuple(motion.contact_names), gait_schedule)
+        tangent = tangent_cycle(dyn, cycle, lin, index)
+        inside = tangent.leak[~cycle.switch_after]
+        ctx.log(f"fit_core_field: tangent coordinates, {sorted(set(tangent.dims))} of {len(index)} per "
+                f"point; a step's leak off the next manifold ≤ {inside.max() if inside.size else 0.0:.2g} "
+                f"inside a mode, {tangent.leak[cycle.switch_after].max():.2g} at a switch "
+                f"({params.touchdown} touchdowns)")
     widths = (params.blend_width,) + tuple(w for w in params.blend_widths if w != params.blend_width)
     ridges = (params.input_ridge,) + tuple(r for r in params.input_ridges if r != params.input_ridge)
     candidates, by_ridge = [], {}
@@ -81,16 +127,16 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
                                           velocity_weight=params.velocity_weight, blend_width=width)
             if ridge not in by_ridge:                 # the gains depend on ε, not on σ
                 by_ridge[ridge] = fit_local_field(lin, index, mb.nq - (drop is not None), mb.torque_limit,
-                                                  settings)
+                                                  settings, tangent=tangent)
             candidates.append(replace(by_ridge[ridge], blend_width=float(width), settings=settings))
     for f in by_ridge.values():
         ctx.log(f"fit_core_field: {lin.size} reference points, {len(index)} state coordinates, "
                 f"{mb.nu} motors; linearisation defect ≤ {cycle.defect.max():.3g}; pull-back law (j "
                 f"{params.j}, ε {f.settings.input_ridge:g}) cycle multiplier {f.closed_loop_multiplier:.3g} "
-                f"on the linear model; |K| ≤ {abs(f.gains).max():.3g}")
+                f"on the {'reduced ' if tangent else ''}linear model; |K| ≤ {abs(f.gains).max():.3g}")
     return CoreFieldOutput(robot=motion.robot, field=candidates[0], cycle=cycle,
-                           candidates=tuple(candidates))
+                           candidates=tuple(candidates), tangent=tangent)
 
 
-STAGE = Stage.from_function(run, name="fit_core_field", version=2, params=CoreFieldParams,
+STAGE = Stage.from_function(run, name="fit_core_field", version=3, params=CoreFieldParams,
                             output=CoreFieldOutput)

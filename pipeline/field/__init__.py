@@ -12,5 +12,8 @@ Modules, and the names a user imports from them:
   ``linearise_core_cycle``, ``CoreLinearisedCycle``, ``ContactDynamics``, ``without``
 - ``local_affine``  the clock-free field of any robot description, the pull-back law's pieces blended
   by distance: ``fit_local_field``, ``LocalAffineField``, ``LocalFieldSettings``
+- ``contact_tangent``  the linearised core cycle restricted to the tangent space of its contacts' holds:
+  ``tangent_cycle``, ``TangentCycle``, ``tangent_basis``, ``hold_rows``
 """
-__all__ = ["attractor", "build", "core_linearise", "linearise", "local_affine", "pullback", "selection"]
+__all__ = ["attractor", "build", "contact_tangent", "core_linearise", "linearise", "local_affine", "pullback",
+           "selection"]

@@ -17,6 +17,11 @@ motors, the same pull-back pairs) a degree-2 fit (171 monomials, fit RMS 0.06–
 degree-3 fit (1 140 monomials, 0.03–0.05 N·m) both fell in PyBullet within half a cycle, while
 the law's own pieces, indexed by time, walked; ``benchmarks/core_field_fit.py`` measures both.
 A global polynomial in 17 coordinates cannot carry six gains that change sign with the stance.
+
+In tangent coordinates (``fit_local_field(..., tangent=…)``, ``contact_tangent``) the law of each
+point is built on the reduced model, its cost the same weighted error measured in the field's
+coordinates (W T_k per predicted state), and its gain mapped back, K_i = K̃_i T_iᵀ: the field
+still reads the whole measured state, and is blind to the directions no floor allows.
 """
 from __future__ import annotations
 
@@ -24,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.field.contact_tangent import TangentCycle
 from pipeline.field.core_linearise import CoreLinearisedCycle
 from pipeline.field.pullback import pullback_law, stack
 
@@ -57,7 +63,8 @@ class LocalAffineField:
         weight: (n,) W's diagonal [per m, rad, m/s, rad/s].
         blend_width: σ; torque_limit_nm: (m,) the clip.
         closed_loop_multiplier: largest |eigenvalue| of the linearised cycle's monodromy with
-            u = u_r + K (x − x_r) at every point (< 1: the law attracts, on the linear model).
+            u = u_r + K (x − x_r) at every point (< 1: the law attracts, on the linear model) — on
+            the model the law was built on (the reduced model, in tangent coordinates).
         settings: the ``LocalFieldSettings`` used.
     """
 
@@ -93,21 +100,39 @@ def amplitude(x: np.ndarray) -> np.ndarray:
 
 
 def fit_local_field(lin: CoreLinearisedCycle, state_index: tuple[int, ...], n_positions: int,
-                    torque_limit_nm: np.ndarray, settings: LocalFieldSettings) -> LocalAffineField:
+                    torque_limit_nm: np.ndarray, settings: LocalFieldSettings,
+                    tangent: TangentCycle | None = None) -> LocalAffineField:
     """The field on ``lin`` (already in the field's coordinates, ``core_linearise.without``):
-    the first ``n_positions`` coordinates are positions, the rest rates."""
+    the first ``n_positions`` coordinates are positions, the rest rates. With ``tangent`` (the
+    reduced model of ``lin``, ``contact_tangent.tangent_cycle``) the laws are built on it and their
+    gains mapped back (module docstring)."""
     n = lin.x_ref.shape[1]
     amp = amplitude(lin.x_ref)
     weight = np.concatenate([np.ones(n_positions), np.full(n - n_positions, settings.velocity_weight)]) / amp
     gains = []
-    for i in range(lin.size):
-        law = pullback_law(stack(lin, i, settings.j), weight, settings.input_ridge)
-        K = law.first_gain
-        gains.append(K.reshape(-1, n))
-    gains = np.array(gains)
-    phi = np.eye(n)
-    for i in range(lin.size):
-        phi = (lin.A[i] + lin.B[i] @ gains[i]) @ phi
+    if tangent is None:
+        for i in range(lin.size):
+            law = pullback_law(stack(lin, i, settings.j), weight, settings.input_ridge)
+            K = law.first_gain
+            gains.append(K.reshape(-1, n))
+        gains = np.array(gains)
+        phi = np.eye(n)
+        for i in range(lin.size):
+            phi = (lin.A[i] + lin.B[i] @ gains[i]) @ phi
+    else:
+        if tangent.size != lin.size:
+            raise ValueError(f"the tangent model has {tangent.size} points, the cycle {lin.size}")
+        M, T = lin.size, tangent.basis
+        reduced = []
+        for i in range(M):
+            blocks = [weight[:, None] * T[(i + s + 1) % M] for s in range(settings.j)]
+            law = pullback_law(stack(tangent, i, settings.j), blocks, settings.input_ridge)
+            reduced.append(law.first_gain.reshape(-1, T[i].shape[1]))
+            gains.append(reduced[-1] @ T[i].T)
+        gains = np.array(gains)
+        phi = np.eye(T[0].shape[1])
+        for i in range(M):
+            phi = (tangent.A[i] + tangent.B[i] @ reduced[i]) @ phi
     multiplier = float(np.max(np.abs(np.linalg.eigvals(phi))))
     return LocalAffineField(state_index=tuple(int(i) for i in state_index), reference_x=lin.x_ref,
                             reference_u_nm=np.asarray(lin.u_ref, float).reshape(lin.size, -1),
