@@ -5,7 +5,6 @@ first half (θ1 > 0), left on the second, 50 knots; closed-loop runs with known 
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
@@ -32,6 +31,7 @@ from pipeline.report.recording import (ENTITY_PATHS, RobotGeometry, expected_ent
 from pipeline.report.tapdance_part import ReportParams
 from pipeline.sim.rollout import Rollout, SimulationOutput
 from stages.report import STAGE
+from stage_context import Context
 
 run = STAGE.run  # the tap dance's report: run(params, inputs, ctx)
 PERIOD = 0.6
@@ -180,23 +180,6 @@ def motion_basis() -> MotionBasis:
 def inputs(**check_overrides) -> dict:
     return {"import": human_motion(), "reduce": motion_basis(), "optimise": optimise_output(**check_overrides),
             "fit_field": field_output(), "simulate": simulation_output()}
-
-
-class Context:
-    """A minimal StageContext."""
-
-    def __init__(self, report_dir: Path, experiment: str = "synthetic"):
-        self.experiment, self.report_dir, self.lines = experiment, report_dir, []
-
-    @contextlib.contextmanager
-    def progress(self, description, total):
-        class Bar:
-            def advance(self, steps=1, **fields):
-                pass
-        yield Bar()
-
-    def log(self, message):
-        self.lines.append(message)
 
 
 def by_id(criteria: list[Criterion]) -> dict[str, Criterion]:

@@ -4,7 +4,6 @@ same for all (a tiny fake part shows what it does with a part's pieces, directly
 engine)."""
 from __future__ import annotations
 
-import contextlib
 import io
 import json
 import xml.etree.ElementTree as ET
@@ -22,6 +21,7 @@ from pipeline.report.criteria import criterion
 from pipeline.report.part import ReportPart
 from stages import PIPELINES
 from stages.report import part_of, report_stage
+from stage_context import Context
 
 SHIPPED = {"tapdance": ("report", 2), "linear-map": ("report_linear_map", 1),
            "tapdance-map": ("report_structure_map", 3), "biped": ("report", 2)}
@@ -121,31 +121,13 @@ FAKE = ReportPart(params=FakeParams, inputs=("measure",), criteria=_criteria, fi
 FAKE_STAGE = report_stage(FAKE, name="report_fake", version=1)
 
 
-class Context:
-    """A minimal StageContext."""
-
-    def __init__(self, report_dir: Path, experiment: str = "fake"):
-        self.experiment, self.report_dir, self.lines = experiment, report_dir, []
-        self.stage_seconds = {"measure": 2.5}
-
-    @contextlib.contextmanager
-    def progress(self, description, total):
-        class Bar:
-            def advance(self, steps=1, **fields):
-                pass
-        yield Bar()
-
-    def log(self, message):
-        self.lines.append(message)
-
-
 def test_the_stage_takes_its_params_and_inputs_from_the_part():
     assert part_of(FAKE_STAGE) is FAKE and FAKE_STAGE.params is FakeParams
     assert FAKE_STAGE.inputs == ("measure",) and FAKE_STAGE.sink and FAKE_STAGE.output is FileManifest
 
 
 def test_a_failing_criterion_makes_the_report_say_failed(tmp_path):
-    ctx = Context(tmp_path)
+    ctx = Context(tmp_path, "fake", {"measure": 2.5})
     manifest = FAKE_STAGE.run(FakeParams(error_max=0.1), {"measure": Measured(0.25)}, ctx)
     assert set(manifest.files) == {"report.md", "validation.json", "validation.xml", "run.rrd", "figures/fake.png"}
     doc = json.loads((tmp_path / "validation.json").read_text())
@@ -167,7 +149,7 @@ def test_a_failing_criterion_makes_the_report_say_failed(tmp_path):
 
 
 def test_the_same_part_within_its_threshold_passes(tmp_path):
-    FAKE_STAGE.run(FakeParams(error_max=0.5), {"measure": Measured(0.25)}, Context(tmp_path))
+    FAKE_STAGE.run(FakeParams(error_max=0.5), {"measure": Measured(0.25)}, Context(tmp_path, "fake", {"measure": 2.5}))
     doc = json.loads((tmp_path / "validation.json").read_text())
     assert doc["passed"] is True                         # the informational row not met does not decide
     assert [c["id"] for c in doc["criteria"] if not c["passed"]] == ["fake.note"]
