@@ -125,6 +125,19 @@ def test_analytic_gradient_and_force_jacobian_match_central_differences(cycle):
     assert np.max(np.abs(ev.forces_jacobian - dforce)) <= 1e-5 * np.max(np.abs(dforce))
 
 
+def test_the_mass_metric_weighs_each_coordinate_by_its_mean_inertia(cycle):
+    from pipeline.dynamics.eom import mass_matrix
+    p = Ch6Problem(cycle, Ch6Params(eom_metric="mass"), TRACKING)
+    robot = cycle.problem.robot
+    data = robot.new_data()
+    diag = np.mean([np.diag(mass_matrix(robot, data, q)) for q in cycle.q], axis=0)
+    np.testing.assert_allclose(p.eom_metric, diag / diag.mean(), rtol=1e-12)
+    plain = Ch6Problem(cycle, Ch6Params(), TRACKING)
+    eom_rows = slice(0, cycle.n * robot.nv)
+    ratio = p.evaluate(p.x0).residual[eom_rows] / plain.evaluate(plain.x0).residual[eom_rows]
+    np.testing.assert_allclose(ratio, np.repeat(np.sqrt(p.eom_metric), cycle.n), rtol=1e-9)
+
+
 @pytest.fixture(scope="module")
 def hundred_steps(cycle):
     p = Ch6Problem(cycle, Ch6Params(iterations=100), TRACKING)

@@ -98,9 +98,9 @@ def sample_cycle(problem: HybridProblem, start: KnotMotion, samples: int,
     ``reference(t, 0)`` the motion joints' reference at source times t [s] (period ``period_s``).
     ``configuration(t, d)``: optionally the source's whole configuration on the robot (a kinematic
     retargeting, (len(t), nq), d-th time derivative, its base's x advancing by the travel each
-    period, so read at source times past the period's end unwrapped), used instead of ``start``'s positions: the
-    start solves the coordinates the reference leaves free from the holds, phase by phase, and
-    they jump where the holds change (measured on the biped walk: spline accelerations of
+    period, so read at source times past the period's end unwrapped), used instead of
+    ``start``'s positions: the start solves the coordinates the reference leaves free from the
+    holds, phase by phase, and they jump where the holds change (measured on the biped walk: spline accelerations of
     5 000 rad/s² at the ankles, inverse-dynamics torques of 30 N·m against 4.1 N·m motors)."""
     g = problem.grid
     if samples < 4:

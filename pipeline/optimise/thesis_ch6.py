@@ -53,6 +53,7 @@ from typing import Annotated, Callable, Literal
 import numpy as np
 from pydantic import Field
 
+from pipeline.dynamics.eom import mass_matrix
 from pipeline.optimise.integration_matrices import SCHEMES, IntegrationMatrices, integration_matrices
 from pipeline.optimise.motion_checks import KnotMotion
 from pipeline.optimise.sampled_cycle import CycleDynamics, SampledCycle, SampleRows, knot_result, knot_torques
@@ -85,6 +86,9 @@ class Ch6Params:
             "gauss-newton" (the same residuals, projection and corrections, the step a damped
             Gauss–Newton one inside null(C); ``initial_damping`` its Levenberg–Marquardt term,
             ×10 on a rise, ÷3 on a decrease).
+        eom_metric: W_m of J_m: "identity" (w_m I, the thesis' diagonal) or "mass" (w_m times the
+            diagonal of the samples' mean mass matrix over its mean: a link's acceleration
+            residual weighs by its inertia; the biped's 0.1 kg feet otherwise dominate J_m).
         clearance: also correct free contact points below the floor (off: the thesis' contact
             state enters only the dynamics).
         scheme: integration scheme, "linear" or "euler" (see ``integration_matrices``).
@@ -193,7 +197,6 @@ class Ch6Problem:
         self.closure = np.array(rows)
         self.torque_limit = np.asarray(cycle.problem.limits.torque_limit_nm, dtype=float)
         if params.eom_metric == "mass":
-            from pipeline.dynamics.eom import mass_matrix
             data = robot.new_data()
             diag = np.mean([np.diag(mass_matrix(robot, data, q)) for q in cycle.q], axis=0)
             self.eom_metric = diag / diag.mean()
