@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Annotated, Any
 
+import numpy as np
 from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
@@ -100,6 +101,7 @@ class _Task:
     period_s: float
     travel_m: float
     log_every: int
+    reference_q: Any = None
 
 
 def _run(task: _Task) -> WalkRun:
@@ -110,7 +112,7 @@ def _run(task: _Task) -> WalkRun:
         law = ClockedLaw(task.field, task.dt_s)
     with BulletWorld(task.robot) as world:
         return run_law(world, law, task.label, task.q0, task.v0, task.cycles, task.period_s,
-                       task.travel_m, task.log_every)
+                       task.travel_m, task.log_every, task.reference_q)
 
 
 def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: StageContext) -> tuple[int, tuple]:
@@ -121,7 +123,7 @@ def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: S
                                   params.perturbation_fraction, params.selection_seed)
     starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
     tasks = [_Task(motion.robot, f, dt_s, "field", label, q0, v0, float(params.selection_cycles),
-                   float(motion.period_s), float(motion.travel_m), 1000)
+                   float(motion.period_s), float(motion.travel_m), 1000, np.asarray(motion.q))
              for f in candidates for label, q0, v0 in starts]
     with ctx.progress(f"choose the field: {len(candidates)} candidates × {len(starts)} starts (seed "
                       f"{params.selection_seed}), {params.selection_cycles} periods", total=len(tasks)) as bar:
@@ -150,7 +152,8 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
                                   params.perturbation_fraction, params.perturbation_seed)
     starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
     tasks = [_Task(motion.robot, field, dt_s, c, label, q0, v0,
-                   float(params.cycles), float(motion.period_s), float(motion.travel_m), params.log_every)
+                   float(params.cycles), float(motion.period_s), float(motion.travel_m), params.log_every,
+                   np.asarray(motion.q))
              for c in CONTROLLERS for label, q0, v0 in starts]
     with ctx.progress(f"PyBullet, {motion.robot}: the field and the clocked law from {len(starts)} "
                       f"starts, {params.cycles} periods each", total=len(tasks)) as bar:

@@ -155,6 +155,37 @@ def test_a_walk_counts_the_periods_it_walked_not_the_time_it_stood():
     assert walked_cycles(_run(6.0 - 2.5e-4, 0.0, 0.0), 0, period, 1e-21)[0] == 10   # half a step short
 
 
+def test_a_motion_in_place_counts_the_oscillations_it_made_not_the_time_it_stood():
+    """The tap dancer's rocking travels nowhere: 10 periods of run time count only the rising
+    crossings of its phase signal, so a robot that stands still counts none."""
+    period = 0.6
+    t = np.linspace(0.0, 6.0, 601)
+    cycle_t = np.linspace(0.0, period, 60, endpoint=False)
+    reference = np.zeros((60, 4))
+    reference[:, 2] = 0.08 * np.sin(2 * np.pi * cycle_t / period)       # the tilt rocks
+    reference[:, 3] = -0.1 * np.sin(2 * np.pi * cycle_t / period)       # the head against it
+    reference[:, 0] = 1e-9                                              # the base's x does not move
+
+    def run(q):
+        return SimpleNamespace(duration_s=6.0, t_s=t, q=q, fell=False)
+
+    rocking = np.zeros((t.size, 4))
+    rocking[:, 2] = 0.07 * np.sin(2 * np.pi * t / period - 0.3)
+    rocking[:, 3] = -0.09 * np.sin(2 * np.pi * t / period - 0.3)
+    assert walked_cycles(run(rocking), 0, period, 0.0, reference)[0] == 10   # 10 crossings in 6 s
+    standing = np.zeros((t.size, 4))
+    standing[:, 2] = 0.01                                                # leaning, not rocking
+    assert walked_cycles(run(standing), 0, period, 0.0, reference)[0] == 0
+    half = rocking.copy()
+    half[t > 3.0] = rocking[t <= 3.0][-1]                                # stopped rocking after 3 s
+    assert walked_cycles(run(half), 0, period, 0.0, reference)[0] == 5
+    slower = np.zeros((t.size, 4))                                       # rocking at half the pace
+    slower[:, 2] = 0.07 * np.sin(np.pi * t / period - 0.3)
+    slower[:, 3] = -0.09 * np.sin(np.pi * t / period - 0.3)
+    assert walked_cycles(run(slower), 0, period, 0.0, reference)[0] == 5
+    assert walked_cycles(run(standing), 0, period, 0.0)[0] == 10          # without the cycle: time alone
+
+
 def test_the_field_is_chosen_on_starts_of_its_own_and_validated_on_others(walk, monkeypatch):
     import contextlib
 

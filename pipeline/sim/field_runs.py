@@ -9,7 +9,12 @@ with i the reference interval the run time falls in), i.e. the law of eq. 2.21 w
 A run's ``cycles`` are the whole periods of the motion it walked before the end or a fall: the
 smaller of its run time and its forward travel, each in units of the motion's (period, travel per
 period) — a robot that stands, or shuffles at a fraction of the pace, does not count as walking.
-For a motion in place (travel below ``IN_PLACE_M``) it is the run time alone.
+For a motion in place (travel below ``IN_PLACE_M``, such as the tap dancer's rocking) there is no
+travel to count: its cycles are the smaller of the run time in periods and the oscillations the
+run made, each a rising zero crossing of its phase signal against the motion's own cycle
+(``pipeline.sim.oscillation.phase_signal``: the projection on the cycle's first principal
+direction, over the coordinates that move in the motion) — a robot that stands still counts none.
+Without the motion's cycle, a motion in place counts by run time alone.
 """
 from __future__ import annotations
 
@@ -20,12 +25,17 @@ from typing import Callable
 import numpy as np
 
 from pipeline.sim.multibody_bullet import BulletRun, BulletWorld, simulate
+from pipeline.sim.oscillation import phase_signal, rising_zero_crossings
 
 IN_PLACE_M = 1e-6
 """A motion whose travel per period is below this [m] is a motion in place (its cycles by time)."""
 
 CYCLE_SLACK = 1e-3
 """[cycles]: a run's duration is whole physics steps, up to half a step short of whole periods."""
+
+MOVING_AMPLITUDE = 1e-6
+"""[m, rad]: a coordinate whose half range over the motion's cycle is below this does not move in
+it and is left out of a motion in place's phase signal."""
 
 
 class FieldLaw:
@@ -82,11 +92,30 @@ class WalkRun:
     speed_ratio: float
 
 
-def walked_cycles(run: BulletRun, x_index: int | None, period_s: float, travel_m: float) -> tuple[int, float, float]:
-    """(cycles, travel [m], speed ratio) of a run (module docstring)."""
+def oscillations(run: BulletRun, reference_q: np.ndarray) -> int:
+    """Rising zero crossings of the run's phase signal against the motion's cycle of positions
+    ``reference_q`` (K, nq) (module docstring)."""
+    ref = np.asarray(reference_q, dtype=float)
+    moving = 0.5 * (ref.max(axis=0) - ref.min(axis=0)) >= MOVING_AMPLITUDE
+    q = np.asarray(run.q, dtype=float)
+    t = np.asarray(run.t_s, dtype=float)
+    ok = np.all(np.isfinite(q), axis=1)
+    if not moving.any() or ok.sum() < 2:
+        return 0
+    signal = phase_signal(q[ok][:, moving], ref[:, moving])
+    return int(rising_zero_crossings(t[ok], signal).size)
+
+
+def walked_cycles(run: BulletRun, x_index: int | None, period_s: float, travel_m: float,
+                  reference_q: np.ndarray | None = None) -> tuple[int, float, float]:
+    """(cycles, travel [m], speed ratio) of a run (module docstring); ``reference_q``: the motion's
+    cycle of positions, which a motion in place counts its oscillations against."""
     by_time = float(run.duration_s) / period_s
     if x_index is None or abs(travel_m) < IN_PLACE_M:
-        return int(math.floor(by_time + CYCLE_SLACK)), 0.0, float("nan")
+        n = int(math.floor(by_time + CYCLE_SLACK))
+        if reference_q is not None:
+            n = min(n, oscillations(run, reference_q))
+        return n, 0.0, float("nan")
     q = np.asarray(run.q)
     q = q[np.all(np.isfinite(q), axis=1)]
     moved = float(q[-1, x_index] - q[0, x_index])
@@ -110,10 +139,12 @@ def period_travels(run: BulletRun, x_index: int, period_s: float) -> np.ndarray:
 
 
 def run_law(world: BulletWorld, law, label: str, q0: np.ndarray, v0: np.ndarray, cycles: float,
-            period_s: float, travel_m: float, log_every: int = 10) -> WalkRun:
-    """``cycles`` periods of run time from (q₀, v₀) under ``law``, measured."""
+            period_s: float, travel_m: float, log_every: int = 10,
+            reference_q: np.ndarray | None = None) -> WalkRun:
+    """``cycles`` periods of run time from (q₀, v₀) under ``law``, measured (``reference_q``: see
+    ``walked_cycles``)."""
     run = simulate(world, law, q0, v0, cycles * period_s, log_every=log_every)
     mb = world.multibody
     x = mb.base_index[0] if mb.base_index else None
-    n, moved, speed = walked_cycles(run, x, period_s, travel_m)
+    n, moved, speed = walked_cycles(run, x, period_s, travel_m, reference_q)
     return WalkRun(label=label, run=run, cycles=n, travel_m=moved, speed_ratio=speed)
