@@ -38,5 +38,9 @@ TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optim
 BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE,
          fit_core_field.STAGE, validate_field.STAGE, track.STAGE, report.RECORDED_STAGE)
 
-PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP, "biped": BIPED}
+TAPDANCE_CORE = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_core_field.STAGE,
+                 validate_field.STAGE, track.STAGE, report.CLIP_CORE_STAGE)
+
+PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP, "biped": BIPED,
+             "tapdance-core": TAPDANCE_CORE}
 DEFAULT = DEFAULT_PIPELINE  # "tapdance": what an experiment without a ``pipeline`` key runs

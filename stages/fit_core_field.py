@@ -20,11 +20,12 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from pipeline.contact.schedule import ContactSchedule
 from pipeline.engine.stage import Stage, StageContext
+from pipeline.errors import ParamError
 from pipeline.field.contact_tangent import TangentCycle, tangent_cycle
 from pipeline.field.core_linearise import ContactDynamics, CoreLinearisedCycle, linearise_core_cycle, without
 from pipeline.field.local_affine import LocalAffineField, LocalFieldSettings, fit_local_field
+from pipeline.optimise import methods
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.params import NonNegative, Positive, stage_params
 from pipeline.robots.multibody import load_multibody
@@ -95,12 +96,16 @@ class CoreFieldOutput:
     tangent: TangentCycle | None = None
 
 
-def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
-        gait_schedule: ContactSchedule) -> CoreFieldOutput:
+def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput) -> CoreFieldOutput:
     motion = optimise.optimised
+    schedule = optimise.schedule
+    if schedule is None:
+        raise ParamError(f"fit_core_field: the motion of method {motion.method!r} carries no contact schedule "
+                         f"(a two-link method's); the core's field needs a motion of the core: "
+                         + ", ".join(m.name for m in methods.METHODS.values() if m.problem != "two-link"))
     mb = load_multibody(motion.robot)
     with ctx.progress(f"linearise {motion.robot}'s hybrid dynamics along the motion", total=None):
-        cycle = linearise_core_cycle(mb, motion, gait_schedule, substeps=params.substeps,
+        cycle = linearise_core_cycle(mb, motion, schedule, substeps=params.substeps,
                                      touchdown=params.touchdown)
     drop, lin = None, cycle
     if mb.base_index:
@@ -111,7 +116,7 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
     index = tuple(c for c in range(mb.nq + mb.nv) if c != drop)
     tangent = None
     if params.coordinates == "tangent":
-        dyn = ContactDynamics(mb, tuple(motion.contact_names), gait_schedule)
+        dyn = ContactDynamics(mb, tuple(motion.contact_names), schedule)
         tangent = tangent_cycle(dyn, cycle, lin, index)
         inside = tangent.leak[~cycle.switch_after]
         ctx.log(f"fit_core_field: tangent coordinates, {sorted(set(tangent.dims))} of {len(index)} per "
@@ -138,5 +143,5 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
                            candidates=tuple(candidates), tangent=tangent)
 
 
-STAGE = Stage.from_function(run, name="fit_core_field", version=3, params=CoreFieldParams,
+STAGE = Stage.from_function(run, name="fit_core_field", version=4, params=CoreFieldParams,
                             output=CoreFieldOutput)

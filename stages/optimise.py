@@ -221,7 +221,7 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
     problem, ref_d, ref_dd = build(samples)
     chosen = methods.method(params.method)
     if chosen.problem == "sampled":
-        return _sampled(params, chosen, human, problem, ref_d, ref_dd, switches, weights, samples, ctx)
+        return _sampled(params, chosen, human, problem, schedule, ref_d, ref_dd, switches, weights, samples, ctx)
     guess, coarse_s = None, 0.0
     if params.coarse_samples and params.coarse_samples < samples:
         coarse_problem, c_d, c_dd = build(params.coarse_samples)
@@ -245,10 +245,11 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
             f"tracking RMS " + ", ".join(f"{j} {np.degrees(v):.2f}°" for j, v in
                                          zip(robot.description.motion_joints, c['tracking_rms_rad']))
             + f"{period}; baseline EoM residual {baseline.checks['eom_residual_max']:.2f}")
-    return OptimiseOutput(optimised=result, baseline=baseline)
+    return OptimiseOutput(optimised=result, baseline=baseline, schedule=schedule)
 
 
-def _sampled(params: OptimiseParams, chosen: methods.Method, human, problem, ref_d, ref_dd, switches,
+def _sampled(params: OptimiseParams, chosen: methods.Method, human, problem, schedule: ContactSchedule,
+             ref_d, ref_dd, switches,
              weights, samples: int, ctx: StageContext) -> OptimiseOutput:
     """A thesis series method on n uniform samples of the core problem (``sampled_cycle``),
     started from the core's baseline — for a recorded stride, from its whole-configuration
@@ -279,7 +280,7 @@ def _sampled(params: OptimiseParams, chosen: methods.Method, human, problem, ref
             f"{c['stance_foot_drift_m']:.2e} m, |τ| ≤ {c['max_abs_torque_nm']:.3f} N·m, min λn "
             f"{c['min_normal_force_n']:.2f} N, friction ratio {c['max_friction_ratio']:.3g}")
     return OptimiseOutput(optimised=result,
-                          baseline=hybrid_orbit.baseline_trajectory(problem, base, switches))
+                          baseline=hybrid_orbit.baseline_trajectory(problem, base, switches), schedule=schedule)
 
 
 def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
@@ -326,7 +327,7 @@ def data_files(params: OptimiseParams) -> dict:
             f"robot {params.robot} description": description_path(params.robot)}
 
 
-STAGE = Stage(name="optimise", version=4, params=OptimiseParams,
+STAGE = Stage(name="optimise", version=5, params=OptimiseParams,
               inputs=("import", "reduce", "contact_schedule"),
               output=OptimiseOutput, run=run, files=data_files)
 
@@ -341,6 +342,6 @@ def run_recorded(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageCo
     return _core(params, inputs["import_markers"], inputs["reduce"], inputs["gait_schedule"], ctx)
 
 
-RECORDED_STAGE = Stage(name="optimise", version=5, params=OptimiseParams,
+RECORDED_STAGE = Stage(name="optimise", version=6, params=OptimiseParams,
                        inputs=("import_markers", "reduce", "gait_schedule"), output=OptimiseOutput,
                        run=run_recorded, files=data_files)

@@ -9,6 +9,8 @@ report's pieces; the stage's run (``ReportRun``) is the same for all:
 - ``RECORDED_STAGE``: ``report`` of a recorded walk on any legged robot (``biped`` chain: the
   optimised motion against its robot's description and its gait schedule, the field's PyBullet
   runs, the tracking yardstick; ``pipeline.report.recorded_walk_part``);
+- ``CLIP_CORE_STAGE``: the same report of a core motion retargeted from a clip (``tapdance-core``
+  chain; ``recorded_walk_part.CLIP_PART``);
 - ``LINEAR_MAP_STAGE``: ``report_linear_map`` (``linear-map`` chain, thesis 3.2;
   ``pipeline.report.linear_map_part``);
 - ``STRUCTURE_MAP_STAGE``: ``report_structure_map`` (``tapdance-map`` chain, thesis 3.3;
@@ -83,5 +85,6 @@ def part_of(stage: Stage) -> ReportPart | None:
 
 STAGE = report_stage(tapdance_part.PART, name="report", version=2)
 RECORDED_STAGE = report_stage(recorded_walk_part.PART, name="report", version=2)
+CLIP_CORE_STAGE = report_stage(recorded_walk_part.CLIP_PART, name="report", version=2)
 LINEAR_MAP_STAGE = report_stage(linear_map_part.PART, name="report_linear_map", version=1)
 STRUCTURE_MAP_STAGE = report_stage(structure_map_part.PART, name="report_structure_map", version=3)

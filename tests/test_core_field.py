@@ -23,9 +23,15 @@ pytestmark = recorded_walk.needs_data
 
 
 @pytest.fixture(scope="module")
-def walk(tmp_path_factory):
+def walk_run(tmp_path_factory):
+    """The engine's run of the walk at N = 12, up to optimise."""
+    return recorded_walk.optimised_walk(tmp_path_factory.mktemp("walk"))
+
+
+@pytest.fixture(scope="module")
+def walk(walk_run):
     """(motion, schedule, model, linearised cycle) of the walk at N = 12."""
-    result = recorded_walk.optimised_walk(tmp_path_factory.mktemp("walk"))
+    result = walk_run
     motion, schedule = result.output("optimise").optimised, result.output("gait_schedule")
     mb = load_multibody(motion.robot)
     return motion, schedule, mb, linearise_core_cycle(mb, motion, schedule)
@@ -183,6 +189,8 @@ def test_a_motion_in_place_counts_the_oscillations_it_made_not_the_time_it_stood
     slower[:, 2] = 0.07 * np.sin(np.pi * t / period - 0.3)
     slower[:, 3] = -0.09 * np.sin(np.pi * t / period - 0.3)
     assert walked_cycles(run(slower), 0, period, 0.0, reference)[0] == 5
+    assert walked_cycles(run(slower), 0, period, 0.0, reference)[2] == pytest.approx(0.5)   # its pace
+    assert walked_cycles(run(rocking), 0, period, 0.0, reference)[2] == pytest.approx(1.0)
     assert walked_cycles(run(standing), 0, period, 0.0)[0] == 10          # without the cycle: time alone
 
 
@@ -228,3 +236,19 @@ def test_the_field_is_chosen_on_starts_of_its_own_and_validated_on_others(walk, 
     assert all(np.abs(a - s.q0).max() > 1e-6 for a in selection_q0 for s in validation.starts)
     with pytest.raises(Exception, match="chosen on the very starts"):
         vf.ValidateFieldParams(selection_starts=2, selection_seed=4, perturbation_seed=4)
+
+
+def test_the_optimised_walk_carries_the_schedule_it_was_optimised_under(walk, walk_run):
+    motion, schedule, _, _ = walk
+    out = walk_run.output("optimise")
+    assert out.schedule is not None and out.schedule.source == schedule.source
+    assert np.array_equal(out.schedule.start_s, schedule.start_s)
+    assert tuple(m.name for m in out.schedule.modes) == tuple(motion.mode_names)
+
+
+def test_fit_core_field_refuses_a_motion_without_a_contact_schedule():
+    from pipeline.errors import ParamError
+    from stages import fit_core_field
+    two_link = SimpleNamespace(optimised=SimpleNamespace(method="thesis-ch4"), schedule=None)
+    with pytest.raises(ParamError, match=r"'thesis-ch4' carries no contact schedule.*sqp"):
+        fit_core_field.run(fit_core_field.CoreFieldParams(), None, optimise=two_link)

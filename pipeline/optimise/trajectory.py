@@ -5,6 +5,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.contact.schedule import ContactSchedule
+
 
 @dataclass(frozen=True)
 class RobotTrajectory:
@@ -88,8 +90,11 @@ class OptimiseOutput:
 
     ``baseline`` is the human angles taken as they are, with the robot's least-squares inverse
     dynamics as inputs (thesis fig. 5.5's "unoptimised data"): it violates the equations of motion,
-    and its residuals say by how much.
+    and its residuals say by how much. ``schedule`` is the contact schedule a core method optimised
+    the motion under (``pipeline.contact.schedule``; None for the two-link methods): what
+    downstream stages that linearise or simulate the motion's hybrid dynamics read.
     """
 
     optimised: RobotTrajectory
     baseline: RobotTrajectory
+    schedule: ContactSchedule | None = None

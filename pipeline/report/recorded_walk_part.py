@@ -5,9 +5,17 @@
 It reads ``import_markers``, ``reduce``, ``gait_schedule``, ``optimise``, ``validate_field`` and
 ``track``: the optimised motion checked against the robot's description and the gait schedule, the
 clock-free field's PyBullet runs (``validate_field``) and the tracking yardstick (``track``).
+
+``CLIP_PART`` is the same report for a core motion retargeted from a clip (the ``tapdance-core``
+chain: ``import``, ``contact_schedule`` in place of ``import_markers``, ``gait_schedule``). The
+schedule is then the one the motion was optimised under (``OptimiseOutput.schedule``), and the
+rows and figures that compare with a recorded stride's retargeting (tracking RMS per motion joint,
+the human's landmarks) are left out: a clip's human angles are the thesis' two-link (θ1, θ2), not
+the robot's joints.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Mapping, Sequence
 
@@ -73,20 +81,31 @@ class RecordedReportParams:
     max_rate_hz: PositiveFinite = 200.0
 
 
+def _stride(inputs: Inputs):
+    """The recorded stride (``import_markers``), or None for a clip's chain."""
+    return inputs.get("import_markers")
+
+
+def _schedule(inputs: Inputs):
+    """The gait schedule, or the one the motion was optimised under."""
+    schedule = inputs.get("gait_schedule")
+    return schedule if schedule is not None else inputs["optimise"].schedule
+
+
 def _criteria(params: RecordedReportParams, inputs: Inputs) -> list[Criterion]:
-    return evaluate_recorded_walk(params, inputs["import_markers"], inputs["gait_schedule"], inputs["optimise"],
+    return evaluate_recorded_walk(params, _stride(inputs), _schedule(inputs), inputs["optimise"],
                                   inputs.get("track"), inputs.get("validate_field"))
 
 
 def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> FigureList:
-    return recorded_walk_figures(inputs["import_markers"], inputs["gait_schedule"], inputs["optimise"],
+    return recorded_walk_figures(_stride(inputs), _schedule(inputs), inputs["optimise"],
                                  inputs.get("track"), fig_dir, validation=inputs.get("validate_field"),
                                  min_cycles=params.field_min_cycles)
 
 
 def _key_figures(params: RecordedReportParams, inputs: Inputs, criteria: Sequence[Criterion],
                  stage_seconds: Mapping[str, float | None]) -> dict:
-    return recorded_walk_key_figures(inputs["import_markers"], inputs.get("reduce"), inputs["gait_schedule"],
+    return recorded_walk_key_figures(_stride(inputs), inputs.get("reduce"), _schedule(inputs),
                                      inputs["optimise"], inputs.get("track"), criteria,
                                      optimise_seconds=stage_seconds.get("optimise"),
                                      validation=inputs.get("validate_field"))
@@ -95,7 +114,7 @@ def _key_figures(params: RecordedReportParams, inputs: Inputs, criteria: Sequenc
 def _recording(params: RecordedReportParams, inputs: Inputs, path: Path) -> object:
     validation = inputs.get("validate_field")
     return write_recorded_walk_recording(
-        path, inputs["import_markers"], inputs["optimise"], inputs.get("track"), params.max_rate_hz,
+        path, _stride(inputs), inputs["optimise"], inputs.get("track"), params.max_rate_hz,
         field_run=validation.runs["field"][0].run if validation is not None else None)
 
 
@@ -108,3 +127,5 @@ PART = ReportPart(params=RecordedReportParams,
                   inputs=("import_markers", "reduce", "gait_schedule", "optimise", "validate_field", "track"),
                   criteria=_criteria, figures=_figures, key_figures=_key_figures, recording=_recording,
                   markdown=_markdown)
+
+CLIP_PART = replace(PART, inputs=("import", "reduce", "contact_schedule", "optimise", "validate_field", "track"))

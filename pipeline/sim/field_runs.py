@@ -14,7 +14,9 @@ travel to count: its cycles are the smaller of the run time in periods and the o
 run made, each a rising zero crossing of its phase signal against the motion's own cycle
 (``pipeline.sim.oscillation.phase_signal``: the projection on the cycle's first principal
 direction, over the coordinates that move in the motion) — a robot that stands still counts none.
-Without the motion's cycle, a motion in place counts by run time alone.
+Without the motion's cycle, a motion in place counts by run time alone. A run's ``speed_ratio`` is
+its pace against the motion's: its forward travel per run time over the motion's for a walk, its
+oscillations per period of run time for a motion in place (NaN without the motion's cycle).
 """
 from __future__ import annotations
 
@@ -108,14 +110,16 @@ def oscillations(run: BulletRun, reference_q: np.ndarray) -> int:
 
 def walked_cycles(run: BulletRun, x_index: int | None, period_s: float, travel_m: float,
                   reference_q: np.ndarray | None = None) -> tuple[int, float, float]:
-    """(cycles, travel [m], speed ratio) of a run (module docstring); ``reference_q``: the motion's
+    """(cycles, travel [m], pace against the motion's) of a run (module docstring); ``reference_q``: the motion's
     cycle of positions, which a motion in place counts its oscillations against."""
     by_time = float(run.duration_s) / period_s
     if x_index is None or abs(travel_m) < IN_PLACE_M:
         n = int(math.floor(by_time + CYCLE_SLACK))
+        pace = float("nan")
         if reference_q is not None:
-            n = min(n, oscillations(run, reference_q))
-        return n, 0.0, float("nan")
+            made = oscillations(run, reference_q)
+            n, pace = min(n, made), (made / by_time if by_time > 0 else float("nan"))
+        return n, 0.0, pace
     q = np.asarray(run.q)
     q = q[np.all(np.isfinite(q), axis=1)]
     moved = float(q[-1, x_index] - q[0, x_index])
