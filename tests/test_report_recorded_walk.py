@@ -368,6 +368,22 @@ def test_the_report_stage_writes_its_files(walk, params, tmp_path):
         assert missing == []
 
 
+def test_a_clips_core_chain_reports_the_same_rows_on_the_schedule_the_motion_carries(walk, params, tmp_path):
+    """``CLIP_CORE_STAGE`` has no recorded stride nor gait schedule: the schedule is the optimise
+    output's, and only the rows comparing with a stride's retargeting (tracking) are left out."""
+    from stages.report import CLIP_CORE_STAGE, RECORDED_STAGE
+    clip = {k: v for k, v in walk.items() if k not in ("import_markers", "gait_schedule")}
+    assert walk["optimise"].schedule is not None
+    CLIP_CORE_STAGE.run(params, clip, Ctx(tmp_path / "clip"))
+    RECORDED_STAGE.run(params, walk, Ctx(tmp_path / "walk"))
+    rows = {name: {c["id"]: c for c in json.loads((tmp_path / name / "validation.json").read_text())["criteria"]}
+            for name in ("clip", "walk")}
+    assert set(rows["walk"]) - set(rows["clip"]) == {i for i in rows["walk"] if i.startswith("tracking.")} != set()
+    assert all(rows["clip"][i]["value"] == rows["walk"][i]["value"] for i in rows["clip"])
+    text = (tmp_path / "clip" / "report.md").read_text()
+    assert text.startswith("# Core report") and "human's landmarks" not in text and "None" not in text
+
+
 def test_the_biped_chain_ends_with_the_report():
     from stages import BIPED, report
     assert BIPED[-1] is report.RECORDED_STAGE and report.RECORDED_STAGE.name == "report"

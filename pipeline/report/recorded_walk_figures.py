@@ -112,8 +112,9 @@ def fig_joint_angles(cycle: RecordedCycle | None, schedule: ContactSchedule, tra
         ax.plot(t, np.degrees(q[:, i]), "-", color="tab:blue", lw=1.5, label="robot (optimised)")
         _label(ax, name, "deg")
     caption = (f"After fig. 5.14 — joint angles of {robot.name} over one cycle: the optimised motion "
-               f"against the human stride (IK frames) and its retargeting the optimiser tracked, "
-               f"the contact modes shaded")
+               + ("against the human stride (IK frames) and its retargeting the optimiser tracked, "
+                  if cycle is not None else "")
+               + "the contact modes shaded")
     return _finish(fig, axes, trajectory, out_dir, FIG_ANGLES, caption, "time in the stride [s]", 3)
 
 

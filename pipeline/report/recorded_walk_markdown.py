@@ -123,9 +123,11 @@ def _fine(value: Any, unit: str = "") -> str:
 def key_figures_lines(figures: dict) -> list[str]:
     """Bullet lines of the key figures."""
     opt, m = figures.get("optimiser") or {}, figures.get("optimised") or {}
+    source = (f"stride of `{figures.get('source')}`: {_n(figures.get('human_period_s'), 's')} → "
+              f"{_n(figures.get('period_s'), 's')} on the robot" if figures.get("source") is not None
+              else f"cycle {_n(figures.get('period_s'), 's')}")
     out = [f"- Robot `{figures.get('robot')}`, method `{figures.get('method')}`, {figures.get('knots')} "
-           f"knots; stride of `{figures.get('source')}`: {_n(figures.get('human_period_s'), 's')} → "
-           f"{_n(figures.get('period_s'), 's')} on the robot, {_n(_abs(figures.get('travel_m')), 'm')} "
+           f"knots; {source}, {_n(_abs(figures.get('travel_m')), 'm')} "
            f"{'backward' if (figures.get('travel_m') or 0.0) < 0 else 'forward'} per cycle.",
            "- Modes: " + "; ".join(f"{md['name']} {_n(md['duration_s'], 's')}" for md in figures.get("modes") or [])
            + "."]
@@ -195,11 +197,19 @@ def render_recorded_walk_report(experiment: str, created: str, criteria: Sequenc
                                 figure_list: Sequence[tuple[str, str]], figures: dict) -> str:
     """The whole ``report.md`` text."""
     criteria = list(criteria)
-    intro = (f"Experiment `{experiment}`, written {created}: a recorded stride converted to the legged "
-             f"robot `{figures.get('robot')}` on its gait schedule; every figure of the table is "
-             f"recomputed from the artefacts against the robot's description. The recording "
-             f"`run.rrd` shows the human's landmarks, the optimised robot and its PyBullet run side by side.")
-    lines = report_head(f"Recorded walk report — {experiment}", intro, criteria, figure_list)
+    if figures.get("source") is not None:
+        title, intro = f"Recorded walk report — {experiment}", (
+            f"Experiment `{experiment}`, written {created}: a recorded stride converted to the legged "
+            f"robot `{figures.get('robot')}` on its gait schedule; every figure of the table is "
+            f"recomputed from the artefacts against the robot's description. The recording "
+            f"`run.rrd` shows the human's landmarks, the optimised robot and its PyBullet run side by side.")
+    else:                       # a clip's motion on the core (``recorded_walk_part.CLIP_PART``)
+        title, intro = f"Core report — {experiment}", (
+            f"Experiment `{experiment}`, written {created}: a clip's motion converted to the legged robot "
+            f"`{figures.get('robot')}` on its contact schedule, entirely on the core; every figure of the "
+            f"table is recomputed from the artefacts against the robot's description. The recording "
+            f"`run.rrd` shows the optimised robot and its PyBullet run side by side.")
+    lines = report_head(title, intro, criteria, figure_list)
     lines += ["## Key figures", ""] + key_figures_lines(figures)
     lines += ["", "## What did not reach its number", ""] + failed_lines(criteria)
     return "\n".join(lines) + "\n"
