@@ -15,6 +15,7 @@ the worst rows at the end, max |τ| [N·m] and min normal force [N].
         [--flat-stick heel|toe (the experiment's)] [--min-mode-s (the experiment's, human clock)]
         [--acceleration-weight (the experiment's weight_acceleration)]
         [--qp-solver proxqp|clarabel|piqp (the experiment's qp_solver)]
+        [--hessian cost|lagrangian|projected (the experiment's sqp_hessian; both solves)]
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ import numpy as np
 from pipeline.experiment import load_experiment
 from pipeline.optimise import hybrid_orbit
 from pipeline.optimise.refine import refine
-from pipeline.optimise.sqp import solve_sqp
+from pipeline.optimise.sqp import HESSIANS, solve_sqp
 from pipeline.optimise.transcription import (Layout, TranscriptionLimits, TranscriptionWeights,
                                              build_transcription)
 from pipeline.robots.multibody import load_multibody
@@ -55,6 +56,7 @@ def main() -> None:
     parser.add_argument("--acceleration-weight", type=float, default=None)
     parser.add_argument("--qp-solver", choices=("proxqp", "clarabel", "piqp"), default=None)
     parser.add_argument("--coarse-samples", type=int, default=0)
+    parser.add_argument("--hessian", choices=HESSIANS, default=None)
     args = parser.parse_args()
     experiment = load_experiment(args.experiment, PIPELINES["biped"])
     cycle = import_markers.run(experiment.params["import_markers"], {}, _Context())
@@ -67,6 +69,8 @@ def main() -> None:
     p = experiment.params["optimise"]
     if args.qp_solver:
         p = replace(p, qp_solver=args.qp_solver)
+    if args.hessian:
+        p = replace(p, sqp_hessian=args.hessian)
     robot = load_multibody(p.robot)
     limits = TranscriptionLimits(
         min_normal_force_n=p.min_normal_force_n, friction_mu=p.friction_mu,
@@ -109,7 +113,8 @@ def main() -> None:
     def report(it) -> None:
         print(f"it {it.iteration:3d}  cost {it.cost:9.4f}  violation {it.constraint_violation:.3e}  "
               f"α {it.step_length:.3g}  step {it.step_norm:.3e}  QP it {it.qp_iterations:5d}  "
-              f"γ {it.elastic_penalty:.0e}  ‖s‖₁ {it.elastic_slack:.3e}  {time.perf_counter() - start:6.1f} s",
+              f"γ {it.elastic_penalty:.0e}  ‖s‖₁ {it.elastic_slack:.3e}  H {HESSIANS[it.hessian]:10s} "
+              f"{time.perf_counter() - start:6.1f} s",
               flush=True)
 
     # the optimise stage's own SQP settings (ProxQP's μ among them), at this run's iteration cap

@@ -78,6 +78,10 @@ class OptimiseParams:
             both start from the human data, the coarse one's iterations are cheap.
         max_iterations, constraint_tolerance, step_tolerance: SQP settings (see ``SqpSettings``).
         qp_eps_abs: the QP solver's absolute tolerance.
+        sqp_hessian: the SQP's QP Hessian (sqp only, ``SqpSettings.hessian``): "cost" (the
+            cost's alone) or "lagrangian" (plus the hold and impact rows' curvature at the last
+            QP's multipliers, convexified knot block by knot block,
+            ``pipeline.optimise.lagrangian_curvature``).
         qp_solver: "proxqp" (ProxQP's sparse backend, μ held at 1e-8), "clarabel" (an
             interior-point method, ``pipeline.optimise.qp.solve_qp_clarabel``) or "piqp" (a
             proximal interior-point method, ``pipeline.optimise.qp.solve_qp_piqp``), the last two
@@ -112,6 +116,7 @@ class OptimiseParams:
     step_tolerance: Positive = 1e-4
     qp_eps_abs: Annotated[float, Field(gt=0, lt=1e-3)] = 1e-10
     qp_solver: Literal["proxqp", "clarabel", "piqp"] = "proxqp"
+    sqp_hessian: Literal["cost", "lagrangian", "projected"] = "cost"
     thesis_ch4: Ch4Params = field(default_factory=Ch4Params)
     thesis_ch5: Ch5Params = field(default_factory=Ch5Params)
     thesis_ch6: Ch6Params = field(default_factory=Ch6Params)
@@ -152,6 +157,7 @@ class OptimiseParams:
         return SqpSettings(max_iterations=self.max_iterations,
                            constraint_tolerance=self.constraint_tolerance,
                            step_tolerance=self.step_tolerance,
+                           hessian=self.sqp_hessian,
                            qp=QpSettings(eps_abs=self.qp_eps_abs, mu_eq=1e-8, mu_in=1e-8,
                                          solver=self.qp_solver,
                                          eps_primal_inf=1e-8))

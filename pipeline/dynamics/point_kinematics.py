@@ -87,3 +87,17 @@ class PointEvaluator:
         anc = _cross(wj, vi) + _cross(vj, wi) + _cross(wji, pf[:, :, None, None])
         dJ = anc * self.ancestor.T[None, None, :, :] + _cross(wi, J[:, :, None, :])
         return PointKinematics(p=p, J=J.reshape(K, F, 3, nv), dJ=dJ.reshape(K, F, 3, nv, nv))
+
+
+def point_acceleration(robot: Multibody, data: pin.Data, frame_id: int, q: np.ndarray, v: np.ndarray,
+                       a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Classical world acceleration (3,) of frame ``frame_id``'s origin [m/s²] and its derivatives
+    (3, nv) in q, v, a (Pinocchio's point acceleration derivatives, LOCAL_WORLD_ALIGNED)."""
+    model = robot.model
+    frame = model.frames[frame_id]
+    pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
+    _, dq, dv, da = pin.getPointClassicAccelerationDerivatives(
+        model, data, frame.parentJoint, frame.placement, pin.LOCAL_WORLD_ALIGNED)
+    pin.updateFramePlacements(model, data)
+    value = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED).linear
+    return np.array(value), np.array(dq), np.array(dv), np.array(da)

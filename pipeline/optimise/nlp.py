@@ -29,6 +29,10 @@ class NonlinearProgram:
         variable_scale: (n,) typical magnitude of each variable (for step-size tests).
         inequalities: x ↦ (d (n_d,), Jd (n_d, n) CSC) — nonlinear inequalities, or None;
             bounds ``d_lower``, ``d_upper`` (n_d,) and names ``nl_ineq_labels``.
+        lagrangian_hessian: (x, μ (n_nl,), ν (n_d,), floor) ↦ a PSD (n, n) CSC QP Hessian with
+            the curvature of some nonlinear equalities and inequalities weighted by their
+            multipliers μ, ν (the QP's sign convention: f + μᵀ c + νᵀ d), or None
+            (``SqpSettings.hessian``; ``pipeline.optimise.lagrangian_curvature``).
     """
 
     x0: np.ndarray
@@ -48,6 +52,7 @@ class NonlinearProgram:
     d_lower: np.ndarray | None = None
     d_upper: np.ndarray | None = None
     nl_ineq_labels: tuple = ()
+    lagrangian_hessian: Callable[[np.ndarray, np.ndarray, np.ndarray, float], sp.csc_matrix] | None = None
 
     @property
     def n(self) -> int:

@@ -106,6 +106,7 @@ class QpSettings:
     piqp_kkt_solver: str = "sparse_multistage"   # a piqp.KKTSolver name (``solve_qp_piqp``)
     piqp_gap_rel: float = 1e-8    # PIQP's relative duality-gap tolerance (its absolute one is eps_abs)
     piqp_almost_eps: float = 1e-7  # at PIQP's iteration cap, residuals ≤ this are a solution (``solve_qp_piqp``)
+    piqp_delta_init: float | None = None  # PIQP's initial equality regularisation δ; None: PIQP's (1e-4)
 
 
 @dataclass(frozen=True)
@@ -467,7 +468,12 @@ def solve_qp_piqp(problem: QpProblem, settings: QpSettings = QpSettings()) -> Qp
     "sparse_ldlt"; on the biped it is 10× faster than "sparse_ldlt". The preconditioner scales
     the cost as well (``preconditioner_scale_cost``: without it the multistage factorisation broke
     down into NaN on all 36 QPs), and the regularisation is kept ≥ 1e-11 (PIQP's fine-tuning lower
-    limit is 1e-13: it went down to 1.6e-12 and broke down into NaN on 12 of the 36). ``update`` with the
+    limit is 1e-13: it went down to 1.6e-12 and broke down into NaN on 12 of the 36). With an
+    indefinite H (the SQP's exact Lagrangian Hessian, ``SqpSettings.hessian``) the multistage
+    factorisation needs the equality rows' regularisation δ small from the start
+    (``piqp_delta_init``): measured on the biped walk at N = 40, a QP whose H has negative
+    eigenvalues in its knot blocks broke down into NaN at PIQP's δ₀ = 1e-4 and solved in 20
+    iterations (35 ms) at 1e-8, as with "sparse_ldlt" (116 ms). ``update`` with the
     same sparsity pattern across the SQP's iterations is not used: it saved 0–10 % of a QP's
     time (tap dancer N = 200, biped N = 40), within the machine's spread."""
     n_eq, n_in = problem.A.shape[0], problem.C.shape[0]
@@ -483,6 +489,8 @@ def solve_qp_piqp(problem: QpProblem, settings: QpSettings = QpSettings()) -> Qp
     options.eps_duality_gap_rel = settings.piqp_gap_rel
     options.preconditioner_scale_cost = True
     options.reg_lower_limit = options.reg_finetune_lower_limit = 1e-11
+    if settings.piqp_delta_init is not None:
+        options.delta_init = settings.piqp_delta_init
     solver.setup(sp.triu(sp.csc_matrix(problem.H), format="csc"), np.asarray(problem.g, dtype=float),
                  sp.csc_matrix(problem.A) if n_eq else None, np.asarray(problem.b, dtype=float) if n_eq else None,
                  sp.csc_matrix(problem.C) if n_in else None,

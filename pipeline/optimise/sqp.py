@@ -9,10 +9,29 @@ transcription) and solves, with ``pipeline.optimise.qp``,
 
 then backtracks on φ(x) = f(x) + ν (‖c(x)‖₁ + ‖A x − b‖₁ + ‖max(0, d violation)‖₁) with ν above the
 largest multiplier. The Hessian is the cost's (Gauss–Newton for a quadratic cost): no second
-derivatives of the dynamics. Wall-clock times are kept apart from the iteration history
+derivatives of the dynamics, unless ``SqpSettings.hessian`` says otherwise (below). Wall-clock times are kept apart from the iteration history
 (``SqpResult.wall_time_s``): the history is cached content and must be the same on every rerun.
 Convergence: max constraint violation ≤ ``constraint_tolerance`` and the step's largest scaled
 entry ≤ ``step_tolerance``.
+
+The Lagrangian Hessian (``SqpSettings.hessian``). With the cost's Hessian the SQP converges
+linearly (biped walk, N = 200: the step shrinks by 0.67 an iteration). With "lagrangian", an
+iteration whose starting violation is at most ``hessian_local_violation`` takes the NLP's
+``lagrangian_hessian`` at the previous QP's multipliers of the nonlinear rows (the
+transcription's: the cost's Hessian plus the contact rows' curvature,
+``pipeline.optimise.lagrangian_curvature``), as it is, indefinite; the others, and every one
+after a QP with it failed, keep the cost's. Such a QP is convex only on the feasible set of its
+active rows (measured on the biped walk at N = 40: on the equality rows' null space its smallest
+eigenvalue is −1.1e-2, in the ankles' accelerations, positive once the active force bounds are
+added), which PIQP's multistage factorisation meets only with its equality regularisation small
+from its first iteration (``hessian_qp_piqp_delta_init``) and not always: a QP that fails is
+solved again with the cost's Hessian (its failed attempt capped at ``hessian_qp_piqp_max_iter``
+PIQP iterations). Measured on the biped walk: N = 12, 11 iterations instead of 19 (same cost to
+1e-12); N = 200 after the N = 40 solve, 5 fine iterations instead of 21 (3 of them with the
+cost's Hessian, the last after the exact one failed). The tap dancer's SQP is unchanged by it
+(4 iterations either way at N = 200, ProxQP). "projected" takes the curvature projected onto the
+PSD cone block by block from the second iteration on: every QP convex, but slower than the
+cost's Hessian (``pipeline.optimise.lagrangian_curvature``).
 
 Elastic steps. Far from a solution the linearised nonlinear constraints can contradict the
 linear ones (bounds on forces and torques): the QP is primal infeasible although the NLP has a
@@ -83,6 +102,21 @@ class SqpSettings:
             "sparse_multistage" they are one arrow as wide as the nonlinear rows, factorised
             densely: measured on the biped walk at N = 40, an elastic QP took 10 s and the next
             150 s and ended in NaN; "sparse_ldlt" orders the KKT matrix by AMD.
+        hessian: "cost" (the cost's Hessian in every QP), "lagrangian" (the exact Lagrangian
+            Hessian of ``NonlinearProgram.lagrangian_hessian`` near a solution) or "projected"
+            (that Hessian projected onto the PSD cone block by block); module docstring.
+        hessian_floor: the eigenvalue floor of the "projected" Hessian's blocks (cost units per
+            product of the variables' units).
+        hessian_local_violation: "lagrangian" takes the exact Hessian at an iterate whose max
+            constraint violation is at most this (the constraints' units); farther away the
+            cost's (measured on the biped walk at N = 40: switched on from 1e-1 or 1e-2 the
+            line search cut the steps as much as with the cost's Hessian, 27 iterations either
+            way, against 28 at 1e-3).
+        hessian_qp_piqp_delta_init: PIQP's initial equality regularisation for an exact-Hessian
+            QP (``QpSettings.piqp_delta_init``; at PIQP's 1e-4 its multistage factorisation
+            broke down into NaN).
+        hessian_qp_piqp_max_iter: PIQP's iteration cap for an exact-Hessian QP (they solve in
+            13–25; one that breaks down runs to the cap before the cost-Hessian QP replaces it).
         qp: ProxQP settings.
     """
 
@@ -98,6 +132,11 @@ class SqpSettings:
     elastic_qp_eps_abs: float = 1e-8
     elastic_qp_eps_primal_inf: float = 1e-12
     elastic_qp_piqp_kkt_solver: str = "sparse_ldlt"
+    hessian: str = "cost"
+    hessian_floor: float = 1e-8
+    hessian_local_violation: float = 1e-3
+    hessian_qp_piqp_delta_init: float = 1e-8
+    hessian_qp_piqp_max_iter: int = 40
     qp: QpSettings = field(default_factory=QpSettings)
 
 
@@ -115,6 +154,7 @@ class SqpIteration:
     qp_dual_residual: float
     elastic_penalty: float = 0.0   # γ of this iteration's elastic QP; 0: the plain QP
     elastic_slack: float = 0.0     # ‖s‖₁ of that QP (the linearised violation it leaves)
+    hessian: int = 0               # the QP's Hessian: its index in ``HESSIANS`` (0: the cost's)
 
 
 @dataclass(frozen=True)
@@ -139,6 +179,10 @@ class SqpResult:
 ELASTIC_STATUSES = ("PROXQP_PRIMAL_INFEASIBLE", "PROXQP_MAX_ITER_REACHED",
                     "PrimalInfeasible", "AlmostPrimalInfeasible", "MaxIterations",
                     "PIQP_PRIMAL_INFEASIBLE", "PIQP_MAX_ITER_REACHED")
+
+
+# the QP Hessians (``SqpSettings.hessian``)
+HESSIANS = ("cost", "lagrangian", "projected")
 
 
 class SqpFailure(StageFailure):
@@ -182,7 +226,12 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
     infeasibility, which switches to elastic mode when ``settings.elastic``)."""
     x = np.array(nlp.x0, dtype=float)
     n = nlp.n
-    H = (nlp.H + settings.proximal * sp.identity(n, format="csc")).tocsc()
+    if settings.hessian not in HESSIANS:
+        raise ValueError(f"SQP Hessian {settings.hessian!r}: one of {', '.join(HESSIANS)}")
+    if settings.hessian != "cost" and nlp.lagrangian_hessian is None:
+        raise ValueError(f'SQP Hessian "{settings.hessian}": this NLP has no lagrangian_hessian')
+    proximal = settings.proximal * sp.identity(n, format="csc")
+    H_cost = H = (nlp.H + proximal).tocsc()
     nu = 1.0
     rows: list[SqpIteration] = []
     t0 = time.perf_counter()
@@ -195,6 +244,7 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         callback(first)
     warm = None
     y_all = np.zeros(nlp.A.shape[0] + c.shape[0])
+    z_all = np.zeros(0)
     converged, message = False, "iteration limit reached"
     # H and the sparsity pattern of [A; Jc] and C do not change between iterations
     split = split_hessian(H)
@@ -216,7 +266,23 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             {**err.details, "iteration": it, "constraint_violation": nlp.max_violation(x),
              "elastic_penalty": gamma, "worst_constraints": nlp.worst_constraints(x)})
 
+    cost_split = split
+    hessian_now, exact_failed = "cost", False
     for it in range(1, settings.max_iterations + 1):
+        # the QP's Hessian (module docstring): from the second iteration on, with the previous
+        # QP's multipliers of the nonlinear rows (each after the linear ones)
+        hessian_now = "cost"
+        if it > 1 and settings.hessian == "projected":
+            hessian_now = "projected"
+        elif (it > 1 and settings.hessian == "lagrangian" and not exact_failed
+              and rows[-1].constraint_violation <= settings.hessian_local_violation):
+            hessian_now = "lagrangian"
+        if hessian_now == "cost":
+            H, split = H_cost, cost_split
+        else:
+            floor = settings.hessian_floor if hessian_now == "projected" else None
+            H = (nlp.lagrangian_hessian(x, y_all[n_lin_eq:], z_all[n_lin_in:], floor) + proximal).tocsc()
+            split = None   # H changes: ``solve_qp`` splits each one itself
         A = sp.vstack([nlp.A, jc], format="csr")[eq_order].tocsc()
         b = np.concatenate([nlp.b - nlp.A @ x, -c])[eq_order]
         cx = nlp.C @ x
@@ -229,7 +295,19 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         problem = QpProblem(H=H, g=nlp.H @ x + nlp.g, A=A, b=b, C=C_now, l=lo, u=up)
         slack, elastic_now = 0.0, False
         try:
-            sol = solve_qp(problem, settings.qp, None if warm is None else (np.zeros(n), *warm), split)
+            try:
+                qp_settings = settings.qp if hessian_now != "lagrangian" else \
+                    replace(settings.qp, piqp_delta_init=settings.hessian_qp_piqp_delta_init,
+                            piqp_max_iter=settings.hessian_qp_piqp_max_iter)
+                sol = solve_qp(problem, qp_settings, None if warm is None else (np.zeros(n), *warm), split)
+            except QpFailure:
+                if hessian_now != "lagrangian":
+                    raise
+                exact_failed = True   # the rest of the solve takes the cost's Hessian
+                # the exact Hessian's QP failed: this iteration's QP with the cost's Hessian
+                hessian_now, H = "cost", H_cost
+                problem = replace(problem, H=H_cost)
+                sol = solve_qp(problem, settings.qp, None if warm is None else (np.zeros(n), *warm), cost_split)
         except QpFailure as err:
             if not (settings.elastic and err.solution.status in ELASTIC_STATUSES):
                 raise failure(it, err, "") from err
@@ -237,15 +315,19 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             gamma = settings.elastic_penalty if gamma == 0.0 else gamma
         if elastic_now:
             elastic, m = _elastic_qp(problem, n_lin_eq, n_lin_in, eq_order, in_order, gamma)
-            if elastic_split is None:
-                elastic_split = split_hessian(elastic.H)
+            if hessian_now != "cost":
+                this_split = split_hessian(elastic.H)
+            else:
+                if elastic_split is None:
+                    elastic_split = split_hessian(elastic.H)
+                this_split = elastic_split
             # the elastic QP's multipliers are those of the QP above divided by γ
             scaled = None if warm is None else (np.zeros(n + m), warm[0] / gamma, warm[1] / gamma)
             try:
                 sol = solve_qp(elastic, replace(settings.qp, eps_abs=settings.elastic_qp_eps_abs,
                                                 eps_primal_inf=settings.elastic_qp_eps_primal_inf,
                                                 piqp_kkt_solver=settings.elastic_qp_piqp_kkt_solver),
-                               scaled, elastic_split)
+                               scaled, this_split)
             except QpFailure as err:
                 raise failure(it, err, f" (elastic QP, γ = {gamma:.1e})") from err
             slack = float(np.sum(np.abs(sol.x[n:])))
@@ -255,6 +337,8 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         step = sol.x[:n]
         y_all = np.empty_like(y_qp)
         y_all[eq_order] = y_qp  # back in the order of nlp.eq_labels + nlp.nl_labels
+        z_all = np.empty_like(z_qp)
+        z_all[in_order] = z_qp  # back in the order of nlp.ineq_labels + nlp.nl_ineq_labels
         nu = max(nu, 1.1 * float(np.max(np.abs(y_qp))) if y_qp.size else nu)
         if nonlinear_in and z_qp.size:
             nu = max(nu, 1.1 * float(np.max(np.abs(z_qp))))
@@ -287,7 +371,8 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         # step after a failed merit decrease must not pass for a small one
         step_norm = float(np.max(np.abs(step) / nlp.variable_scale))
         row = SqpIteration(it, nlp.cost(x), viol, alpha, step_norm, sol.iterations,
-                           sol.primal_residual, sol.dual_residual, gamma if elastic_now else 0.0, slack)
+                           sol.primal_residual, sol.dual_residual, gamma if elastic_now else 0.0, slack,
+                           HESSIANS.index(hessian_now))
         rows.append(row)
         times.append(time.perf_counter() - t0)
         if callback:

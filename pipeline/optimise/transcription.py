@@ -64,9 +64,10 @@ import scipy.sparse as sp
 
 from pipeline.contact.grid import PhaseGrid
 from pipeline.contact.kinds import Z
-from pipeline.contact.mode_terms import ModeTerms
+from pipeline.contact.mode_terms import Hold, ModeTerms
 from pipeline.dynamics.eom import mass_times_dq, rnea_batch
-from pipeline.dynamics.point_kinematics import PointEvaluator
+from pipeline.dynamics.point_kinematics import PointEvaluator, point_acceleration
+from pipeline.optimise.lagrangian_curvature import HoldImpactCurvature
 from pipeline.optimise.nlp import NonlinearProgram
 from pipeline.robots.multibody import Multibody
 
@@ -255,6 +256,15 @@ class _Rows:
             self.owner.eq_labels.extend(name(i, j) for i in range(n) for j in range(r))
         return out
 
+    def record(self, family: str, what, knots: np.ndarray, r: np.ndarray, inequality: bool = False,
+               sign: float = 1.0) -> None:
+        """On the labelling pass, note rows ``r`` (of c, or of d when ``inequality``) of a hold or
+        impact family for ``pipeline.optimise.lagrangian_curvature``: (family, the hold or the
+        switch, knots, rows, inequality, sign of the row against the family's form)."""
+        if self.label:
+            self.owner.curvature_rows.append((family, what, np.array(knots), np.array(r).reshape(-1),
+                                              inequality, sign))
+
     def ineq(self, n: int, name: str | None, lo: float, hi: float, names=None) -> np.ndarray:
         out = self.n_in + np.arange(n).reshape(n, 1)
         self.n_in += n
@@ -282,6 +292,8 @@ class HybridConstraints:
         self.ineq_labels: list[str] = []
         self.ineq_lower: list[float] = []
         self.ineq_upper: list[float] = []
+        # the hold and impact rows (``_Rows.record``), for the Lagrangian curvature
+        self.curvature_rows: list[tuple] = []
         self._labelled = False
 
     def _dt(self, x: np.ndarray, p: int) -> tuple[float, float]:
@@ -360,6 +372,7 @@ class HybridConstraints:
                 if h.rule == "stick":
                     kk = ks[1:]
                     r = rows.eq(kk.shape[0], 1, lambda i, j: f"hold[k={kk[i]},{tag},stick]")
+                    rows.record("position", h, kk, r)
                     rows.c.append((ph[kk] - ph[kk - 1])[:, None])
                     eq.add(r, span(L.q[kk], nq), Jh[kk][:, None, :])
                     eq.add(r, span(L.q[kk - 1], nq), -Jh[kk - 1][:, None, :])
@@ -369,6 +382,7 @@ class HybridConstraints:
                     # would repeat the previous phase's last one (module docstring)
                     kk = ks[1:] if (h.a, h.b, h.axis, h.rule) in previous else ks
                     r = rows.eq(kk.shape[0], 1, lambda i, j: f"hold[k={kk[i]},{tag},{h.rule}]")
+                    rows.record("position", h, kk, r)
                     rows.c.append(ph[kk][:, None])
                     eq.add(r, span(L.q[kk], nq), Jh[kk][:, None, :])
             # ... and at velocity level (after a lift-off the velocity carries on across the
@@ -378,6 +392,7 @@ class HybridConstraints:
                 _, Jh, dJh = hold(h)
                 tag = f"{h.contact}.{'xyz'[h.axis]}"
                 r = rows.eq(kv.shape[0], 1, lambda i, j: f"hold_velocity[k={kv[i]},{tag}]")
+                rows.record("velocity", h, kv, r)
                 rows.c.append(np.einsum("ki,ki->k", Jh[kv], V[kv])[:, None])
                 eq.add(r, span(L.q[kv], nq), np.einsum("ki,kij->kj", V[kv], dJh[kv])[:, None, :])
                 eq.add(r, span(L.v[kv], nv), Jh[kv][:, None, :])
@@ -394,6 +409,7 @@ class HybridConstraints:
                     val, dq_, dv_, da_ = (val - acc[h.b][0][h.axis], dq_ - acc[h.b][1][h.axis],
                                           dv_ - acc[h.b][2][h.axis], da_ - acc[h.b][3][h.axis])
                 r = rows.eq(1, 1, lambda i, j: f"hold_acceleration[k={k0},{h.contact}.{'xyz'[h.axis]}]")
+                rows.record("acceleration", h, np.array([k0]), r)
                 rows.c.append(np.array([[val]]))
                 eq.add(r, span([L.q[k0]], 3 * nv), np.concatenate([dq_, dv_, da_])[None, None, :])
             # integration over the phase's intervals
@@ -449,6 +465,7 @@ class HybridConstraints:
                 JL[:, i] = -Jh[k]
             if touchdown:
                 r = rows.eq(1, nv, lambda i, j: f"impact[switch={s},{names[j]}]")
+                rows.record("impact", s, np.array([k, post]), r)
                 rows.c.append(ri[None])
                 eq.add(r, span([L.q[k]], nq), dqi[None])
                 eq.add(r, span([L.v[k]], nv), -rn.M[k][None])
@@ -462,6 +479,8 @@ class HybridConstraints:
                     continue
                 Jz, dJz = kJ[post, c, Z], kdJ[post, c, Z]
                 r = rows.ineq(1, f"lift_off[switch={s},{self._point_name(c)}]", 0.0, INF)
+                rows.record("velocity", Hold(c, -1, Z, "lift_off", self._point_name(c)), np.array([post]), r,
+                            inequality=True)
                 rows.d.append(np.array([[Jz @ V[post]]]))
                 ineq.add(r, span([L.q[post]], nq), (V[post] @ dJz)[None, None])
                 ineq.add(r, span([L.v[post]], nv), Jz[None, None])
@@ -478,6 +497,8 @@ class HybridConstraints:
                 kc = ks[keep]
                 r = rows.ineq(kc.shape[0], None, 0.0, INF,
                               lambda i: f"clearance[k={kc[i]},{self._point_name(c)}]")
+                rows.record("position", Hold(c, -1, Z, "clearance", self._point_name(c)), kc, r,
+                            inequality=True)
                 rows.d.append(kp[kc, c, Z][:, None])
                 ineq.add(r, span(L.q[kc], nq), kJ[kc, c, Z][:, None, :])
             if P.com_between is not None:
@@ -491,6 +512,8 @@ class HybridConstraints:
             for c, direction, cname in T.slides:
                 Jx, dJx = kJ[ks, c, 0], kdJ[ks, c, 0]
                 r = rows.ineq(n, None, 0.0, INF, lambda i: f"slide_direction[k={ks[i]},{cname}]")
+                rows.record("velocity", Hold(c, -1, 0, "slide", cname), ks, r, inequality=True,
+                            sign=float(direction))
                 rows.d.append(direction * np.einsum("ki,ki->k", Jx, V[ks])[:, None])
                 ineq.add(r, span(L.q[ks], nq), direction * np.einsum("ki,kij->kj", V[ks], dJx)[:, None, :])
                 ineq.add(r, span(L.v[ks], nv), direction * Jx[:, None, :])
@@ -515,16 +538,8 @@ class HybridConstraints:
 
     def _point_acceleration(self, q, v, a, point: int):
         """Classical world acceleration (3,) of a point [m/s²] and its derivatives (3, nv) in q, v, a
-        (Pinocchio's point acceleration derivatives)."""
-        model, data = self.robot.model, self.data
-        frame = model.frames[self.problem.frame_ids[point]]
-        pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
-        _, dq, dv, da = pin.getPointClassicAccelerationDerivatives(
-            model, data, frame.parentJoint, frame.placement, pin.LOCAL_WORLD_ALIGNED)
-        pin.updateFramePlacements(model, data)
-        value = pin.getFrameClassicalAcceleration(model, data, self.problem.frame_ids[point],
-                                                  pin.LOCAL_WORLD_ALIGNED).linear
-        return np.array(value), np.array(dq), np.array(dv), np.array(da)
+        (``point_kinematics.point_acceleration``)."""
+        return point_acceleration(self.robot, self.data, self.problem.frame_ids[point], q, v, a)
 
     def _com(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centre of mass (n, 3) [m] and its Jacobian (n, 3, nv) at each configuration."""
@@ -547,6 +562,23 @@ class HybridConstraints:
     def inequalities(self, x):
         _, _, d, jd = self.evaluate(x)
         return d, jd
+
+
+class _LazyCurvature:
+    """``HoldImpactCurvature(cons, H).qp_hessian``, built on its first call (a solve with the
+    cost's Hessian never builds it); ``curvature`` the object itself."""
+
+    def __init__(self, cons: HybridConstraints, H: sp.csc_matrix):
+        self.cons, self.H, self._curvature = cons, H, None
+
+    @property
+    def curvature(self) -> HoldImpactCurvature:
+        if self._curvature is None:
+            self._curvature = HoldImpactCurvature(self.cons, self.H)
+        return self._curvature
+
+    def __call__(self, x: np.ndarray, mu: np.ndarray, nu: np.ndarray, floor: float) -> sp.csc_matrix:
+        return self.curvature.qp_hessian(x, mu, nu, floor)
 
 
 def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[NonlinearProgram, Layout]:
@@ -676,6 +708,7 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
         constraints=cons.equalities, nl_labels=tuple(cons.eq_labels), variable_scale=scale,
         inequalities=cons.inequalities if d0.shape[0] else None,
         d_lower=np.array(cons.ineq_lower), d_upper=np.array(cons.ineq_upper),
-        nl_ineq_labels=tuple(cons.ineq_labels))
+        nl_ineq_labels=tuple(cons.ineq_labels),
+        lagrangian_hessian=_LazyCurvature(cons, H))
     assert len(cons.eq_labels) == c0.shape[0], (len(cons.eq_labels), c0.shape)
     return nlp, L
