@@ -12,7 +12,9 @@ and the SQP's Lagrangian Hessian (``SqpSettings.hessian``), on small problems:
   fewer iterations to the same point;
 - the biped walk at N = 12 with ``hessian = "lagrangian"`` converges to the cost-Hessian solve's
   solution (cost within 1e-9 relative, 1.3e-12 measured; x within 1e-3 in scaled units, the
-  cost-Hessian solve's own accuracy at its step test) in fewer iterations (11 against 19 measured).
+  cost-Hessian solve's own accuracy at its step test) in fewer iterations (11 against 19 measured);
+- ``[optimise] sqp_hessian`` reaches the SQP's settings, "cost" by default, and a wrong name is
+  refused with the choices.
 """
 from __future__ import annotations
 
@@ -167,3 +169,14 @@ def test_the_biped_walk_converges_to_the_same_orbit_in_fewer_iterations(walk):
     assert np.max(np.abs(exact.x - cost.x) / nlp.variable_scale) <= 1e-3
     assert nlp.max_violation(exact.x) <= settings.constraint_tolerance
     assert np.any(exact.history["hessian"] == HESSIANS.index("lagrangian"))
+
+
+def test_the_optimise_stage_passes_sqp_hessian_and_names_the_choices_otherwise():
+    from pipeline.errors import ParamError
+    from stages.optimise import OptimiseParams
+    assert OptimiseParams().sqp_settings().hessian == "cost"          # the default changes nothing
+    assert OptimiseParams(sqp_hessian="lagrangian").sqp_settings().hessian == "lagrangian"
+    with pytest.raises(ParamError) as info:
+        OptimiseParams(sqp_hessian="newton")
+    assert str(info.value) == ("[optimise] sqp_hessian = 'newton': must be one of 'cost', 'lagrangian', "
+                               "'projected'")

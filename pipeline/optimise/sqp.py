@@ -109,9 +109,9 @@ class SqpSettings:
             product of the variables' units).
         hessian_local_violation: "lagrangian" takes the exact Hessian at an iterate whose max
             constraint violation is at most this (the constraints' units); farther away the
-            cost's (measured on the biped walk at N = 40: switched on from 1e-1 or 1e-2 the
-            line search cut the steps as much as with the cost's Hessian, 27 iterations either
-            way, against 28 at 1e-3).
+            cost's (measured on the biped walk at N = 40, iterations to convergence: 32 at 1e-1,
+            31 at 1e-2, 27 at 1e-3, 28 at 1e-4, 32 with the cost's Hessian throughout; far from
+            the solution the exact Hessian's steps are cut by the line search as much).
         hessian_qp_piqp_delta_init: PIQP's initial equality regularisation for an exact-Hessian
             QP (``QpSettings.piqp_delta_init``; at PIQP's 1e-4 its multistage factorisation
             broke down into NaN).
