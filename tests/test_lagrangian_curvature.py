@@ -157,7 +157,7 @@ def test_the_qp_multiplier_is_the_lagrangians_and_the_exact_hessian_converges_fa
 
 def test_the_biped_walk_converges_to_the_same_orbit_in_fewer_iterations(walk):
     problem, nlp, layout, x0, params = walk
-    settings = replace(params.sqp_settings(), max_iterations=40)
+    settings = replace(params.sqp_settings(), max_iterations=40, hessian="cost")
     cost = solve_sqp(nlp, settings)
     exact = solve_sqp(nlp, replace(settings, hessian="lagrangian"))
     assert cost.converged and exact.converged

@@ -14,6 +14,8 @@ method's problem). Modules, and the names a user imports from them:
 - ``qp``                    one ProxSuite QP, status checked, residuals recomputed: ``solve_qp``, ``QpSettings``,
   ``QpFailure``
 - ``sqp``                   SQP with an ℓ1 merit line search: ``solve_sqp``, ``SqpSettings``, ``SqpFailure``
+- ``lagrangian_curvature``  the contact rows' curvature for the SQP's Lagrangian Hessian:
+  ``HoldImpactCurvature``
 - ``trajectory``            the artefact every optimiser produces: ``RobotTrajectory``, ``OptimiseOutput``
 - ``methods``               the optimise stage's methods behind one interface: ``Method``, ``METHODS``,
   ``method``, ``names``
@@ -35,6 +37,6 @@ method's problem). Modules, and the names a user imports from them:
   ``solve_ch6``, ``Ch6Params``
 - ``integration_matrices``  its integration as matrix products: ``integration_matrices``
 """
-__all__ = ["grid", "hybrid_orbit", "integration_matrices", "methods", "motion_checks", "nlp", "orbit",
+__all__ = ["grid", "hybrid_orbit", "integration_matrices", "lagrangian_curvature", "methods", "motion_checks", "nlp", "orbit",
            "orbit_transcription", "periodic_filters", "qp", "refine", "sampled_cycle", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
            "thesis_ch6", "trajectory", "transcription", "verify"]
