@@ -143,7 +143,8 @@ def test_the_qp_multiplier_is_the_lagrangians_and_the_exact_hessian_converges_fa
     tight = SqpSettings(max_iterations=100, constraint_tolerance=1e-12, step_tolerance=1e-10,
                         qp=QpSettings(eps_abs=1e-13))
     cost = solve_sqp(_parabola(False), tight)
-    exact = solve_sqp(_parabola(True), replace(tight, hessian="lagrangian", hessian_local_violation=np.inf))
+    exact = solve_sqp(_parabola(True), replace(tight, hessian="lagrangian", hessian_local_violation=np.inf,
+                                               hessian_settled_step=0.0))
     for r in (cost, exact):
         assert r.converged
         np.testing.assert_allclose(r.x, [2 ** -0.5, 0.5], atol=1e-9)

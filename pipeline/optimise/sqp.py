@@ -19,16 +19,17 @@ linearly (biped walk, N = 200: the step shrinks by 0.67 an iteration). With "lag
 iteration whose starting violation is at most ``hessian_local_violation`` takes the NLP's
 ``lagrangian_hessian`` at the previous QP's multipliers of the nonlinear rows (the
 transcription's: the cost's Hessian plus the contact rows' curvature,
-``pipeline.optimise.lagrangian_curvature``), as it is, indefinite; the others, and every one
-after a QP with it failed, keep the cost's. Such a QP is convex only on the feasible set of its
+``pipeline.optimise.lagrangian_curvature``), as it is, indefinite; the others keep the cost's:
+those farther away, the one after an exact step already shorter than ``hessian_settled_step``,
+and every one after a QP with it failed. Such a QP is convex only on the feasible set of its
 active rows (measured on the biped walk at N = 40: on the equality rows' null space its smallest
 eigenvalue is −1.1e-2, in the ankles' accelerations, positive once the active force bounds are
 added), which PIQP's multistage factorisation meets only with its equality regularisation small
 from its first iteration (``hessian_qp_piqp_delta_init``) and not always: a QP that fails is
 solved again with the cost's Hessian (its failed attempt capped at ``hessian_qp_piqp_max_iter``
 PIQP iterations). Measured on the biped walk: N = 12, 11 iterations instead of 19 (same cost to
-1e-12); N = 200 after the N = 40 solve, 5 fine iterations instead of 21 (3 of them with the
-cost's Hessian, the last after the exact one failed). The tap dancer's SQP is unchanged by it
+1e-12); N = 200 after the N = 40 solve, 5 fine iterations instead of 21 (the 3rd and 4th with
+the exact Hessian). The tap dancer's SQP is unchanged by it
 (4 iterations either way at N = 200, ProxQP). "projected" takes the curvature projected onto the
 PSD cone block by block from the second iteration on: every QP convex, but slower than the
 cost's Hessian (``pipeline.optimise.lagrangian_curvature``).
@@ -112,6 +113,11 @@ class SqpSettings:
             cost's (measured on the biped walk at N = 40, iterations to convergence: 32 at 1e-1,
             31 at 1e-2, 27 at 1e-3, 28 at 1e-4, 32 with the cost's Hessian throughout; far from
             the solution the exact Hessian's steps are cut by the line search as much).
+        hessian_settled_step: after an exact-Hessian step of scaled norm at most this, the next
+            iteration takes the cost's Hessian: the error left is of the order of that step's
+            square, so the next step is about as small with either Hessian, and the exact QP at
+            a converged point is the one PIQP broke down on (biped walk, N = 40 and N = 200: the
+            last iteration, 0.6–1.3 s lost to the failed attempt at N = 200).
         hessian_qp_piqp_delta_init: PIQP's initial equality regularisation for an exact-Hessian
             QP (``QpSettings.piqp_delta_init``; at PIQP's 1e-4 its multistage factorisation
             broke down into NaN).
@@ -135,6 +141,7 @@ class SqpSettings:
     hessian: str = "cost"
     hessian_floor: float = 1e-8
     hessian_local_violation: float = 1e-3
+    hessian_settled_step: float = 1e-2
     hessian_qp_piqp_delta_init: float = 1e-8
     hessian_qp_piqp_max_iter: int = 40
     qp: QpSettings = field(default_factory=QpSettings)
@@ -275,7 +282,9 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
         if it > 1 and settings.hessian == "projected":
             hessian_now = "projected"
         elif (it > 1 and settings.hessian == "lagrangian" and not exact_failed
-              and rows[-1].constraint_violation <= settings.hessian_local_violation):
+              and rows[-1].constraint_violation <= settings.hessian_local_violation
+              and not (rows[-1].hessian == HESSIANS.index("lagrangian")
+                       and rows[-1].step_norm <= settings.hessian_settled_step)):
             hessian_now = "lagrangian"
         if hessian_now == "cost":
             H, split = H_cost, cost_split
