@@ -15,6 +15,15 @@ from those starts, and the one with the most runs walking all of them wins (ties
 walked in all, then the first candidate). The validation's starts are then drawn afresh from
 ``perturbation_seed``, so the perturbed count the report gates on is on starts the choice has
 not seen (the first knot, the motion's own start, is in both).
+
+Robustness trials (off by default; ``pipeline.sim.core_pushes``, ``pipeline.sim.core_disturbances``),
+on the chosen field from the first knot: for each phase of ``push_phases`` and each direction (+x,
+−x), the largest impulse on the base link's (or ``push_link``'s) centre of mass recovered, bisected
+on [0, ``push_max_ns``] N·s in ``push_iterations`` halvings, the push at run time
+(``push_after_cycles`` + phase) periods, recovery judged over ``recovery_cycles`` periods after it;
+and with ``model_errors`` the six model errors (all masses ×(1 ∓ ``mass_fraction``), the base link's
+alone, friction ×(1 ∓ ``friction_fraction``)), each run ``cycles`` periods. They go to the sweep
+backend too; the report decides what passes.
 """
 from __future__ import annotations
 
@@ -26,9 +35,12 @@ from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.optimise.trajectory import OptimiseOutput
-from pipeline.params import Count, stage_params
+from pipeline.params import Count, PositiveFinite, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
+from pipeline.sim.core_disturbances import core_model_errors
+from pipeline.sim.core_pushes import (CorePushTask, FieldTrial, ModelErrorTask, run_core_push_search,
+                                      run_model_error)
 from pipeline.sim.field_runs import ClockedLaw, FieldLaw, WalkRun, run_law
 from pipeline.sim.multibody_bullet import BulletWorld
 from pipeline.sim.perturbed_starts import draw_perturbed_starts
@@ -44,7 +56,9 @@ class ValidateFieldParams:
     """cycles: periods of run time per run; perturbed_starts, perturbation_fraction,
     perturbation_seed: the random starts (as ``[track]``'s); log_every: physics steps per logged
     sample; selection_starts, selection_seed, selection_cycles: the choice among the candidates
-    (module docstring; 0 starts: the first candidate)."""
+    (module docstring; 0 starts: the first candidate). Robustness trials (module docstring):
+    push_phases (empty: no pushes), push_max_ns [N·s], push_iterations, push_after_cycles,
+    recovery_cycles, push_link ("" the base link); model_errors, mass_fraction, friction_fraction."""
 
     cycles: Annotated[int, Field(ge=1, le=1000)] = 30
     perturbed_starts: Count = 5
@@ -54,6 +68,15 @@ class ValidateFieldParams:
     selection_starts: Count = 0
     selection_seed: int = 1
     selection_cycles: Annotated[int, Field(ge=1, le=1000)] = 10
+    push_phases: tuple[Annotated[float, Field(ge=0, lt=1)], ...] = ()
+    push_max_ns: PositiveFinite = 0.5
+    push_iterations: Annotated[int, Field(ge=0, le=20)] = 6
+    push_after_cycles: Annotated[int, Field(ge=1, le=1000)] = 3
+    recovery_cycles: Annotated[int, Field(ge=1, le=1000)] = 10
+    push_link: str = ""
+    model_errors: bool = False
+    mass_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.10
+    friction_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.30
 
     def __post_init__(self) -> None:
         if self.selection_starts and self.selection_seed == self.perturbation_seed:
@@ -68,7 +91,10 @@ class FieldValidation:
     motion's period [s] and travel per period [m]; the choice among the candidates (one row per
     candidate: its σ, ε, cycles per selection run) and the chosen candidate's index; the starts
     asked for and the draws whose contacts could not be put back (a motion that does not hold
-    its own contacts: fewer starts than asked, the missing ones count as not survived)."""
+    its own contacts: fewer starts than asked, the missing ones count as not survived). The
+    robustness trials, when run (module docstring): ``pushes`` one ``CorePushSearch`` per phase and
+    direction (phases in order, +x then −x) with the bisection's settings, and ``model_errors`` one
+    ``WalkRun`` per model error (its label the error's) with the fractions; empty when not run."""
 
     robot: str
     runs: dict
@@ -82,6 +108,15 @@ class FieldValidation:
     chosen: int = 0
     perturbation_requested: int = 0
     perturbation_unprojected: int = 0
+    pushes: tuple = ()
+    push_max_ns: float = float("nan")
+    push_iterations: int = 0
+    push_after_cycles: int = 0
+    recovery_cycles: int = 0
+    push_link: str = ""
+    model_errors: tuple = ()
+    mass_fraction: float = float("nan")
+    friction_fraction: float = float("nan")
 
     def survivors(self, controller: str, min_cycles: int) -> int:
         """Perturbed starts of ``controller`` that walked ``min_cycles`` cycles."""
@@ -139,6 +174,43 @@ def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: S
     return best, tuple(table)
 
 
+def _robustness(params: ValidateFieldParams, motion, field, dt_s, ctx: StageContext) -> dict:
+    """The push bisections and the model-error runs of the chosen field (module docstring), as
+    ``FieldValidation`` fields; {} when neither is asked."""
+    if not params.push_phases and not params.model_errors:
+        return {}
+    trial = FieldTrial(motion.robot, field, float(motion.period_s) / len(dt_s), motion.q[0], motion.v[0],
+                       float(motion.period_s), float(motion.travel_m), np.asarray(motion.q), params.log_every)
+    out: dict = {}
+    if params.push_phases:
+        tasks = [CorePushTask(trial, d, float(ph), float(params.push_max_ns), params.push_iterations,
+                              params.push_after_cycles, params.recovery_cycles, params.push_link)
+                 for ph in params.push_phases for d in (1, -1)]
+        with ctx.progress(f"PyBullet, {motion.robot}: pushes at {len(params.push_phases)} phases × ±x, "
+                          f"bisected on [0, {params.push_max_ns:g}] N·s", total=len(tasks)) as bar:
+            pushes = run_tasks(run_core_push_search, tasks, backend_from_environment(),
+                               on_result=lambda i, r: bar.advance(1))
+        for r in pushes:
+            ctx.log(f"validate_field push {r.label}: {r.largest_recovered_ns:.4g} N·s recovered"
+                    + (f", {r.smallest_failed_ns:.4g} N·s not ({r.fall_reason})" if r.fall_reason else ""))
+        out.update(pushes=tuple(pushes), push_max_ns=float(params.push_max_ns),
+                   push_iterations=params.push_iterations, push_after_cycles=params.push_after_cycles,
+                   recovery_cycles=params.recovery_cycles, push_link=params.push_link)
+    if params.model_errors:
+        errors = core_model_errors(params.mass_fraction, params.friction_fraction)
+        tasks = [ModelErrorTask(trial, e, float(params.cycles)) for e in errors]
+        with ctx.progress(f"PyBullet, {motion.robot}: {len(errors)} model errors, {params.cycles} periods "
+                          f"each", total=len(tasks)) as bar:
+            runs = run_tasks(run_model_error, tasks, backend_from_environment(),
+                             on_result=lambda i, r: bar.advance(1))
+        ctx.log("validate_field model errors: " + "; ".join(
+            f"{r.label} {r.cycles} cycles" + (f" (fell at {r.run.fall_time_s:.2f} s)" if r.run.fell else "")
+            for r in runs))
+        out.update(model_errors=tuple(runs), mass_fraction=float(params.mass_fraction),
+                   friction_fraction=float(params.friction_fraction))
+    return out
+
+
 def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOutput,
         fit_core_field: CoreFieldOutput) -> FieldValidation:
     motion = optimise.optimised
@@ -175,7 +247,8 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
                            perturbation_discarded=drawn.discarded, period_s=float(motion.period_s),
                            travel_m=float(motion.travel_m), selection=selection, chosen=chosen,
                            perturbation_requested=params.perturbed_starts,
-                           perturbation_unprojected=drawn.unprojected)
+                           perturbation_unprojected=drawn.unprojected,
+                           **_robustness(params, motion, field, dt_s, ctx))
 
 
 def data_files(params: ValidateFieldParams) -> dict:
@@ -184,5 +257,5 @@ def data_files(params: ValidateFieldParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="validate_field", version=2, params=ValidateFieldParams,
+STAGE = Stage.from_function(run, name="validate_field", version=3, params=ValidateFieldParams,
                             output=FieldValidation, files=data_files)

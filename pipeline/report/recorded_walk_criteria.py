@@ -22,7 +22,9 @@ Groups:
   ``yardstick_gating``), its perturbed starts when the track stage ran any (read with defaults:
   older artefacts have none), and the clock-free field's runs (gating: the project's controller;
   a chain without them fails, saying so), beside the same pieces on a clock (informational); for
-  a schedule that travels backward, the field's run from the reference start must travel backward.
+  a schedule that travels backward, the field's run from the reference start must travel backward;
+  and the field's pushes and model errors when ``validate_field`` ran them
+  (``recorded_walk_robustness``, gating).
 """
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ from pipeline.mocap.walk_cycle import RecordedCycle
 from pipeline.optimise.motion_checks import impact_map
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.report.criteria import Criterion, criterion
+from pipeline.report.recorded_walk_robustness import robustness_criteria
 from pipeline.robots.multibody import Multibody, load_multibody
 from pipeline.sim.field_runs import IN_PLACE_M, period_travels
 
@@ -483,6 +486,7 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
     out += yardstick_criteria(params, tracking_output)
     x = robot.base_index[0] if robot.base_index else None
     out += field_criteria(params, validation, schedule.travel, x, float(trajectory.period_s))
+    out += robustness_criteria(params, validation)
     return out
 
 

@@ -8,7 +8,9 @@ name); each ``fig_*`` writes one PNG and returns ``[(filename, caption)]``:
   (after figs. 5.16 / 6.5);
 - torque per motor with its limits (after figs. 5.17 / 6.6);
 - the stick figure over one cycle from Pinocchio's forward kinematics (after figs. 5.18 / 6.3);
-- the PyBullet tracking yardstick's joint angles against the reference.
+- the PyBullet tracking yardstick's joint angles against the reference;
+- the clock-free field's pushes per phase and direction, when they were run
+  (``recorded_walk_robustness.fig_pushes``).
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ from pipeline.mocap.walk_cycle import RecordedCycle  # noqa: E402
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory  # noqa: E402
 from pipeline.report.figures import caption_title, save_figure  # noqa: E402
 from pipeline.report.recorded_walk_criteria import knot_phases, reference_clock  # noqa: E402
+from pipeline.report.recorded_walk_robustness import fig_pushes  # noqa: E402
 from pipeline.report.robot_drawing import segment_plan, segments  # noqa: E402
 from pipeline.robots.multibody import Multibody, load_multibody  # noqa: E402
 from pipeline.sim.tracking import PhaseReference  # noqa: E402
@@ -283,7 +286,8 @@ def fig_starts(validation: Any, tracking_output: Any, robot: Multibody, out_dir:
 
 def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule,
                           optimise_output: OptimiseOutput, tracking_output: Any,
-                          out_dir: Path, validation: Any = None, min_cycles: int = 10) -> list[tuple[str, str]]:
+                          out_dir: Path, validation: Any = None, min_cycles: int = 10,
+                          min_push_ns: float = 0.2) -> list[tuple[str, str]]:
     """Every figure of a recorded walk's report, in report order (``validation``: the
     ``validate_field`` artefact, or None)."""
     trajectory = optimise_output.optimised
@@ -293,5 +297,6 @@ def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule
     out += fig_torques(trajectory, robot, Path(out_dir))
     out += fig_stick(trajectory, robot, Path(out_dir))
     out += fig_starts(validation, tracking_output, robot, Path(out_dir), min_cycles)
+    out += fig_pushes(validation, robot.name, Path(out_dir), min_push_ns)
     out += fig_yardstick(tracking_output, trajectory, robot, Path(out_dir))
     return out

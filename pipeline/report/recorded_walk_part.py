@@ -57,6 +57,9 @@ class RecordedReportParams:
         yardstick_gating: whether the yardstick's rows decide the run (false: informational; the
             project's controller is the clock-free field).
         field_min_cycles: cycles the clock-free field must complete in PyBullet [cycles] (gating).
+        min_push_ns: the horizontal impulse the field must recover from at every push phase, each
+            direction [N·s] (gating, when ``validate_field`` ran pushes; the project's robustness
+            target, as the two-link report's).
         sliding_height_max_m: max height y_m of a sliding (roller) heel while it slides [m]; a row
             of a schedule travelling backward (the moonwalk; thesis eqs. 5.37–5.38).
         max_rate_hz: max sample rate of the series in ``run.rrd`` [Hz].
@@ -77,6 +80,7 @@ class RecordedReportParams:
     min_perturbed_survivors: Count = 4
     yardstick_gating: bool = False
     field_min_cycles: Annotated[int, Field(ge=1)] = 10
+    min_push_ns: PositiveFinite = 0.2
     sliding_height_max_m: PositiveFinite = 1e-6
     max_rate_hz: PositiveFinite = 200.0
 
@@ -100,7 +104,7 @@ def _criteria(params: RecordedReportParams, inputs: Inputs) -> list[Criterion]:
 def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> FigureList:
     return recorded_walk_figures(_stride(inputs), _schedule(inputs), inputs["optimise"],
                                  inputs.get("track"), fig_dir, validation=inputs.get("validate_field"),
-                                 min_cycles=params.field_min_cycles)
+                                 min_cycles=params.field_min_cycles, min_push_ns=params.min_push_ns)
 
 
 def _key_figures(params: RecordedReportParams, inputs: Inputs, criteria: Sequence[Criterion],

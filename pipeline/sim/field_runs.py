@@ -144,10 +144,10 @@ def period_travels(run: BulletRun, x_index: int, period_s: float) -> np.ndarray:
 
 def run_law(world: BulletWorld, law, label: str, q0: np.ndarray, v0: np.ndarray, cycles: float,
             period_s: float, travel_m: float, log_every: int = 10,
-            reference_q: np.ndarray | None = None) -> WalkRun:
+            reference_q: np.ndarray | None = None, before_step=None) -> WalkRun:
     """``cycles`` periods of run time from (q₀, v₀) under ``law``, measured (``reference_q``: see
-    ``walked_cycles``)."""
-    run = simulate(world, law, q0, v0, cycles * period_s, log_every=log_every)
+    ``walked_cycles``; ``before_step``: ``multibody_bullet.simulate``'s hook, a disturbance)."""
+    run = simulate(world, law, q0, v0, cycles * period_s, log_every=log_every, before_step=before_step)
     mb = world.multibody
     x = mb.base_index[0] if mb.base_index else None
     n, moved, speed = walked_cycles(run, x, period_s, travel_m, reference_q)

@@ -285,6 +285,22 @@ class BulletWorld:
         states = p.getJointStates(self.body, self.joint_index, physicsClientId=self.client)
         return (np.array([st[0] for st in states]), np.array([st[1] for st in states]))
 
+    @property
+    def base_link(self) -> int | None:
+        """PyBullet index of the base link (the child of the planar base's pitch joint: the body
+        the base's x, z and pitch move); None for a fixed base."""
+        mb = self.multibody
+        return self.joint_index[mb.base_index[2]] if mb.base_index else None
+
+    def link_index(self, name: str) -> int:
+        """PyBullet index of the link called ``name`` (−1: the root link); an unknown name lists
+        the valid ones."""
+        for link, n in self.link_names.items():
+            if n == name:
+                return link
+        raise ValueError(f"{self.multibody.name}: no link {name!r}; links: "
+                         + ", ".join(sorted(self.link_names.values())))
+
     def lateral_friction(self, contact: str) -> float:
         """The lateral friction coefficient PyBullet holds for a contact point's link."""
         return float(p.getDynamicsInfo(self.body, self.contact_link[contact],
@@ -389,14 +405,20 @@ Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 """u = controller(t [s], q, v): motor commands (nu,) [N·m or N], called every physics step."""
 
 
+StepHook = Callable[["BulletWorld", int, float], None]
+"""hook(world, n, t [s]): called just before physics step n (at run time t = n·physics_step_s) is
+taken, after the controller; what it applies to the world (``p.applyExternalForce``) acts over
+that one step (``pipeline.sim.core_disturbances``: a push)."""
+
+
 def simulate(world: BulletWorld, controller: Controller, q0: np.ndarray, v0: np.ndarray,
-             duration_s: float, *, log_every: int = 1) -> BulletRun:
+             duration_s: float, *, log_every: int = 1, before_step: StepHook | None = None) -> BulletRun:
     """Run ``controller`` in ``world`` from (q0, v0) for ``duration_s`` [s] (rounded to whole
     physics steps), or until a fall.
 
     Every physics step: read q, v and the contacts, check for a fall, call the controller at
-    t = n·physics_step_s, clip, apply with the damping, step. Samples are logged every
-    ``log_every`` steps, and the fall's state as the last one.
+    t = n·physics_step_s, clip, call ``before_step`` (if given), apply with the damping, step.
+    Samples are logged every ``log_every`` steps, and the fall's state as the last one.
     """
     if log_every < 1:
         raise ValueError(f"log_every = {log_every}: must be ≥ 1")
@@ -430,6 +452,8 @@ def simulate(world: BulletWorld, controller: Controller, q0: np.ndarray, v0: np.
             logged += 1
         if reason or n == n_steps:
             break
+        if before_step is not None:
+            before_step(world, n, t)
         world.step(u, v)
     fell = bool(reason)
     return BulletRun(robot=mb.name, contact_names=mb.description.contact_names, physics_step_s=dt,

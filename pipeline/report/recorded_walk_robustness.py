@@ -1,0 +1,110 @@
+"""The clock-free field's robustness trials in PyBullet (``stages.validate_field``'s pushes and model
+errors, ``pipeline.sim.core_pushes``) as report rows and a figure, for any robot description.
+
+Rows (group "pybullet", gating: the project's robustness targets), only when the trials ran — a
+``validate_field`` artefact without them (the trials are off by default) or none at all adds no
+row, so a chain that does not ask for them is judged as before:
+
+- ``pybullet.field.push_recovery.plus_x`` / ``.minus_x``: per direction of world x, the smallest
+  over the push phases of the largest impulse recovered [N·s] (a lower bound, bracketed to
+  ``push_max_ns / 2^push_iterations``), against ``[report] min_push_ns``; a phase whose unpushed
+  run fell before the push time is NaN, which fails;
+- ``pybullet.field.model_errors``: model-error cases whose run walked ``field_min_cycles`` cycles,
+  of the cases run; all are required.
+
+The figure (``fig_pushes``): the largest recovered and smallest failed impulse per phase and
+direction, with the threshold.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from pipeline.report.criteria import Criterion, criterion  # noqa: E402
+from pipeline.report.figures import caption_title, save_figure  # noqa: E402
+
+GROUP_PYBULLET = "pybullet"
+FIG_PUSHES = "pybullet_pushes.png"
+DIRECTIONS = ((1, "plus_x", "+x"), (-1, "minus_x", "−x"))
+
+
+def _smallest(values: list[float]) -> float:
+    """The smallest of ``values``; NaN when any is NaN or there are none."""
+    if not values or any(math.isnan(v) for v in values):
+        return float("nan")
+    return float(min(values))
+
+
+def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
+    """The push and model-error rows (module docstring); [] when the trials did not run.
+    ``params``: ``min_push_ns`` [N·s], ``field_min_cycles``."""
+    if validation is None:
+        return []
+    out = []
+    pushes = tuple(getattr(validation, "pushes", ()) or ())
+    if pushes:
+        step = float(validation.push_max_ns) / 2 ** int(validation.push_iterations)
+        where = (f"the {'link ' + validation.push_link if validation.push_link else 'base link'}'s centre "
+                 f"of mass, over one physics step at run time (k + φ) T, k = {validation.push_after_cycles}, "
+                 f"from the first knot")
+        for d, key, name in DIRECTIONS:
+            rows = [s for s in pushes if int(s.direction) == d]
+            per = ", ".join(f"φ {s.phase:g}: {s.largest_recovered_ns:.3g}" for s in rows)
+            out.append(criterion(
+                f"pybullet.field.push_recovery.{key}",
+                f"PyBullet, the clock-free field pushed along {name} on {where}: the smallest over the "
+                f"phases of the largest impulse recovered (no fall, and the unpushed run's cycles less one "
+                f"walked in {validation.push_after_cycles + 1 + validation.recovery_cycles} periods), "
+                f"bisected on [0, {validation.push_max_ns:g}] N·s to {step:.3g} N·s ({per} N·s)",
+                _smallest([float(s.largest_recovered_ns) for s in rows]), float(params.min_push_ns), ">=",
+                "N·s", GROUP_PYBULLET, True))
+    errors = tuple(getattr(validation, "model_errors", ()) or ())
+    if errors:
+        n_min = int(params.field_min_cycles)
+        each = "; ".join(f"{r.label}: {r.cycles}" + (" (fell)" if r.run.fell else "") for r in errors)
+        out.append(criterion(
+            "pybullet.field.model_errors",
+            f"PyBullet, the clock-free field from the first knot in a world it was not built on (masses "
+            f"±{validation.mass_fraction:g} all together and the base link's alone, friction "
+            f"±{validation.friction_fraction:g}): cases walking ≥ {n_min} cycles in {validation.cycles_asked} "
+            f"periods, of {len(errors)} (cycles: {each})",
+            sum(int(r.cycles >= n_min) for r in errors), len(errors), ">=", "cases", GROUP_PYBULLET, True))
+    return out
+
+
+def fig_pushes(validation: Any, robot_name: str, out_dir: Path, min_push_ns: float) -> list[tuple[str, str]]:
+    """Largest recovered (bars) and smallest failed (markers) impulse per phase and direction
+    ([] when no pushes were run)."""
+    pushes = tuple(getattr(validation, "pushes", ()) or ()) if validation is not None else ()
+    if not pushes:
+        return []
+    phases = sorted({float(s.phase) for s in pushes})
+    x = np.arange(len(phases))
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    for k, (d, _, name) in enumerate(DIRECTIONS):
+        by_phase = {float(s.phase): s for s in pushes if int(s.direction) == d}
+        ok = [by_phase[ph].largest_recovered_ns if ph in by_phase else np.nan for ph in phases]
+        failed = [by_phase[ph].smallest_failed_ns if ph in by_phase else np.nan for ph in phases]
+        at = x + (k - 0.5) * 0.38
+        bars = ax.bar(at, np.nan_to_num(ok), 0.36, label=f"{name}: largest recovered")
+        ax.plot(at, failed, "v", color=bars.patches[0].get_facecolor(), ms=6, label=f"{name}: smallest failed")
+    ax.axhline(min_push_ns, color="k", ls="--", lw=0.8, label=f"target {min_push_ns:g} N·s")
+    ax.axhline(validation.push_max_ns, color="0.6", ls=":", lw=0.8, label=f"largest tried {validation.push_max_ns:g} N·s")
+    ax.set_xticks(x, [f"φ = {ph:g}" for ph in phases], fontsize=8)
+    ax.set_ylabel("impulse [N·s]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, frameon=False)
+    caption = (f"PyBullet, {robot_name}: horizontal pushes on the clock-free field, at run time (k + φ) T "
+               f"(k = {validation.push_after_cycles}), bisected on [0, {validation.push_max_ns:g}] N·s in "
+               f"{validation.push_iterations} halvings; recovered: no fall and the unpushed run's cycles "
+               f"less one in {validation.recovery_cycles} periods after the push")
+    caption_title(fig, caption)
+    fig.tight_layout(rect=(0, 0, 1, 0.86))
+    return save_figure(fig, out_dir, FIG_PUSHES, caption)

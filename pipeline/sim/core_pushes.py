@@ -1,0 +1,174 @@
+"""The largest horizontal push a state-feedback field of any robot description recovers from in
+PyBullet, by bisection; and one model-error run.
+
+A trial runs the field (``field_runs.FieldLaw``) from the motion's first knot and pushes it
+(``core_disturbances.CorePush``, on the base link's centre of mass) at run time (k + φ) T: k =
+``after_cycles`` whole periods of the motion for the run to settle, then the phase φ of the next
+(``core_disturbances.push_time_s`` says what that phase means for a field on its own pace). The run
+goes on to (k + 1 + R) T, R = ``recovery_cycles``. The push is recovered when the run does not fall
+and walks, counted by ``field_runs.walked_cycles`` (a walk by its travel, a motion in place by its
+oscillations), at least n₀ − 1 whole cycles, n₀ those of the same run unpushed (run first, once
+per bisection): one cycle of allowance, the push's own, in which the pace may lag — so a robot
+knocked into standing still, or into shuffling at a fraction of the pace, has not recovered even
+when it stays up, while a field whose own pace differs from the motion's (which the unpushed run
+shows) is not failed for it. An unpushed run that falls before the push time leaves the bisection
+undefined (NaN); one that falls after it fails every impulse (0 recovered).
+
+Bisection (``bisect_impulse``, recovery assumed monotone in the impulse): first ``max_ns`` itself;
+recovered, the answer is ``max_ns`` (not bracketed above); else ``iterations`` halvings of [0,
+``max_ns``], so the largest recovered impulse found is within ``max_ns / 2^iterations`` below the
+smallest failed one. Directions: +1 (world +x, the walk's forward) and −1.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from pipeline.sim.core_disturbances import (CoreModelError, CorePush, PushHook, apply_model_error,
+                                            push_time_s)
+from pipeline.sim.field_runs import FieldLaw, WalkRun, run_law
+from pipeline.sim.multibody_bullet import BulletWorld
+
+
+@dataclass(frozen=True)
+class Bisection:
+    """``largest_recovered`` (0 if none), ``smallest_failed`` (NaN when ``max`` was recovered),
+    ``trials`` (K, 2): every value tried and whether it was recovered (1/0), in order; ``reason``:
+    why the run at ``smallest_failed`` failed ("" when none did)."""
+
+    largest_recovered: float
+    smallest_failed: float
+    trials: np.ndarray
+    reason: str
+
+
+def bisect_impulse(recovered: Callable[[float], tuple[bool, str]], max_value: float,
+                   iterations: int) -> Bisection:
+    """Bisect ``recovered(value) → (ok, why)`` on [0, ``max_value``] (module docstring)."""
+    if not (max_value > 0.0 and iterations >= 0):
+        raise ValueError(f"max {max_value}, iterations {iterations}: need max > 0, iterations ≥ 0")
+    ok, why = recovered(max_value)
+    tried = [(max_value, ok)]
+    if ok:
+        return Bisection(max_value, math.nan, np.array(tried, dtype=float), "")
+    lo, hi, reason = 0.0, max_value, why
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        ok, why = recovered(mid)
+        tried.append((mid, ok))
+        if ok:
+            lo = mid
+        else:
+            hi, reason = mid, why
+    return Bisection(lo, hi, np.array(tried, dtype=float), reason)
+
+
+@dataclass(frozen=True)
+class FieldTrial:
+    """What a trial runs: the field from (q0, v0) in the robot's world. ``control_period_s``: the
+    field's sampling [s]; ``period_s``, ``travel_m``, ``reference_q``: the motion's period [s],
+    travel per period [m] and cycle of positions (``walked_cycles``)."""
+
+    robot: str
+    field: Any
+    control_period_s: float
+    q0: Any
+    v0: Any
+    period_s: float
+    travel_m: float
+    reference_q: Any
+    log_every: int = 1000
+
+
+@dataclass(frozen=True)
+class CorePushTask:
+    """One bisection: ``direction`` ±1 along world x at ``phase`` of cycle ``after_cycles``."""
+
+    trial: FieldTrial
+    direction: int
+    phase: float
+    max_ns: float
+    iterations: int
+    after_cycles: int
+    recovery_cycles: int
+    link: str = ""
+
+
+@dataclass(frozen=True)
+class CorePushSearch:
+    """One bisection's result: ``direction`` ±1, ``phase``; the largest recovered and smallest
+    failed impulse [N·s] (``Bisection``; both NaN when the unpushed run fell before the push time);
+    ``trials`` (K, 2) impulses tried [N·s] and recovered (1/0); ``fall_reason``: why the run at
+    the smallest failed impulse failed; ``unpushed_cycles``: n₀, the cycles of the run unpushed
+    (module docstring), −1 when it fell before the push time."""
+
+    direction: int
+    phase: float
+    largest_recovered_ns: float
+    smallest_failed_ns: float
+    trials: np.ndarray
+    fall_reason: str
+    unpushed_cycles: int = -1
+
+    @property
+    def label(self) -> str:
+        return f"{'+' if self.direction > 0 else '−'}x at phase {self.phase:g}"
+
+
+def _run(trial: FieldTrial, cycles: float, error: CoreModelError | None = None,
+         push: CorePush | None = None) -> tuple[WalkRun, float]:
+    law = FieldLaw(trial.field, trial.control_period_s)
+    hook = PushHook(push) if push is not None else None
+    with BulletWorld(trial.robot) as world:
+        if error is not None:
+            apply_model_error(world, error)
+        r = run_law(world, law, "push" if push else (error.label if error else "nominal"),
+                    trial.q0, trial.v0, cycles, trial.period_s, trial.travel_m, trial.log_every,
+                    trial.reference_q, before_step=hook)
+    return r, (hook.applied_time_s if hook is not None else math.nan)
+
+
+class _NotReached(Exception):
+    pass
+
+
+def run_core_push_search(task: CorePushTask) -> CorePushSearch:
+    """Bisect the impulse for one direction and phase (module docstring; a sweep task)."""
+    t_push = push_time_s(task.after_cycles, task.phase, task.trial.period_s)
+    total = float(task.after_cycles + 1 + task.recovery_cycles)
+    base, _ = _run(task.trial, total)
+    if base.run.fell and base.run.fall_time_s <= t_push:
+        return CorePushSearch(task.direction, task.phase, math.nan, math.nan, np.zeros((0, 2)),
+                              f"the unpushed run fell at {base.run.fall_time_s:.2f} s, before the push: "
+                              f"{base.run.fall_reason}")
+    need = base.cycles - 1
+
+    def recovered(impulse: float) -> tuple[bool, str]:
+        push = CorePush(impulse_ns=task.direction * impulse, time_s=t_push, link=task.link)
+        r, _ = _run(task.trial, total, push=push)
+        if r.run.fell:
+            return False, f"fell at {r.run.fall_time_s:.2f} s: {r.run.fall_reason}"
+        if r.cycles < need:
+            return False, f"walked {r.cycles} cycles, the unpushed run {base.cycles}"
+        return True, ""
+
+    b = bisect_impulse(recovered, task.max_ns, task.iterations)
+    return CorePushSearch(task.direction, task.phase, b.largest_recovered, b.smallest_failed,
+                          b.trials, b.reason, int(base.cycles))
+
+
+@dataclass(frozen=True)
+class ModelErrorTask:
+    """One model-error run: ``cycles`` periods of the trial under ``error``."""
+
+    trial: FieldTrial
+    error: CoreModelError
+    cycles: float
+
+
+def run_model_error(task: ModelErrorTask) -> WalkRun:
+    """The field run from the trial's start in a world with ``task.error`` (a sweep task)."""
+    return _run(task.trial, task.cycles, error=task.error)[0]
