@@ -34,12 +34,13 @@ Modules, and the names a user imports from them:
 - ``recorded_walk_recording``  its recording: ``write_recorded_walk_recording``
 - ``recorded_walk_markdown``   its report and key figures: ``write_recorded_walk_report``,
   ``recorded_walk_key_figures``
+- ``recorded_walk_robustness`` the field's pushes and model errors: ``robustness_criteria``, ``fig_pushes``
 - ``recorded_walk_part``       its ``[report]`` params and part: ``RecordedReportParams``, ``PART``
 - ``robot_drawing``            a robot as line segments from Pinocchio's forward kinematics: ``segments``
 """
 __all__ = ["basin_figure", "claims", "criteria", "figures", "linear_map_criteria", "linear_map_figures",
            "linear_map_markdown", "linear_map_part", "linear_map_recording", "markdown", "part", "publish",
            "recorded_walk_criteria", "recorded_walk_figures", "recorded_walk_markdown", "recorded_walk_part",
-           "recorded_walk_recording", "recording", "robot_drawing", "robustness_criteria", "robustness_markdown",
+           "recorded_walk_recording", "recorded_walk_robustness", "recording", "robot_drawing", "robustness_criteria", "robustness_markdown",
            "structure_map_criteria", "structure_map_figures", "structure_map_markdown", "structure_map_part",
            "structure_map_recording", "tapdance_part", "validation_files"]

@@ -31,9 +31,13 @@ Modules, and the names a user imports from them:
 - ``disturbances``      a push, scaled masses and friction: ``Push``, ``ModelScale``
 - ``pushes``            the largest push recovered, by bisection: ``run_push_search``
 - ``model_errors``      the runs with masses off by ±10 % and friction by ±30 %: ``model_errors``
+- ``core_disturbances`` a push and model errors in any robot description's world: ``CorePush``,
+  ``CoreModelError``, ``core_model_errors``, ``apply_model_error``
+- ``core_pushes``       the largest push a field of any robot recovers, by bisection: ``run_core_push_search``,
+  ``bisect_impulse``, ``run_model_error``
 - ``basin_map``         slices of the basin on the hybrid model: ``basin_map``, ``BasinMap``
 - ``robustness``        the controller's robustness, measured: ``measure``, ``Robustness``, ``RobustnessPlan``
 """
-__all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "disturbances", "field_runs", "flow", "hybrid", "metrics",
+__all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "core_disturbances", "core_pushes", "disturbances", "field_runs", "flow", "hybrid", "metrics",
            "model_errors", "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "pushes", "robustness", "rollout",
            "smooth_bullet", "smooth_model", "starts", "sweep", "timing", "tracking", "trials"]
