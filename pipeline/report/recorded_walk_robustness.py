@@ -103,8 +103,9 @@ def fig_pushes(validation: Any, robot_name: str, out_dir: Path, min_push_ns: flo
     ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, frameon=False)
     caption = (f"PyBullet, {robot_name}: horizontal pushes on the clock-free field, at run time (k + φ) T "
                f"(k = {validation.push_after_cycles}), bisected on [0, {validation.push_max_ns:g}] N·s in "
-               f"{validation.push_iterations} halvings; recovered: no fall and the unpushed run's cycles "
-               f"less one in {validation.recovery_cycles} periods after the push")
+               f"{validation.push_iterations} halvings; recovered: no fall, and the unpushed run's cycles "
+               f"less one walked in the {validation.push_after_cycles + 1 + validation.recovery_cycles} "
+               f"periods run")
     caption_title(fig, caption)
     fig.tight_layout(rect=(0, 0, 1, 0.86))
     return save_figure(fig, out_dir, FIG_PUSHES, caption)
