@@ -20,7 +20,8 @@ Robustness trials (off by default; ``pipeline.sim.core_pushes``, ``pipeline.sim.
 on the chosen field from the first knot: for each phase of ``push_phases`` and each direction (+x,
 −x), the largest impulse on the base link's (or ``push_link``'s) centre of mass recovered, bisected
 on [0, ``push_max_ns``] N·s in ``push_iterations`` halvings, the push at run time
-(``push_after_cycles`` + phase) periods, recovery judged over ``recovery_cycles`` periods after it;
+(``push_after_cycles`` + phase) periods, the run going on for ``recovery_cycles`` periods after
+the push's one (recovered: no fall, and the unpushed run's cycles less one walked over the run);
 and with ``model_errors`` the six model errors (all masses ×(1 ∓ ``mass_fraction``), the base link's
 alone, friction ×(1 ∓ ``friction_fraction``)), each run ``cycles`` periods. They go to the sweep
 backend too; the report decides what passes.
