@@ -1,0 +1,429 @@
+"""The closed loop of any robot description on the Pinocchio hybrid model, clock-free.
+
+The robot is a ``Multibody`` (URDF + description), the motion's contact points and its
+``ContactSchedule`` give the cyclic sequence of contact modes, and the controller is any state
+feedback u = h(q, v) (a ``LocalAffineField``), sampled every ``control_period_s`` and held
+(zero-order hold). Nothing in the loop reads a clock: the schedule's instants are not used, only
+its order of modes.
+
+Flow. In a mode the state (q, v) follows the constrained dynamics of its active contacts
+(``core_linearise.ContactDynamics``' rows: x and z of a sticking ``point``, z of a ``roller`` or
+``slide``),
+
+    M a + h + D v = S u + J_cᵀ λ,      J_c a + J̇_c v = 0,
+
+solved as its KKT system for (a, λ) (λ: the floor force of each held row [N]) and integrated by
+classical RK4 on (q, v) with u held over the step (``step_s``; "euler": semi-implicit Euler
+instead). After each step the active contacts are put back where they are held (post-stabilisation):
+one Gauss–Newton step in the mass metric, q ← q − M⁻¹J_cᵀ(J_c M⁻¹J_cᵀ)⁺ r with r the held rows'
+error (z against the floor, x of a point against where it landed), then the inelastic projection
+of v on J_c v = 0 (``ContactDynamics.project``). The error r before that correction is the
+integration's drift, reported per run (``max_drift_m``).
+
+Events, not times. With the modes in the schedule's cyclic order, the next switch is one of:
+
+- a touchdown (the next mode adds contacts): it happens when one of the added contacts' height
+  crosses the floor while descending — above it (by more than ``ARMED_M``, since it was last
+  released) at the start of a step, at or below it at the end. The crossing is located by
+  bisection on the step's length to ``event_tolerance_s``; the state there goes through the
+  impact map (the inelastic projection with the rows of every contact active in the next mode:
+  M(v⁺ − v⁻) = J_cᵀΛ, J_c v⁺ = 0; a contact the next mode drops is released), and the rest of
+  the step is integrated in the next mode;
+- a lift-off (the next mode only removes contacts, e.g. the biped's heel-off): it happens at the
+  first step start where the normal force of a contact it removes is at or below
+  ``lift_off_force_n`` (default 0 N: the floor lets go when it stops pushing), located to one step.
+
+Falls (the run stops; ``fall_kind`` and a readable ``fall_reason`` are kept), checked at every
+step: "unloaded" — an active contact's normal force below 0 N that is not a scheduled lift-off's;
+"slip" — a sticking point whose |λ_x| exceeds μ λ_z (μ ``friction_mu``; a flat foot's roller
+carries no tangential force, so its heel point carries it all); "tilt" — the base pitch beyond
+``tilt_limit_rad``; "joint" — a joint outside its URDF limits (by more than 1e-6 rad); "floor" — an
+inactive contact more than ``floor_tolerance_m`` below the floor (a scuff, or a landing foot that
+never came down from above); "not finite".
+
+Cycles, clock-free: one cycle is one completed pass through the schedule's modes, i.e. every P
+switches (P modes) from the start mode is a cycle — the events the run made, not its duration.
+
+Measured (``tests/test_core_hybrid.py``, tapdance_small's core motion at N = 200, its
+event-timed tangent field at j = 100, 1 ms steps, control every 6.33 ms): over one period from the
+first knot the core model (base x–z–pitch + head, two point feet) and the two-link model
+(``hybrid.simulate_hybrid``, minimal coordinates θ1, θ2) under the same field agree to 1e-6 rad
+in both angles and to 1e-6 s in the switch instants; the drift before correction stays below
+1e-9 m with RK4 (semi-implicit Euler at the same step: 1e-5 m); a touchdown is located to
+1e-10 s and leaves |J v⁺| below 1e-12 m/s. A simulated second costs about 0.3 s on one core.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from pipeline.contact.schedule import ContactSchedule
+from pipeline.field.core_linearise import ContactDynamics
+from pipeline.robots.multibody import Multibody
+
+X, Z = 0, 2
+
+ARMED_M = 1e-6
+"""[m]: a released (or initially inactive) contact can touch down only after it has been this far
+above the floor — a foot just released at the floor's height does not land again at once."""
+
+METHODS = ("rk4", "euler")
+FALL_KINDS = ("unloaded", "slip", "tilt", "joint", "floor", "not finite")
+
+
+@dataclass(frozen=True)
+class FallLimits:
+    """What ends a run as a fall (module docstring): tilt_limit_rad [rad] on |base pitch|;
+    friction_mu of the sticking points; floor_tolerance_m [m] an inactive contact may sink below
+    the floor; joint_tolerance_rad [rad] past the URDF's limits."""
+
+    tilt_limit_rad: float = 0.35
+    friction_mu: float = 0.8
+    floor_tolerance_m: float = 1e-3
+    joint_tolerance_rad: float = 1e-6
+
+
+@dataclass(frozen=True)
+class CoreHybridSettings:
+    """duration_s [s]; step_s: integration step [s]; control_period_s: the controller's sampling
+    period [s] (a whole number of steps, rounded); log_every: steps between logged samples;
+    limits: ``FallLimits``; lift_off_force_n: a lift-off switch's normal force [N] (≥ 0);
+    event_tolerance_s: touchdown bisection width [s]; method: "rk4" or "euler";
+    max_cycles: stop after this many cycles (0: run the whole duration)."""
+
+    duration_s: float = 10.0
+    step_s: float = 0.001
+    control_period_s: float = 0.00633
+    log_every: int = 5
+    limits: FallLimits = field(default_factory=FallLimits)
+    lift_off_force_n: float = 0.0
+    event_tolerance_s: float = 1e-10
+    method: str = "rk4"
+    max_cycles: int = 0
+
+    def __post_init__(self) -> None:
+        if not (self.duration_s >= 0.0 and self.step_s > 0.0 and self.control_period_s > 0.0
+                and self.log_every >= 1 and self.lift_off_force_n >= 0.0 and self.event_tolerance_s > 0.0
+                and self.max_cycles >= 0):
+            raise ValueError(f"CoreHybridSettings: duration_s = {self.duration_s} (≥ 0), step_s = {self.step_s} "
+                             f"(> 0), control_period_s = {self.control_period_s} (> 0), log_every = "
+                             f"{self.log_every} (≥ 1), lift_off_force_n = {self.lift_off_force_n} (≥ 0), "
+                             f"event_tolerance_s = {self.event_tolerance_s} (> 0), max_cycles = "
+                             f"{self.max_cycles} (≥ 0)")
+        if self.method not in METHODS:
+            raise ValueError(f"CoreHybridSettings: method {self.method!r}; valid choices: {', '.join(METHODS)}")
+
+
+@dataclass(frozen=True)
+class Switch:
+    """One mode switch: time [s], the mode entered, "touchdown" or "lift-off", and after a touchdown
+    |J_c v⁺|∞ of the new mode's rows [m/s] (NaN after a lift-off)."""
+
+    t_s: float
+    mode: int
+    kind: str
+    residual_m_s: float
+
+
+@dataclass(frozen=True)
+class CoreHybridRun:
+    """One run. Logged every ``log_every`` steps and at the end (T samples): t_s (T,) [s], q (T, nq)
+    [m, rad], v (T, nv) [m/s, rad/s], u_nm (T, nu) [N·m], forces_n (T, C, 2) the floor force on
+    each contact (world x, z) [N] (zero when inactive), mode (T,). switches: the ``Switch``es;
+    cycles: completed passes through the schedule's modes; fell, fall_kind (one of
+    ``FALL_KINDS`` or ""), fall_reason, fall_time_s (NaN if none); duration_s: simulated time [s];
+    max_drift_m: the largest held-row error before each step's correction [m]."""
+
+    label: str
+    t_s: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    u_nm: np.ndarray
+    forces_n: np.ndarray
+    mode: np.ndarray
+    switches: tuple[Switch, ...]
+    cycles: int
+    fell: bool
+    fall_kind: str
+    fall_reason: str
+    fall_time_s: float
+    duration_s: float
+    max_drift_m: float
+
+
+class CoreHybridModel:
+    """The constrained dynamics, events and checks of one robot under one schedule (module
+    docstring); build once, run many starts (``simulate``)."""
+
+    def __init__(self, mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule):
+        self.mb = mb
+        self.dyn = ContactDynamics(mb, tuple(contact_names), schedule)
+        self.names = self.dyn.names
+        self.P = len(schedule.modes)
+        self.data = mb.new_data()
+        self._lower = np.tril_indices(mb.nv, -1)
+        self._zero = np.zeros(mb.nv)
+        self._active = [self.dyn.active(p) for p in range(self.P)]
+        nxt = [(p + 1) % self.P for p in range(self.P)]
+        self.added = [self._active[nxt[p]] & ~self._active[p] for p in range(self.P)]
+        self.removed = [self._active[p] & ~self._active[nxt[p]] for p in range(self.P)]
+        # rows of each mode: (contact, axis) in ContactDynamics._rows' order
+        self.row_map = [[(c, a) for c in np.nonzero(self._active[p])[0] for a in self.dyn.axes[p][c]]
+                        for p in range(self.P)]
+
+    # --- dynamics ------------------------------------------------------------------------------
+    def _mass(self, q: np.ndarray) -> np.ndarray:
+        """M(q), both triangles (Pinocchio's CRBA fills the upper one)."""
+        M = np.array(pin.crba(self.mb.model, self.data, q))
+        M[self._lower] = M.T[self._lower]
+        return M
+
+    def kkt(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, mode: int) -> tuple[np.ndarray, np.ndarray]:
+        """(a (nv,) [m/s², rad/s²], λ (R,) [N] per held row of ``mode``) at (q, v) under u: the KKT
+        system [[M, −Jᵀ], [J, 0]] (a, λ) = (S u − h − D v, −J̇ v), solved directly; redundant rows
+        (a singular system) by ``ContactDynamics``' pseudo-inverse."""
+        mb = self.mb
+        nv = mb.nv
+        M = self._mass(q)
+        rhs = mb.S @ u - (pin.rnea(mb.model, self.data, q, v, self._zero) + mb.damping * v)
+        if not self._active[mode].any():
+            return np.linalg.solve(M, rhs), np.zeros(0)
+        J, dJv = self.dyn._rows(q, v, mode, velocity_terms=True)
+        R = J.shape[0]
+        K = np.zeros((nv + R, nv + R))
+        K[:nv, :nv], K[:nv, nv:], K[nv:, :nv] = M, -J.T, J
+        try:
+            sol = np.linalg.solve(K, np.concatenate([rhs, -dJv]))
+            if np.all(np.isfinite(sol)):
+                return sol[:nv], sol[nv:]
+        except np.linalg.LinAlgError:
+            pass
+        Minv = np.linalg.inv(M)
+        free = Minv @ rhs
+        lam = np.linalg.lstsq(J @ Minv @ J.T, -dJv - J @ free, rcond=1e-10)[0]
+        return free + Minv @ J.T @ lam, lam
+
+    def forces(self, lam: np.ndarray, mode: int) -> np.ndarray:
+        """(C, 2) world (x, z) floor force on each contact [N] from the rows' λ."""
+        out = np.zeros((len(self.names), 2))
+        for (c, axis), value in zip(self.row_map[mode], lam):
+            out[c, 0 if axis == X else 1] = value
+        return out
+
+    def heights(self, q: np.ndarray) -> np.ndarray:
+        """(C,) floor-normal height of each contact point [m]."""
+        pin.framesForwardKinematics(self.mb.model, self.data, q)
+        return np.array([self.data.oMf[f].translation[Z] for f in self.dyn.frames])
+
+    def positions(self, q: np.ndarray) -> np.ndarray:
+        """(C, 3) world position of each contact point [m]."""
+        pin.framesForwardKinematics(self.mb.model, self.data, q)
+        return np.array([self.data.oMf[f].translation for f in self.dyn.frames]).reshape(-1, 3)
+
+    def step(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, mode: int, h: float,
+             method: str, a1: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) after h [s] of ``mode`` under u held (no correction, no event); ``a1``: the
+        acceleration at (q, v), when already known."""
+        if a1 is None:
+            a1 = self.kkt(q, v, u, mode)[0]
+        if method == "euler":
+            v1 = v + h * a1
+            return q + h * v1, v1
+        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+        a2 = self.kkt(q2, v2, u, mode)[0]
+        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+        a3 = self.kkt(q3, v3, u, mode)[0]
+        q4, v4 = q + h * v3, v + h * a3
+        a4 = self.kkt(q4, v4, u, mode)[0]
+        return (q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+                v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
+
+    def held_error(self, q: np.ndarray, mode: int, anchors: np.ndarray) -> np.ndarray:
+        """(R,) each held row's position minus where it is held [m] (z: the floor)."""
+        p = self.positions(q)
+        return np.array([p[c, axis] - (0.0 if axis == Z else anchors[c]) for c, axis in self.row_map[mode]])
+
+    def correct(self, q: np.ndarray, v: np.ndarray, mode: int, anchors: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, float]:
+        """(q, v) put back on the held rows (module docstring) and the error before [m]."""
+        if not self._active[mode].any():
+            return q, v, 0.0
+        J, _ = self.dyn._rows(q, v, mode, velocity_terms=False)     # also places the frames at q
+        p = [self.dyn.data.oMf[self.dyn.frames[c]].translation[axis] for c, axis in self.row_map[mode]]
+        r = np.array([pc - (0.0 if axis == Z else anchors[c]) for pc, (c, axis) in zip(p, self.row_map[mode])])
+        Minv = np.linalg.inv(self._mass(q))
+        MJ = Minv @ J.T
+        G = J @ MJ
+        q = q - MJ @ np.linalg.lstsq(G, r, rcond=1e-10)[0]
+        # the inelastic projection of v on J v = 0 (ContactDynamics.project), with the rows and
+        # mass at the step's end before its correction (the correction moves q by the drift)
+        v = v - MJ @ np.linalg.lstsq(G, J @ v, rcond=1e-10)[0]
+        return q, v, float(np.max(np.abs(r)))
+
+    def residual(self, q: np.ndarray, v: np.ndarray, mode: int) -> float:
+        """|J_c v|∞ of ``mode``'s held rows at (q, v) [m/s]."""
+        if not self._active[mode].any():
+            return 0.0
+        J, _ = self.dyn._rows(q, v, mode, velocity_terms=False)
+        return float(np.max(np.abs(J @ v)))
+
+    # --- checks --------------------------------------------------------------------------------
+    def fall(self, q: np.ndarray, f: np.ndarray, mode: int, limits: FallLimits,
+             heights: np.ndarray) -> tuple[str, str]:
+        """(kind, reason) of a fall at this state, or ("", "")."""
+        mb = self.mb
+        if not np.all(np.isfinite(q)) or not np.all(np.isfinite(f)):
+            return "not finite", "state or floor force not finite"
+        lifting = self.removed[mode] if not self.added[mode].any() else np.zeros_like(self.removed[mode])
+        for c in np.nonzero(self._active[mode])[0]:
+            if f[c, 1] < 0.0 and not lifting[c]:
+                return "unloaded", f"{self.names[c]} unloaded (normal force {f[c, 1]:.3g} N)"
+        for c in np.nonzero(self._active[mode])[0]:
+            if len(self.dyn.axes[mode][c]) == 2 and abs(f[c, 0]) > limits.friction_mu * max(f[c, 1], 0.0):
+                return "slip", (f"{self.names[c]} slips: |tangential| {abs(f[c, 0]):.3g} N > μ {limits.friction_mu:g}"
+                                f" × normal {f[c, 1]:.3g} N")
+        if mb.base_index:
+            pitch = float(q[mb.base_index[2]])
+            if abs(pitch) > limits.tilt_limit_rad:
+                return "tilt", f"base pitch {pitch:.3f} rad past ±{limits.tilt_limit_rad:g} rad"
+        tol = limits.joint_tolerance_rad
+        out = np.nonzero((q < mb.lower - tol) | (q > mb.upper + tol))[0]
+        if out.size:
+            j = int(out[0])
+            return "joint", (f"{mb.joint_names[j]} at {q[j]:.3f} outside its limits "
+                             f"[{mb.lower[j]:g}, {mb.upper[j]:g}]")
+        for c in np.nonzero(~self._active[mode])[0]:
+            if heights[c] < -limits.floor_tolerance_m:
+                return "floor", (f"{self.names[c]} {-heights[c] * 1e3:.2f} mm below the floor while not in "
+                                 f"contact (tolerance {limits.floor_tolerance_m * 1e3:g} mm)")
+        return "", ""
+
+    # --- the loop ------------------------------------------------------------------------------
+    def simulate(self, controller: Callable[[np.ndarray, np.ndarray], np.ndarray], q0: np.ndarray,
+                 v0: np.ndarray, settings: CoreHybridSettings, start_mode: int = 0,
+                 label: str = "") -> CoreHybridRun:
+        """Run u = controller(q, v) from (q₀, v₀) in ``start_mode`` (module docstring)."""
+        mb, s = self.mb, settings
+        h = float(s.step_s)
+        n_steps = int(round(s.duration_s / h))
+        ctrl_every = max(1, int(round(s.control_period_s / h)))
+        mode = int(start_mode) % self.P
+        q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+        anchors = self.positions(q)[:, X].copy()
+        q, v, _ = self.correct(q, v, mode, anchors)
+        heights = self.heights(q)
+        armed = (~self._active[mode]) & (heights > ARMED_M)
+        u = np.zeros(mb.nu)
+        log: dict[str, list] = {k: [] for k in ("t", "q", "v", "u", "f", "mode")}
+        switches: list[Switch] = []
+        drift = 0.0
+        kind, reason, t_fall = "", "", float("nan")
+        t = 0.0
+
+        def record(t_, f_):
+            log["t"].append(t_), log["q"].append(q.copy()), log["v"].append(v.copy())
+            log["u"].append(u.copy()), log["f"].append(f_), log["mode"].append(mode)
+
+        n = 0
+        f = np.zeros((len(self.names), 2))
+        while n < n_steps:
+            if n % ctrl_every == 0:
+                u = np.asarray(controller(q, v), dtype=float).reshape(mb.nu)
+            a, lam = self.kkt(q, v, u, mode)
+            f = self.forces(lam, mode)
+            # a lift-off: the contacts the next mode drops stop pushing (no touchdown pending)
+            for _ in range(self.P):
+                if self.added[mode].any() or not self.removed[mode].any():
+                    break
+                if not np.any(f[self.removed[mode], 1] <= s.lift_off_force_n):
+                    break
+                released = self.removed[mode]
+                mode = (mode + 1) % self.P
+                v = self.dyn.project(q, v, mode)
+                anchors = self._new_anchors(q, anchors, released)
+                armed &= ~self._active[mode]
+                switches.append(Switch(t, mode, "lift-off", float("nan")))
+                a, lam = self.kkt(q, v, u, mode)
+                f = self.forces(lam, mode)
+            if n % s.log_every == 0:
+                record(t, f)
+            kind, reason = self.fall(q, f, mode, s.limits, heights)
+            if kind:
+                t_fall = t
+                break
+            if s.max_cycles and len(switches) // self.P >= s.max_cycles:
+                break
+            q1, v1 = self.step(q, v, u, mode, h, s.method, a)
+            landing = self.added[mode] & armed
+            z1 = self.heights(q1)
+            if np.any(z1[landing] <= 0.0):
+                q, v, mode, anchors, armed = self._touchdown(q, v, u, mode, h, s, anchors, armed, t, switches)
+            else:
+                q, v = q1, v1
+            q, v, err = self.correct(q, v, mode, anchors)
+            drift = max(drift, err)
+            heights = self.heights(q)
+            armed |= (~self._active[mode]) & (heights > ARMED_M)
+            n += 1
+            t = n * h
+        else:
+            f = self.forces(self.kkt(q, v, u, mode)[1], mode)
+            kind, reason = self.fall(q, f, mode, s.limits, heights)
+            t_fall = t if kind else float("nan")
+        if not log["t"] or log["t"][-1] != t:
+            record(t, f)
+        return CoreHybridRun(label=label, t_s=np.array(log["t"]), q=np.array(log["q"]), v=np.array(log["v"]),
+                             u_nm=np.array(log["u"]), forces_n=np.array(log["f"]), mode=np.array(log["mode"]),
+                             switches=tuple(switches), cycles=len(switches) // self.P, fell=bool(kind),
+                             fall_kind=kind, fall_reason=reason, fall_time_s=t_fall, duration_s=t,
+                             max_drift_m=drift)
+
+    def _new_anchors(self, q: np.ndarray, anchors: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+        """Anchors (C,) [m] with the contacts in ``fresh`` re-anchored where they are at q."""
+        out = anchors.copy()
+        out[fresh] = self.positions(q)[fresh, X]
+        return out
+
+    def _touchdown(self, q, v, u, mode, h, s: CoreHybridSettings, anchors, armed, t, switches):
+        """Locate the touchdown inside the step by bisection, apply the impact, finish the step."""
+        landing = self.added[mode] & armed
+        lo, hi = 0.0, h
+        while hi - lo > s.event_tolerance_s:
+            mid = 0.5 * (lo + hi)
+            qm, _ = self.step(q, v, u, mode, mid, s.method)
+            if np.any(self.heights(qm)[landing] <= 0.0):
+                hi = mid
+            else:
+                lo = mid
+        qm, vm = self.step(q, v, u, mode, hi, s.method)
+        old = mode
+        mode = (mode + 1) % self.P
+        # kinds may change on contacts kept (a roller becoming a point): re-anchor those too
+        changed = np.array([self._active[mode][c] and self.dyn.axes[mode][c] != self.dyn.axes[old][c]
+                            for c in range(len(self.names))])
+        anchors = self._new_anchors(qm, anchors, self.added[old] | changed)
+        vp = self.dyn.project(qm, vm, mode)
+        switches.append(Switch(t + hi, mode, "touchdown", self.residual(qm, vp, mode)))
+        armed = armed & ~self._active[mode]
+        rest = h - hi
+        if rest > 1e-12:
+            qm, vp = self.step(qm, vp, u, mode, rest, s.method)
+        return qm, vp, mode, anchors, armed
+
+
+def simulate_core_hybrid(mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule,
+                         controller: Callable[[np.ndarray, np.ndarray], np.ndarray], q0: np.ndarray,
+                         v0: np.ndarray, settings: CoreHybridSettings, start_mode: int = 0,
+                         label: str = "") -> CoreHybridRun:
+    """One closed-loop run of ``mb`` under ``schedule`` from (q₀, v₀) in ``start_mode`` (module
+    docstring)."""
+    return CoreHybridModel(mb, contact_names, schedule).simulate(controller, q0, v0, settings, start_mode, label)
+
+
+def cycles_by_time(run: CoreHybridRun, period_s: float) -> int:
+    """Whole periods of run time [cycles] — what a run lasted, to set beside its ``cycles``."""
+    return int(math.floor(run.duration_s / period_s + 1e-9))
