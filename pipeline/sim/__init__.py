@@ -5,6 +5,8 @@ Modules, and the names a user imports from them:
 - ``flow``              the stance flow, its RK4 step with exact Jacobians, the impact reset: ``flow``,
   ``rk4_step``, ``impact_reset``
 - ``hybrid``            the closed loop on the Pinocchio hybrid model: ``simulate_hybrid``, ``HybridSimSettings``
+- ``core_hybrid``       the clock-free closed loop of any robot description on the hybrid model:
+  ``simulate_core_hybrid``, ``CoreHybridSettings``, ``run_core_hybrid_starts``
 - ``batch_flow``        the stance flow of many states at once: ``BatchFlow``
 - ``batch_hybrid``      many hybrid-model trials in lockstep: ``simulate_batch``
 - ``bullet``            the closed loop of the two-link bodies in PyBullet: ``simulate_pybullet``, ``BulletSettings``
@@ -34,6 +36,6 @@ Modules, and the names a user imports from them:
 - ``basin_map``         slices of the basin on the hybrid model: ``basin_map``, ``BasinMap``
 - ``robustness``        the controller's robustness, measured: ``measure``, ``Robustness``, ``RobustnessPlan``
 """
-__all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "disturbances", "field_runs", "flow", "hybrid", "metrics",
+__all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "core_hybrid", "disturbances", "field_runs", "flow", "hybrid", "metrics",
            "model_errors", "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "pushes", "robustness", "rollout",
            "smooth_bullet", "smooth_model", "starts", "sweep", "timing", "tracking", "trials"]

@@ -23,8 +23,10 @@ integration's drift, reported per run (``max_drift_m``).
 Events, not times. With the modes in the schedule's cyclic order, the next switch is one of:
 
 - a touchdown (the next mode adds contacts): it happens when one of the added contacts' height
-  crosses the floor while descending — above it (by more than ``ARMED_M``, since it was last
-  released) at the start of a step, at or below it at the end. The crossing is located by
+  reaches the floor while descending — at or below it at the end of a step (a contact released
+  at the floor's height and moving up does not land again; one moving down does, at once: a start
+  with the free foot resting on the floor and moving down is a touchdown, as the two-link model's
+  guard θ1 = 0 makes it). The crossing is located by
   bisection on the step's length to ``event_tolerance_s``; the state there goes through the
   impact map (the inelastic projection with the rows of every contact active in the next mode:
   M(v⁺ − v⁻) = J_cᵀΛ, J_c v⁺ = 0; a contact the next mode drops is released), and the rest of
@@ -36,21 +38,35 @@ Events, not times. With the modes in the schedule's cyclic order, the next switc
 Falls (the run stops; ``fall_kind`` and a readable ``fall_reason`` are kept), checked at every
 step: "unloaded" — an active contact's normal force below 0 N that is not a scheduled lift-off's;
 "slip" — a sticking point whose |λ_x| exceeds μ λ_z (μ ``friction_mu``; a flat foot's roller
-carries no tangential force, so its heel point carries it all); "tilt" — the base pitch beyond
+carries no tangential force, so its heel point carries it all; in a mode whose rows are dependent,
+two sticking points of one rigid body, the split of λ_x between them is not determined, and the
+sum is judged: |Σλ_x| > μ Σλ_z); "tilt" — the base pitch beyond
 ``tilt_limit_rad``; "joint" — a joint outside its URDF limits (by more than 1e-6 rad); "floor" — an
 inactive contact more than ``floor_tolerance_m`` below the floor (a scuff, or a landing foot that
-never came down from above); "not finite".
+never came down from above); "not finite"; and "chatter" — ``CHATTER_SWITCHES`` touchdowns at
+consecutive steps: the body rests on the contacts of two modes at once, a double support the
+schedule does not have (the tap dancer from a start with both feet on the floor and too little
+rocking), which the mode sequence can only approximate by an impact at every step.
 
-Cycles, clock-free: one cycle is one completed pass through the schedule's modes, i.e. every P
-switches (P modes) from the start mode is a cycle — the events the run made, not its duration.
+Cycles, clock-free: a cycle is one completed pass through the schedule's P modes (every P-th
+switch from the start) — counted from the events the run made, not from its duration — that lasted
+at least ``min_cycle_fraction`` of the schedule's period (a body bouncing ever faster between its
+feet, as the tap dancer does under its motion's torques without feedback, makes passes of a few
+milliseconds: they are not cycles).
 
-Measured (``tests/test_core_hybrid.py``, tapdance_small's core motion at N = 200, its
-event-timed tangent field at j = 100, 1 ms steps, control every 6.33 ms): over one period from the
-first knot the core model (base x–z–pitch + head, two point feet) and the two-link model
-(``hybrid.simulate_hybrid``, minimal coordinates θ1, θ2) under the same field agree to 1e-6 rad
-in both angles and to 1e-6 s in the switch instants; the drift before correction stays below
-1e-9 m with RK4 (semi-implicit Euler at the same step: 1e-5 m); a touchdown is located to
-1e-10 s and leaves |J v⁺| below 1e-12 m/s. A simulated second costs about 0.3 s on one core.
+Many starts (``run_core_hybrid_starts``) go to ``pipeline.sim.sweep``'s backend in chunks, one
+``CoreHybridModel`` per chunk; each start's ``CoreHybridOutcome`` comes back in start order and
+does not depend on the backend or the chunking (each run is deterministic and independent).
+
+Measured (``tests/test_core_hybrid.py``; tapdance_small's core motion at N = 200 and its
+event-timed tangent field at j = 20; 1 ms steps, control every 6 ms): over 1.5 s (both
+touchdowns of a cycle) the core model (base x–z–pitch + head, two point feet) and the two-link
+model (``hybrid.simulate_hybrid``, minimal coordinates θ1, θ2, the field called on the pinned
+state) agree to 3.3e-10 rad in the angles, 1.7e-8 rad/s in the rates, 4e-9 N·m in the torque and
+7e-9 s in the touchdown instants — the same physics in two sets of coordinates. Uncorrected, the
+stance foot drifts 4e-13 m over a period with RK4 and 1.2e-5 m with semi-implicit Euler at the
+same step; a touchdown is located to 1e-10 s inside its step (it moves by < 1e-8 s when the step
+is 4× shorter) and leaves |J v⁺| < 1e-12 m/s. A simulated second costs 0.6–0.9 s on one core.
 """
 from __future__ import annotations
 
@@ -62,17 +78,15 @@ import numpy as np
 import pinocchio as pin
 
 from pipeline.contact.schedule import ContactSchedule
-from pipeline.field.core_linearise import ContactDynamics
 from pipeline.robots.multibody import Multibody
 
 X, Z = 0, 2
 
-ARMED_M = 1e-6
-"""[m]: a released (or initially inactive) contact can touch down only after it has been this far
-above the floor — a foot just released at the floor's height does not land again at once."""
+CHATTER_SWITCHES = 50
+"""Touchdowns at consecutive steps after which a run stops as "chatter" (module docstring)."""
 
 METHODS = ("rk4", "euler")
-FALL_KINDS = ("unloaded", "slip", "tilt", "joint", "floor", "not finite")
+FALL_KINDS = ("unloaded", "slip", "tilt", "joint", "floor", "not finite", "chatter")
 
 
 @dataclass(frozen=True)
@@ -93,7 +107,9 @@ class CoreHybridSettings:
     period [s] (a whole number of steps, rounded); log_every: steps between logged samples;
     limits: ``FallLimits``; lift_off_force_n: a lift-off switch's normal force [N] (≥ 0);
     event_tolerance_s: touchdown bisection width [s]; method: "rk4" or "euler";
-    max_cycles: stop after this many cycles (0: run the whole duration)."""
+    max_cycles: stop after this many cycles (0: run the whole duration); stabilise: put the held
+    rows back after each step (False: only measure their drift); min_cycle_fraction: the
+    shortest pass through the modes that counts as a cycle, in periods of the schedule."""
 
     duration_s: float = 10.0
     step_s: float = 0.001
@@ -104,6 +120,8 @@ class CoreHybridSettings:
     event_tolerance_s: float = 1e-10
     method: str = "rk4"
     max_cycles: int = 0
+    stabilise: bool = True
+    min_cycle_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         if not (self.duration_s >= 0.0 and self.step_s > 0.0 and self.control_period_s > 0.0
@@ -120,13 +138,17 @@ class CoreHybridSettings:
 
 @dataclass(frozen=True)
 class Switch:
-    """One mode switch: time [s], the mode entered, "touchdown" or "lift-off", and after a touchdown
-    |J_c v⁺|∞ of the new mode's rows [m/s] (NaN after a lift-off)."""
+    """One mode switch: time [s], the mode entered, "touchdown" or "lift-off", |J_c v⁺|∞ of the
+    new mode's rows after it [m/s], and the state at it: q (nq,) and v before and after (the
+    impact map's v⁻ → v⁺; equal at a lift-off unless a contact changes kind)."""
 
     t_s: float
     mode: int
     kind: str
     residual_m_s: float
+    q: np.ndarray
+    v_minus: np.ndarray
+    v_plus: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -155,18 +177,74 @@ class CoreHybridRun:
     max_drift_m: float
 
 
+class ModeRows:
+    """The held rows of each mode (x and z of a ``point``, z of a ``roller`` or ``slide``), their
+    Jacobian and J̇ v, and the inelastic projection — the conventions of
+    ``pipeline.field.core_linearise.ContactDynamics`` (which this package, below ``field``, does not
+    import; ``tests/test_core_hybrid.py`` checks that both give the same accelerations)."""
+
+    def __init__(self, mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule):
+        self.mb = mb
+        self.data = mb.new_data()
+        self.names = tuple(contact_names)
+        self.frames = [mb.contact_frame[n] for n in self.names]
+        self.axes = []
+        for mode in schedule.modes:
+            kinds = dict(zip(mode.contacts, mode.kinds))
+            unknown = sorted(set(kinds) - set(self.names))
+            if unknown:
+                raise ValueError(f"contact schedule mode {mode.name!r} names {unknown}, not contacts "
+                                 f"of the motion ({', '.join(self.names)})")
+            self.axes.append([((X, Z) if kinds[n] == "point" else (Z,)) if n in kinds else ()
+                              for n in self.names])
+
+    def active(self, mode: int) -> np.ndarray:
+        """(C,) bool: the contacts held in ``mode``."""
+        return np.array([bool(a) for a in self.axes[mode]])
+
+    def _rows(self, q: np.ndarray, v: np.ndarray, mode: int, velocity_terms: bool):
+        """(J (R, nv), J̇ v (R,)) of the mode's held rows at (q, v); the frames placed at q."""
+        model, data = self.mb.model, self.data
+        if velocity_terms:
+            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J, dJv = [], []
+        for c in np.nonzero(self.active(mode))[0]:
+            f = self.frames[c]
+            Jc = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3]
+            acc = (pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear
+                   if velocity_terms else np.zeros(3))
+            for axis in self.axes[mode][c]:
+                J.append(Jc[axis])
+                dJv.append(acc[axis])
+        return np.array(J).reshape(-1, model.nv), np.array(dJv)
+
+    def project(self, q: np.ndarray, v: np.ndarray, mode: int) -> np.ndarray:
+        """v ← v − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J v: the inelastic projection on the mode's held rows."""
+        if not self.active(mode).any():
+            return v
+        J, _ = self._rows(q, v, mode, velocity_terms=False)
+        Minv = np.linalg.inv(pin.crba(self.mb.model, self.data, q))
+        Minv = 0.5 * (Minv + Minv.T)
+        lam = np.linalg.lstsq(J @ Minv @ J.T, J @ v, rcond=1e-10)[0]
+        return v - Minv @ J.T @ lam
+
+
 class CoreHybridModel:
     """The constrained dynamics, events and checks of one robot under one schedule (module
     docstring); build once, run many starts (``simulate``)."""
 
     def __init__(self, mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule):
         self.mb = mb
-        self.dyn = ContactDynamics(mb, tuple(contact_names), schedule)
+        self.dyn = ModeRows(mb, tuple(contact_names), schedule)
         self.names = self.dyn.names
         self.P = len(schedule.modes)
+        self.period_s = float(schedule.period_s)
         self.data = mb.new_data()
         self._lower = np.tril_indices(mb.nv, -1)
         self._zero = np.zeros(mb.nv)
+        self._redundant: dict[int, bool] = {}
         self._active = [self.dyn.active(p) for p in range(self.P)]
         nxt = [(p + 1) % self.P for p in range(self.P)]
         self.added = [self._active[nxt[p]] & ~self._active[p] for p in range(self.P)]
@@ -184,8 +262,9 @@ class CoreHybridModel:
 
     def kkt(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, mode: int) -> tuple[np.ndarray, np.ndarray]:
         """(a (nv,) [m/s², rad/s²], λ (R,) [N] per held row of ``mode``) at (q, v) under u: the KKT
-        system [[M, −Jᵀ], [J, 0]] (a, λ) = (S u − h − D v, −J̇ v), solved directly; redundant rows
-        (a singular system) by ``ContactDynamics``' pseudo-inverse."""
+        system [[M, −Jᵀ], [J, 0]] (a, λ) = (S u − h − D v, −J̇ v), solved directly; a mode whose
+        rows are dependent (found at its first state) by ``ContactDynamics``' pseudo-inverse, the
+        minimum-norm λ."""
         mb = self.mb
         nv = mb.nv
         M = self._mass(q)
@@ -194,14 +273,14 @@ class CoreHybridModel:
             return np.linalg.solve(M, rhs), np.zeros(0)
         J, dJv = self.dyn._rows(q, v, mode, velocity_terms=True)
         R = J.shape[0]
-        K = np.zeros((nv + R, nv + R))
-        K[:nv, :nv], K[:nv, nv:], K[nv:, :nv] = M, -J.T, J
-        try:
+        if mode not in self._redundant:        # rows dependent (two points of one rigid foot)?
+            sv = np.linalg.svd(J, compute_uv=False)
+            self._redundant[mode] = bool(R > nv or sv[-1] <= 1e-9 * sv[0])
+        if not self._redundant[mode]:
+            K = np.zeros((nv + R, nv + R))
+            K[:nv, :nv], K[:nv, nv:], K[nv:, :nv] = M, -J.T, J
             sol = np.linalg.solve(K, np.concatenate([rhs, -dJv]))
-            if np.all(np.isfinite(sol)):
-                return sol[:nv], sol[nv:]
-        except np.linalg.LinAlgError:
-            pass
+            return sol[:nv], sol[nv:]
         Minv = np.linalg.inv(M)
         free = Minv @ rhs
         lam = np.linalg.lstsq(J @ Minv @ J.T, -dJv - J @ free, rcond=1e-10)[0]
@@ -247,14 +326,17 @@ class CoreHybridModel:
         p = self.positions(q)
         return np.array([p[c, axis] - (0.0 if axis == Z else anchors[c]) for c, axis in self.row_map[mode]])
 
-    def correct(self, q: np.ndarray, v: np.ndarray, mode: int, anchors: np.ndarray
+    def correct(self, q: np.ndarray, v: np.ndarray, mode: int, anchors: np.ndarray, apply: bool = True
                 ) -> tuple[np.ndarray, np.ndarray, float]:
-        """(q, v) put back on the held rows (module docstring) and the error before [m]."""
+        """(q, v) put back on the held rows (module docstring; unchanged if not ``apply``) and the
+        error before [m]."""
         if not self._active[mode].any():
             return q, v, 0.0
         J, _ = self.dyn._rows(q, v, mode, velocity_terms=False)     # also places the frames at q
         p = [self.dyn.data.oMf[self.dyn.frames[c]].translation[axis] for c, axis in self.row_map[mode]]
         r = np.array([pc - (0.0 if axis == Z else anchors[c]) for pc, (c, axis) in zip(p, self.row_map[mode])])
+        if not apply:
+            return q, v, float(np.max(np.abs(r)))
         Minv = np.linalg.inv(self._mass(q))
         MJ = Minv @ J.T
         G = J @ MJ
@@ -271,6 +353,12 @@ class CoreHybridModel:
         J, _ = self.dyn._rows(q, v, mode, velocity_terms=False)
         return float(np.max(np.abs(J @ v)))
 
+    def cycles(self, switches: list[Switch], shortest_s: float) -> int:
+        """Completed passes through the modes (every P-th switch from the start) that lasted at
+        least ``shortest_s`` [s] — a body bouncing ever faster between its feet does not count."""
+        ends = [0.0] + [w.t_s for w in switches[self.P - 1::self.P]]
+        return int(sum(b - a >= shortest_s for a, b in zip(ends, ends[1:])))
+
     # --- checks --------------------------------------------------------------------------------
     def fall(self, q: np.ndarray, f: np.ndarray, mode: int, limits: FallLimits,
              heights: np.ndarray) -> tuple[str, str]:
@@ -282,10 +370,13 @@ class CoreHybridModel:
         for c in np.nonzero(self._active[mode])[0]:
             if f[c, 1] < 0.0 and not lifting[c]:
                 return "unloaded", f"{self.names[c]} unloaded (normal force {f[c, 1]:.3g} N)"
-        for c in np.nonzero(self._active[mode])[0]:
-            if len(self.dyn.axes[mode][c]) == 2 and abs(f[c, 0]) > limits.friction_mu * max(f[c, 1], 0.0):
-                return "slip", (f"{self.names[c]} slips: |tangential| {abs(f[c, 0]):.3g} N > μ {limits.friction_mu:g}"
-                                f" × normal {f[c, 1]:.3g} N")
+        sticking = [c for c in np.nonzero(self._active[mode])[0] if len(self.dyn.axes[mode][c]) == 2]
+        groups = [sticking] if self._redundant.get(mode, False) else [[c] for c in sticking]
+        for g in groups:
+            ft, fn = abs(float(f[g, 0].sum())), float(f[g, 1].sum())
+            if ft > limits.friction_mu * max(fn, 0.0):
+                return "slip", (f"{' + '.join(self.names[c] for c in g)} slips: |tangential| {ft:.3g} N > "
+                                f"μ {limits.friction_mu:g} × normal {fn:.3g} N")
         if mb.base_index:
             pitch = float(q[mb.base_index[2]])
             if abs(pitch) > limits.tilt_limit_rad:
@@ -316,7 +407,6 @@ class CoreHybridModel:
         anchors = self.positions(q)[:, X].copy()
         q, v, _ = self.correct(q, v, mode, anchors)
         heights = self.heights(q)
-        armed = (~self._active[mode]) & (heights > ARMED_M)
         u = np.zeros(mb.nu)
         log: dict[str, list] = {k: [] for k in ("t", "q", "v", "u", "f", "mode")}
         switches: list[Switch] = []
@@ -328,7 +418,7 @@ class CoreHybridModel:
             log["t"].append(t_), log["q"].append(q.copy()), log["v"].append(v.copy())
             log["u"].append(u.copy()), log["f"].append(f_), log["mode"].append(mode)
 
-        n = 0
+        n, rapid, last_switch = 0, 0, -10
         f = np.zeros((len(self.names), 2))
         while n < n_steps:
             if n % ctrl_every == 0:
@@ -341,12 +431,11 @@ class CoreHybridModel:
                     break
                 if not np.any(f[self.removed[mode], 1] <= s.lift_off_force_n):
                     break
-                released = self.removed[mode]
+                old, v_minus = mode, v
                 mode = (mode + 1) % self.P
                 v = self.dyn.project(q, v, mode)
-                anchors = self._new_anchors(q, anchors, released)
-                armed &= ~self._active[mode]
-                switches.append(Switch(t, mode, "lift-off", float("nan")))
+                anchors = self._new_anchors(q, anchors, self._changed(old, mode))
+                switches.append(Switch(t, mode, "lift-off", self.residual(q, v, mode), q.copy(), v_minus, v.copy()))
                 a, lam = self.kkt(q, v, u, mode)
                 f = self.forces(lam, mode)
             if n % s.log_every == 0:
@@ -355,19 +444,28 @@ class CoreHybridModel:
             if kind:
                 t_fall = t
                 break
-            if s.max_cycles and len(switches) // self.P >= s.max_cycles:
+            if s.max_cycles and len(switches) % self.P == 0 and \
+                    self.cycles(switches, s.min_cycle_fraction * self.period_s) >= s.max_cycles:
                 break
             q1, v1 = self.step(q, v, u, mode, h, s.method, a)
-            landing = self.added[mode] & armed
+            landing = self.added[mode]
             z1 = self.heights(q1)
-            if np.any(z1[landing] <= 0.0):
-                q, v, mode, anchors, armed = self._touchdown(q, v, u, mode, h, s, anchors, armed, t, switches)
+            if np.any(landing & (z1 <= 0.0) & (z1 < heights)):
+                q, v, mode, anchors = self._touchdown(q, v, u, mode, h, s, anchors, t, switches, heights)
+                rapid = rapid + 1 if n - last_switch <= 2 else 0
+                last_switch = n
+                if rapid >= CHATTER_SWITCHES:
+                    kind, t_fall = "chatter", t + h
+                    reason = (f"{rapid} touchdowns at consecutive steps: the body rests on the contacts of "
+                              f"two modes at once (a double support the schedule does not have)")
+                    n += 1
+                    t = n * h
+                    break
             else:
                 q, v = q1, v1
-            q, v, err = self.correct(q, v, mode, anchors)
+            q, v, err = self.correct(q, v, mode, anchors, s.stabilise)
             drift = max(drift, err)
             heights = self.heights(q)
-            armed |= (~self._active[mode]) & (heights > ARMED_M)
             n += 1
             t = n * h
         else:
@@ -376,11 +474,18 @@ class CoreHybridModel:
             t_fall = t if kind else float("nan")
         if not log["t"] or log["t"][-1] != t:
             record(t, f)
+        cycles = self.cycles(switches, s.min_cycle_fraction * self.period_s)
         return CoreHybridRun(label=label, t_s=np.array(log["t"]), q=np.array(log["q"]), v=np.array(log["v"]),
                              u_nm=np.array(log["u"]), forces_n=np.array(log["f"]), mode=np.array(log["mode"]),
-                             switches=tuple(switches), cycles=len(switches) // self.P, fell=bool(kind),
+                             switches=tuple(switches), cycles=cycles, fell=bool(kind),
                              fall_kind=kind, fall_reason=reason, fall_time_s=t_fall, duration_s=t,
                              max_drift_m=drift)
+
+    def _changed(self, old: int, new: int) -> np.ndarray:
+        """(C,) contacts active in ``new`` whose held axes differ from ``old``'s (a roller becoming
+        a point, say): re-anchored at the switch."""
+        return np.array([bool(self._active[new][c]) and self.dyn.axes[new][c] != self.dyn.axes[old][c]
+                         for c in range(len(self.names))])
 
     def _new_anchors(self, q: np.ndarray, anchors: np.ndarray, fresh: np.ndarray) -> np.ndarray:
         """Anchors (C,) [m] with the contacts in ``fresh`` re-anchored where they are at q."""
@@ -388,31 +493,28 @@ class CoreHybridModel:
         out[fresh] = self.positions(q)[fresh, X]
         return out
 
-    def _touchdown(self, q, v, u, mode, h, s: CoreHybridSettings, anchors, armed, t, switches):
+    def _touchdown(self, q, v, u, mode, h, s: CoreHybridSettings, anchors, t, switches, heights):
         """Locate the touchdown inside the step by bisection, apply the impact, finish the step."""
-        landing = self.added[mode] & armed
+        landing = self.added[mode]
         lo, hi = 0.0, h
         while hi - lo > s.event_tolerance_s:
             mid = 0.5 * (lo + hi)
             qm, _ = self.step(q, v, u, mode, mid, s.method)
-            if np.any(self.heights(qm)[landing] <= 0.0):
+            zm = self.heights(qm)
+            if np.any(landing & (zm <= 0.0) & (zm < heights)):
                 hi = mid
             else:
                 lo = mid
         qm, vm = self.step(q, v, u, mode, hi, s.method)
         old = mode
         mode = (mode + 1) % self.P
-        # kinds may change on contacts kept (a roller becoming a point): re-anchor those too
-        changed = np.array([self._active[mode][c] and self.dyn.axes[mode][c] != self.dyn.axes[old][c]
-                            for c in range(len(self.names))])
-        anchors = self._new_anchors(qm, anchors, self.added[old] | changed)
+        anchors = self._new_anchors(qm, anchors, self.added[old] | self._changed(old, mode))
         vp = self.dyn.project(qm, vm, mode)
-        switches.append(Switch(t + hi, mode, "touchdown", self.residual(qm, vp, mode)))
-        armed = armed & ~self._active[mode]
+        switches.append(Switch(t + hi, mode, "touchdown", self.residual(qm, vp, mode), qm.copy(), vm.copy(), vp.copy()))
         rest = h - hi
         if rest > 1e-12:
             qm, vp = self.step(qm, vp, u, mode, rest, s.method)
-        return qm, vp, mode, anchors, armed
+        return qm, vp, mode, anchors
 
 
 def simulate_core_hybrid(mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule,
@@ -427,3 +529,67 @@ def simulate_core_hybrid(mb: Multibody, contact_names: tuple[str, ...], schedule
 def cycles_by_time(run: CoreHybridRun, period_s: float) -> int:
     """Whole periods of run time [cycles] — what a run lasted, to set beside its ``cycles``."""
     return int(math.floor(run.duration_s / period_s + 1e-9))
+
+
+@dataclass(frozen=True)
+class CoreHybridOutcome:
+    """What a run of many keeps: label, cycles, fell, fall_kind, fall_reason, fall_time_s [s],
+    duration_s [s], switches (count), max_drift_m [m], q_end (nq,) and v_end (nv,) the last state."""
+
+    label: str
+    cycles: int
+    fell: bool
+    fall_kind: str
+    fall_reason: str
+    fall_time_s: float
+    duration_s: float
+    switches: int
+    max_drift_m: float
+    q_end: np.ndarray
+    v_end: np.ndarray
+
+    @staticmethod
+    def of(run: CoreHybridRun) -> "CoreHybridOutcome":
+        return CoreHybridOutcome(label=run.label, cycles=run.cycles, fell=run.fell, fall_kind=run.fall_kind,
+                                 fall_reason=run.fall_reason, fall_time_s=run.fall_time_s,
+                                 duration_s=run.duration_s, switches=len(run.switches),
+                                 max_drift_m=run.max_drift_m, q_end=run.q[-1].copy(), v_end=run.v[-1].copy())
+
+
+@dataclass(frozen=True)
+class CoreHybridTask:
+    """One chunk of starts for a worker: the robot's name (``load_multibody``), the contact names,
+    the schedule, the controller (picklable: a ``LocalAffineField``), the starts as
+    (label, q₀, v₀) and the settings."""
+
+    robot: str
+    contact_names: tuple[str, ...]
+    schedule: ContactSchedule
+    controller: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    starts: tuple[tuple[str, np.ndarray, np.ndarray], ...]
+    settings: CoreHybridSettings
+    start_mode: int = 0
+
+
+def run_task(task: CoreHybridTask) -> list[CoreHybridOutcome]:
+    """The outcomes of one chunk, in its order (a sweep worker's function)."""
+    from pipeline.robots.multibody import load_multibody
+    model = CoreHybridModel(load_multibody(task.robot), task.contact_names, task.schedule)
+    return [CoreHybridOutcome.of(model.simulate(task.controller, q0, v0, task.settings, task.start_mode, label))
+            for label, q0, v0 in task.starts]
+
+
+def run_core_hybrid_starts(robot: str, contact_names: tuple[str, ...], schedule: ContactSchedule,
+                           controller: Callable[[np.ndarray, np.ndarray], np.ndarray], starts,
+                           settings: CoreHybridSettings, backend=None, start_mode: int = 0,
+                           chunks_per_worker: int = 2) -> list[CoreHybridOutcome]:
+    """One run per start (objects with ``label``, ``q0``, ``v0``, as ``draw_perturbed_starts``
+    gives them), on ``backend`` (a ``sweep.SweepBackend``; None: the environment's), in
+    ``chunks_per_worker`` chunks per worker process; outcomes in start order."""
+    from pipeline.sim.sweep import backend_from_environment, chunks, run_tasks
+    backend = backend_from_environment() if backend is None else backend
+    items = [(s.label, np.asarray(s.q0, float), np.asarray(s.v0, float)) for s in starts]
+    workers = 1 if backend.kind == "serial" else backend.processes
+    tasks = [CoreHybridTask(robot, tuple(contact_names), schedule, controller, tuple(c), settings, start_mode)
+             for c in chunks(items, max(1, workers * chunks_per_worker))]
+    return [o for part in run_tasks(run_task, tasks, backend) for o in part]
