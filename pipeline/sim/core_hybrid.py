@@ -7,8 +7,8 @@ feedback u = h(q, v) (a ``LocalAffineField``), sampled every ``control_period_s`
 its order of modes.
 
 Flow. In a mode the state (q, v) follows the constrained dynamics of its active contacts
-(``core_linearise.ContactDynamics``' rows: x and z of a sticking ``point``, z of a ``roller`` or
-``slide``),
+(``ModeRows``, the rows of ``core_linearise.ContactDynamics``: x and z of a sticking ``point``, z
+of a ``roller`` or ``slide``),
 
     M a + h + D v = S u + J_cᵀ λ,      J_c a + J̇_c v = 0,
 
@@ -17,7 +17,7 @@ classical RK4 on (q, v) with u held over the step (``step_s``; "euler": semi-imp
 instead). After each step the active contacts are put back where they are held (post-stabilisation):
 one Gauss–Newton step in the mass metric, q ← q − M⁻¹J_cᵀ(J_c M⁻¹J_cᵀ)⁺ r with r the held rows'
 error (z against the floor, x of a point against where it landed), then the inelastic projection
-of v on J_c v = 0 (``ContactDynamics.project``). The error r before that correction is the
+of v on J_c v = 0 (``ModeRows.project``). The error r before that correction is the
 integration's drift, reported per run (``max_drift_m``).
 
 Events, not times. With the modes in the schedule's cyclic order, the next switch is one of:
@@ -42,8 +42,8 @@ carries no tangential force, so its heel point carries it all; in a mode whose r
 two sticking points of one rigid body, the split of λ_x between them is not determined, and the
 sum is judged: |Σλ_x| > μ Σλ_z); "tilt" — the base pitch beyond
 ``tilt_limit_rad``; "joint" — a joint outside its URDF limits (by more than 1e-6 rad); "floor" — an
-inactive contact more than ``floor_tolerance_m`` below the floor (a scuff, or a landing foot that
-never came down from above); "not finite"; and "chatter" — ``CHATTER_SWITCHES`` touchdowns at
+inactive contact more than ``floor_tolerance_m`` below the floor (a scuff by a contact the next
+switch does not add — one it adds lands instead); "not finite"; and "chatter" — ``CHATTER_SWITCHES`` touchdowns at
 consecutive steps: the body rests on the contacts of two modes at once, a double support the
 schedule does not have (the tap dancer from a start with both feet on the floor and too little
 rocking), which the mode sequence can only approximate by an impact at every step.
@@ -70,7 +70,6 @@ is 4× shorter) and leaves |J v⁺| < 1e-12 m/s. A simulated second costs 0.6–
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -524,11 +523,6 @@ def simulate_core_hybrid(mb: Multibody, contact_names: tuple[str, ...], schedule
     """One closed-loop run of ``mb`` under ``schedule`` from (q₀, v₀) in ``start_mode`` (module
     docstring)."""
     return CoreHybridModel(mb, contact_names, schedule).simulate(controller, q0, v0, settings, start_mode, label)
-
-
-def cycles_by_time(run: CoreHybridRun, period_s: float) -> int:
-    """Whole periods of run time [cycles] — what a run lasted, to set beside its ``cycles``."""
-    return int(math.floor(run.duration_s / period_s + 1e-9))
 
 
 @dataclass(frozen=True)
