@@ -1,8 +1,9 @@
 """Diagnostic (not a test): the basin of a core motion's clock-free field on the Pinocchio hybrid
 model (``pipeline.sim.core_hybrid``) — how many random starts complete ``--cycles`` cycles.
 
-Brings the experiment up to its optimised motion (cached). The field is ``fit_core_field``'s when
-the experiment's chain has that stage (the biped's: its first candidate), otherwise one built here
+Brings the experiment up to its optimised motion (cached). The field is the candidate
+``validate_field`` chose when the experiment's chain has that stage, ``fit_core_field``'s first
+when it has only that one, otherwise one built here
 the way that stage builds it: the event-timed linearisation in tangent coordinates at j = 100
 (the tap dancer's attracting law, ``stages/fit_core_field.py``). Starts are
 ``draw_perturbed_starts``' (±``--fraction`` of each coordinate's amplitude, from ``--seed``;
@@ -59,13 +60,18 @@ def main() -> None:
     table = experiment.params.get("validate_field") or experiment.params.get("simulate")
     seed = args.seed if args.seed is not None else int(getattr(table, "perturbation_seed", getattr(table, "seed", 0)))
     fraction = args.fraction if args.fraction is not None else float(table.perturbation_fraction)
-    has_field = "fit_core_field" in names
+    has_field, chosen = "fit_core_field" in names, "validate_field" in names
     t0 = time.perf_counter()
-    result = run(experiment, until="fit_core_field" if has_field else "optimise", console=Console(file=io.StringIO()))
+    until = "validate_field" if chosen else "fit_core_field" if has_field else "optimise"
+    result = run(experiment, until=until, console=Console(file=io.StringIO()))
     motion = result.output("optimise").optimised
     schedule = result.output("gait_schedule" if "gait_schedule" in names else "contact_schedule")
     mb = load_multibody(motion.robot)
-    if has_field:
+    if chosen:
+        fitted, k = result.output("fit_core_field"), result.output("validate_field").chosen
+        field = (tuple(fitted.candidates) or (fitted.field,))[k]
+        origin = f"validate_field's choice (σ {field.blend_width:g}, ε {field.settings.input_ridge:g})"
+    elif has_field:
         field, origin = result.output("fit_core_field").field, "fit_core_field's field"
     else:
         field, origin = _own_field(mb, motion, schedule, args.j), f"event-timed tangent field, j = {args.j}"

@@ -7,7 +7,7 @@
     tapdance-map: import → reduce → contact_schedule → optimise → fit_field → map_structure
                  → simulate_structure_map → report_structure_map
     biped:       import_markers → reduce → gait_schedule → optimise → fit_core_field → validate_field
-                 → track → report (a recorded walk on a legged robot: the clock-free field of any
+                 → hybrid_basin → track → report (a recorded walk on a legged robot: the clock-free field of any
                  robot description and its PyBullet validation; ``track`` the tracking yardstick;
                  ``report`` the recorded walk's report — ``stages.report.RECORDED_STAGE``: the
                  optimised motion checked against the robot's description and the gait schedule,
@@ -22,7 +22,7 @@ the chain's ``ReportPart`` (``pipeline.report.part``): ``report.STAGE``, ``RECOR
 A stage shared by two chains is the same object, so its cached artefacts serve both.
 """
 from pipeline.experiment import DEFAULT_PIPELINE
-from stages import (contact_schedule, fit_core_field, gait_schedule, import_markers, fit_field, fit_smooth_field, import_motion, linear_models, map_linear,
+from stages import (contact_schedule, fit_core_field, gait_schedule, hybrid_basin, import_markers, fit_field, fit_smooth_field, import_motion, linear_models, map_linear,
                     map_structure, optimise, reduce, regulated_motion, report, simulate, simulate_linear_map,
                     simulate_structure_map, track, validate_field)
 
@@ -36,10 +36,10 @@ TAPDANCE_MAP = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optim
                 simulate_structure_map.STAGE, report.STRUCTURE_MAP_STAGE)
 
 BIPED = (import_markers.STAGE, reduce.RECORDED_STAGE, gait_schedule.STAGE, optimise.RECORDED_STAGE,
-         fit_core_field.STAGE, validate_field.STAGE, track.STAGE, report.RECORDED_STAGE)
+         fit_core_field.STAGE, validate_field.STAGE, hybrid_basin.STAGE, track.STAGE, report.RECORDED_STAGE)
 
 TAPDANCE_CORE = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_core_field.STAGE,
-                 validate_field.STAGE, track.STAGE, report.CLIP_CORE_STAGE)
+                 validate_field.STAGE, hybrid_basin.STAGE, track.STAGE, report.CLIP_CORE_STAGE)
 
 PIPELINES = {"tapdance": TAPDANCE, "linear-map": LINEAR_MAP, "tapdance-map": TAPDANCE_MAP, "biped": BIPED,
              "tapdance-core": TAPDANCE_CORE}

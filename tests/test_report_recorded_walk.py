@@ -388,9 +388,9 @@ def test_the_biped_chain_ends_with_the_report():
     from stages import BIPED, report
     assert BIPED[-1] is report.RECORDED_STAGE and report.RECORDED_STAGE.name == "report"
     assert report.RECORDED_STAGE.inputs == ("import_markers", "reduce", "gait_schedule", "optimise",
-                                            "validate_field", "track")
+                                            "validate_field", "hybrid_basin", "track")
     assert [s.name for s in BIPED] == ["import_markers", "reduce", "gait_schedule", "optimise",
-                                       "fit_core_field", "validate_field", "track", "report"]
+                                       "fit_core_field", "validate_field", "hybrid_basin", "track", "report"]
     assert report.RECORDED_STAGE.sink
 
 

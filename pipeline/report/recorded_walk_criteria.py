@@ -42,7 +42,7 @@ from pipeline.mocap.walk_cycle import RecordedCycle
 from pipeline.optimise.motion_checks import impact_map
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.report.criteria import Criterion, criterion
-from pipeline.report.recorded_walk_robustness import robustness_criteria
+from pipeline.report.recorded_walk_robustness import hybrid_criteria, robustness_criteria
 from pipeline.robots.multibody import Multibody, load_multibody
 from pipeline.sim.field_runs import IN_PLACE_M, period_travels
 
@@ -477,7 +477,7 @@ def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
 
 def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: ContactSchedule,
                            optimise_output: Any, tracking_output: Any = None,
-                           validation: Any = None) -> list[Criterion]:
+                           validation: Any = None, hybrid: Any = None) -> list[Criterion]:
     """Every criterion of a recorded walk, in report order (motion, tracking, pybullet).
     ``params``: a ``recorded_walk_part.RecordedReportParams`` (any object with its attributes)."""
     trajectory = optimise_output.optimised
@@ -487,6 +487,7 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
     x = robot.base_index[0] if robot.base_index else None
     out += field_criteria(params, validation, schedule.travel, x, float(trajectory.period_s))
     out += robustness_criteria(params, validation)
+    out += hybrid_criteria(params, hybrid)
     return out
 
 

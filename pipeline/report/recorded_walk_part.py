@@ -2,9 +2,10 @@
 ``[report]`` params and its ``ReportPart``, wiring ``recorded_walk_criteria``, ``_figures``,
 ``_markdown`` (key figures and ``report.md``) and ``_recording``.
 
-It reads ``import_markers``, ``reduce``, ``gait_schedule``, ``optimise``, ``validate_field`` and
-``track``: the optimised motion checked against the robot's description and the gait schedule, the
-clock-free field's PyBullet runs (``validate_field``) and the tracking yardstick (``track``).
+It reads ``import_markers``, ``reduce``, ``gait_schedule``, ``optimise``, ``validate_field``,
+``hybrid_basin`` and ``track``: the optimised motion checked against the robot's description and
+the gait schedule, the clock-free field's PyBullet runs (``validate_field``) and its random starts
+on the hybrid model (``hybrid_basin``), and the tracking yardstick (``track``).
 
 ``CLIP_PART`` is the same report for a core motion retargeted from a clip (the ``tapdance-core``
 chain: ``import``, ``contact_schedule`` in place of ``import_markers``, ``gait_schedule``). The
@@ -60,6 +61,9 @@ class RecordedReportParams:
         min_push_ns: the horizontal impulse the field must recover from at every push phase, each
             direction [N·s] (gating, when ``validate_field`` ran pushes; the project's robustness
             target, as the two-link report's).
+        min_hybrid_fraction: the fraction of ``hybrid_basin``'s random starts that must complete its
+            cycles on the hybrid model (gating, when the stage ran starts; the project's target
+            95 of 100).
         sliding_height_max_m: max height y_m of a sliding (roller) heel while it slides [m]; a row
             of a schedule travelling backward (the moonwalk; thesis eqs. 5.37–5.38).
         max_rate_hz: max sample rate of the series in ``run.rrd`` [Hz].
@@ -81,6 +85,7 @@ class RecordedReportParams:
     yardstick_gating: bool = False
     field_min_cycles: Annotated[int, Field(ge=1)] = 10
     min_push_ns: PositiveFinite = 0.2
+    min_hybrid_fraction: Annotated[float, Field(ge=0, le=1)] = 0.95
     sliding_height_max_m: PositiveFinite = 1e-6
     max_rate_hz: PositiveFinite = 200.0
 
@@ -98,7 +103,7 @@ def _schedule(inputs: Inputs):
 
 def _criteria(params: RecordedReportParams, inputs: Inputs) -> list[Criterion]:
     return evaluate_recorded_walk(params, _stride(inputs), _schedule(inputs), inputs["optimise"],
-                                  inputs.get("track"), inputs.get("validate_field"))
+                                  inputs.get("track"), inputs.get("validate_field"), inputs.get("hybrid_basin"))
 
 
 def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> FigureList:
@@ -128,8 +133,10 @@ def _markdown(params: RecordedReportParams, inputs: Inputs, path: Path, experime
 
 
 PART = ReportPart(params=RecordedReportParams,
-                  inputs=("import_markers", "reduce", "gait_schedule", "optimise", "validate_field", "track"),
+                  inputs=("import_markers", "reduce", "gait_schedule", "optimise", "validate_field", "hybrid_basin",
+                          "track"),
                   criteria=_criteria, figures=_figures, key_figures=_key_figures, recording=_recording,
                   markdown=_markdown)
 
-CLIP_PART = replace(PART, inputs=("import", "reduce", "contact_schedule", "optimise", "validate_field", "track"))
+CLIP_PART = replace(PART, inputs=("import", "reduce", "contact_schedule", "optimise", "validate_field", "hybrid_basin",
+                                  "track"))

@@ -12,6 +12,14 @@ row, so a chain that does not ask for them is judged as before:
 - ``pybullet.field.model_errors``: model-error cases whose run walked ``field_min_cycles`` cycles,
   of the cases run; all are required.
 
+And on the Pinocchio hybrid model (``stages.hybrid_basin``; group "hybrid", gating, only when its
+starts ran):
+
+- ``hybrid.field.cycles``: cycles the field completed from the first knot, against the stage's
+  ``cycles``;
+- ``hybrid.field.survivors``: random starts completing them, against ⌈``min_hybrid_fraction`` ×
+  the starts asked for⌉ (starts that could not be drawn count as fallen).
+
 The figure (``fig_pushes``): the largest recovered and smallest failed impulse per phase and
 direction, with the threshold.
 """
@@ -31,6 +39,7 @@ from pipeline.report.criteria import Criterion, criterion  # noqa: E402
 from pipeline.report.figures import caption_title, save_figure  # noqa: E402
 
 GROUP_PYBULLET = "pybullet"
+GROUP_HYBRID = "hybrid"
 FIG_PUSHES = "pybullet_pushes.png"
 DIRECTIONS = ((1, "plus_x", "+x"), (-1, "minus_x", "−x"))
 
@@ -76,6 +85,36 @@ def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
             f"±{validation.friction_fraction:g}): cases walking ≥ {n_min} cycles in {validation.cycles_asked} "
             f"periods, of {len(errors)} (cycles: {each})",
             sum(int(r.cycles >= n_min) for r in errors), len(errors), ">=", "cases", GROUP_PYBULLET, True))
+    return out
+
+
+def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
+    """The hybrid model's rows (module docstring); [] when no starts ran. ``params``:
+    ``min_hybrid_fraction``."""
+    if basin is None or not basin.requested or basin.reference is None:
+        return []
+    n, ref = int(basin.cycles_asked), basin.reference
+    fell = f"fell at {ref.fall_time_s:.2f} s: {ref.fall_reason}" if ref.fell else "no fall"
+    field = f"σ {basin.blend_width:g}, ε {basin.input_ridge:g}"
+    out = [criterion("hybrid.field.cycles",
+                     f"Pinocchio hybrid model, the clock-free field ({field}): cycles completed from the first "
+                     f"knot, up to {n} ({fell})", int(ref.cycles), n, ">=", "cycles", GROUP_HYBRID, True)]
+    falls: dict[str, int] = {}
+    for o in basin.outcomes:
+        if o.fell:
+            falls[o.fall_kind] = falls.get(o.fall_kind, 0) + 1
+    missing = basin.requested - len(basin.outcomes)
+    out.append(criterion(
+        "hybrid.field.survivors",
+        f"Pinocchio hybrid model, the clock-free field ({field}): of {basin.requested} random starts (seed "
+        f"{basin.seed}, every coordinate within ±{basin.fraction:g} of its amplitude, kept on the stance "
+        f"contacts; {basin.discarded} draws discarded inside the floor"
+        + (f", {missing} not drawn ({basin.unprojected} whose contacts could not be put back): they count as "
+           f"fallen" if missing else "")
+        + f"), those completing {n} cycles (falls by kind: {falls or 'none'}; the others ran "
+        f"{2 * n} periods without completing them)",
+        int(basin.survivors(n)), int(math.ceil(float(params.min_hybrid_fraction) * basin.requested - 1e-9)),
+        ">=", "runs", GROUP_HYBRID, True))
     return out
 
 

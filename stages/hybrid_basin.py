@@ -1,0 +1,126 @@
+"""Stage ``hybrid_basin``: the clock-free field's random starts on the Pinocchio hybrid model.
+
+The field ``validate_field`` chose among ``fit_core_field``'s candidates runs from the motion's
+first knot and from ``starts`` random starts on the hybrid model of the robot's description
+(``pipeline.sim.core_hybrid``: the constrained dynamics of each contact mode, touchdowns as located
+events with the inelastic impact map, lift-offs where the leaving point's normal force reaches
+zero, falls with their reasons). The starts are ``pipeline.sim.perturbed_starts``' (uniform within
+± ``perturbation_fraction`` of each coordinate's amplitude, from ``perturbation_seed``, put back on
+the stance contacts): with ``validate_field``'s seed and fraction, its PyBullet starts are the
+first of these. A run counts the cycles it completed (passes through the schedule's modes, each
+lasting at least half the period) and stops once it has ``cycles`` of them, or after twice as many
+periods of run time. The runs go to the sweep backend (``pipeline.sim.sweep``). The report decides
+what passes.
+
+Cost, measured: 0.6–0.9 s of one core per simulated second at a 1 ms RK4 step on the tap dancer,
+so 100 starts of 10 cycles take about 10 min on two cores; the two-link model's sweep
+(``pipeline.sim.batch_hybrid``) is vectorised over starts and much cheaper.
+
+``starts = 0`` (the default) runs nothing: the report then has no hybrid rows.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field
+
+from pipeline.engine.stage import Stage, StageContext
+from pipeline.optimise.trajectory import OptimiseOutput
+from pipeline.params import Count, stage_params
+from pipeline.robots.multibody import load_multibody
+from pipeline.robots.registry import family_files
+from pipeline.sim.core_hybrid import (CoreHybridOutcome, CoreHybridSettings, CoreHybridTask, FallLimits,
+                                      run_core_hybrid_starts, run_task)
+from pipeline.sim.perturbed_starts import draw_perturbed_starts
+from pipeline.sim.sweep import backend_from_environment
+from stages.fit_core_field import CoreFieldOutput
+from stages.validate_field import FieldValidation
+
+
+@stage_params("hybrid_basin")
+class HybridBasinParams:
+    """starts: random starts (0: none run); cycles: cycles a run must complete [cycles];
+    perturbation_fraction, perturbation_seed: the draws (as ``[validate_field]``'s); step_s: the
+    integration step [s]; method: "rk4" or "euler" (``core_hybrid``)."""
+
+    starts: Count = 0
+    cycles: Annotated[int, Field(ge=1, le=1000)] = 10
+    perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
+    perturbation_seed: int = 0
+    step_s: Annotated[float, Field(gt=0, le=0.01)] = 0.001
+    method: Literal["rk4", "euler"] = "rk4"
+
+
+@dataclass(frozen=True)
+class HybridBasin:
+    """The runs on the hybrid model: ``reference`` from the first knot, ``outcomes`` from the
+    random starts in draw order; the draws asked for, their seed and fraction, those discarded
+    inside the floor and those whose contacts could not be put back (missing ones count as fallen
+    in the report); the cycles asked for, the field's σ and ε."""
+
+    robot: str
+    reference: CoreHybridOutcome | None
+    outcomes: tuple
+    requested: int
+    seed: int
+    fraction: float
+    discarded: int
+    unprojected: int
+    cycles_asked: int
+    blend_width: float
+    input_ridge: float
+
+    def survivors(self, min_cycles: int) -> int:
+        """Random starts that completed ``min_cycles`` cycles."""
+        return sum(int(o.cycles >= min_cycles) for o in self.outcomes)
+
+
+def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutput,
+        fit_core_field: CoreFieldOutput, validate_field: FieldValidation) -> HybridBasin:
+    motion = optimise.optimised
+    candidates = tuple(fit_core_field.candidates) or (fit_core_field.field,)
+    field = candidates[validate_field.chosen]
+    ask = dict(robot=motion.robot, requested=params.starts, seed=params.perturbation_seed,
+               fraction=params.perturbation_fraction, cycles_asked=params.cycles,
+               blend_width=float(field.blend_width), input_ridge=float(field.settings.input_ridge))
+    if params.starts == 0:
+        return HybridBasin(reference=None, outcomes=(), discarded=0, unprojected=0, **ask)
+    mb = load_multibody(motion.robot)
+    names = tuple(motion.contact_names)
+    settings = CoreHybridSettings(duration_s=2.0 * params.cycles * float(motion.period_s), step_s=params.step_s,
+                                  control_period_s=float(np.mean(np.diff(motion.t_s))), log_every=1000,
+                                  limits=FallLimits(friction_mu=float(motion.friction_mu)),
+                                  max_cycles=params.cycles, method=params.method)
+    drawn = draw_perturbed_starts(mb, motion, params.starts, params.perturbation_fraction, params.perturbation_seed)
+    backend = backend_from_environment()
+    with ctx.progress(f"hybrid model, {motion.robot}: the field from the first knot and {len(drawn.starts)} "
+                      f"random starts, up to {params.cycles} cycles each", total=None):
+        reference = run_task(CoreHybridTask(motion.robot, names, optimise.schedule, field,
+                                            (("first knot", np.asarray(motion.q[0], float),
+                                              np.asarray(motion.v[0], float)),), settings))[0]
+        outcomes = tuple(run_core_hybrid_starts(motion.robot, names, optimise.schedule, field, drawn.starts,
+                                                settings, backend))
+    out = HybridBasin(reference=reference, outcomes=outcomes, discarded=drawn.discarded,
+                      unprojected=drawn.unprojected, **ask)
+    falls: dict[str, int] = {}
+    for o in outcomes:
+        if o.fell:
+            falls[o.fall_kind] = falls.get(o.fall_kind, 0) + 1
+    ctx.log(f"hybrid_basin: first knot {reference.cycles} cycles"
+            + (f" (fell at {reference.fall_time_s:.2f} s: {reference.fall_reason})" if reference.fell else "")
+            + f"; {out.survivors(params.cycles)} of {params.starts} random starts (seed {params.perturbation_seed}, "
+            f"±{params.perturbation_fraction:g}) completed {params.cycles} cycles; falls by kind {falls}; "
+            f"cycles {[o.cycles for o in outcomes]}")
+    return out
+
+
+def data_files(params: HybridBasinParams) -> dict:
+    """Every legged robot's URDF and description (the model reads them; the robot is named by the
+    input)."""
+    return family_files("legged")
+
+
+STAGE = Stage.from_function(run, name="hybrid_basin", version=1, params=HybridBasinParams, output=HybridBasin,
+                            files=data_files)
