@@ -100,9 +100,9 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput)
     motion = optimise.optimised
     schedule = optimise.schedule
     if schedule is None:
-        raise ParamError(f"fit_core_field: the motion of method {motion.method!r} carries no contact schedule "
-                         f"(a two-link method's); the core's field needs a motion of the core: "
-                         + ", ".join(m.name for m in methods.METHODS.values() if m.problem != "two-link"))
+        raise ParamError(f"fit_core_field: the motion of method {motion.method!r} carries no contact schedule; "
+                         f"the core's field needs a motion optimised on the core under a schedule (methods: "
+                         + ", ".join(methods.names()) + ")")
     mb = load_multibody(motion.robot)
     with ctx.progress(f"linearise {motion.robot}'s hybrid dynamics along the motion", total=None):
         cycle = linearise_core_cycle(mb, motion, schedule, substeps=params.substeps,

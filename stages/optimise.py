@@ -2,10 +2,9 @@
 
 The method (``pipeline.optimise.methods``) names the problem it solves: "sqp" the core's
 (``pipeline.optimise.hybrid_orbit``: any robot description, the contact schedule from stage
-``contact_schedule`` or ``gait_schedule``); "thesis-ch5" and "thesis-ch6" n uniform samples of
-the same core problem (``pipeline.optimise.sampled_cycle``); "thesis-ch4" the two-link
-formulation (``pipeline.optimise.orbit``, the tap dancer only). The thesis' methods report the
-residuals they leave."""
+``contact_schedule`` or ``gait_schedule``); "thesis-ch4", "thesis-ch5" and "thesis-ch6" n
+uniform samples of the same core problem (``pipeline.optimise.sampled_cycle``). The thesis'
+methods report the residuals they leave."""
 from __future__ import annotations
 
 import time
@@ -20,8 +19,7 @@ from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError, UnknownNameError
 from pipeline.mocap.motion import HumanMotion
 from pipeline.mocap.walk_cycle import RecordedCycle
-from pipeline.optimise import hybrid_orbit, methods, orbit
-from pipeline.optimise.orbit_transcription import OrbitLimits, OrbitWeights
+from pipeline.optimise import hybrid_orbit, methods
 from pipeline.optimise.qp import QpSettings
 from pipeline.optimise.refine import refine
 from pipeline.optimise.sampled_cycle import sample_cycle
@@ -33,7 +31,6 @@ from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.optimise.transcription import TranscriptionLimits, TranscriptionWeights
 from pipeline.params import Check, NonNegative, Positive, Refusal, stage_params
 from pipeline.reduce.basis import MotionBasis
-from pipeline.robots.model import load_robot
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import description_path, family_names, urdf_path
 
@@ -284,41 +281,7 @@ def _sampled(params: OptimiseParams, chosen: methods.Method, human, problem, sch
 
 
 def run(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
-    human: HumanMotion = inputs["import"]
-    basis: MotionBasis = inputs["reduce"]
-    chosen = methods.method(params.method)
-    if chosen.problem != "two-link":
-        return _core(params, human, basis, inputs["contact_schedule"], ctx)
-    robot = load_robot(params.robot)
-    limits = OrbitLimits(torque_limit_nm=params.torque_limit_nm or robot.torque_limit_nm,
-                         min_normal_force_n=params.min_normal_force_n,
-                         friction_mu=params.friction_mu, head_limits_rad=robot.head_limits_rad)
-    weights = OrbitWeights(theta1=params.weight_theta1, theta2=params.weight_theta2,
-                           effort=params.weight_effort, torque_rate=params.weight_torque_rate)
-    subspace = None
-    if params.use_reduced_coordinates:
-        if basis.variables != ("theta1", "theta2"):
-            raise ParamError("[optimise] use_reduced_coordinates needs [reduce] variables = \"angles\"")
-        subspace = (basis.basis, basis.mean)
-    problem = orbit.build(robot, human, limits, weights, samples=params.samples_per_cycle or None,
-                          subspace=subspace)
-    baseline = orbit.human_baseline(problem)
-    settings = params.method_params()
-    total = getattr(settings, "iterations", None)
-    started = time.perf_counter()
-    with ctx.progress(f"{params.method} {robot.name}, {problem.grid.knots} knots", total=total) as bar:
-        def progress(it):
-            if it.iteration > 0:
-                bar.advance(1, violation=f"{it.constraint_violation:.1e}", cost=f"{it.cost:.4f}")
-        result = chosen.solve(problem, human, settings, progress)
-    c = result.checks
-    ctx.log(f"optimise ({params.method}): {'converged' if result.converged else 'NOT converged'} in {result.iterations} "
-            f"iterations ({time.perf_counter() - started:.2f} s), EoM residual {c['eom_residual_max']:.1e}, "
-            f"periodicity {c['periodicity_error']:.1e}, |τ| ≤ {c['max_abs_torque_nm']:.3f} N·m, "
-            f"min λn {c['min_normal_force_n']:.2f} N, friction ratio {c['max_friction_ratio']:.3f}, "
-            f"tracking RMS θ1 {np.degrees(c['tracking_rms_rad'][0]):.2f}°, θ2 {np.degrees(c['tracking_rms_rad'][1]):.2f}°; "
-            f"baseline EoM residual {baseline.checks['eom_residual_max']:.2f}")
-    return OptimiseOutput(optimised=result, baseline=baseline)
+    return _core(params, inputs["import"], inputs["reduce"], inputs["contact_schedule"], ctx)
 
 
 def data_files(params: OptimiseParams) -> dict:
@@ -327,18 +290,14 @@ def data_files(params: OptimiseParams) -> dict:
             f"robot {params.robot} description": description_path(params.robot)}
 
 
-STAGE = Stage(name="optimise", version=5, params=OptimiseParams,
+STAGE = Stage(name="optimise", version=6, params=OptimiseParams,
               inputs=("import", "reduce", "contact_schedule"),
               output=OptimiseOutput, run=run, files=data_files)
 
 
 def run_recorded(params: OptimiseParams, inputs: Mapping[str, Any], ctx: StageContext) -> OptimiseOutput:
     """The ``biped`` chain's optimise: a recorded stride (``import_markers``) under its gait
-    schedule, on the core (the methods whose problem is the core's or its samples')."""
-    if methods.method(params.method).problem == "two-link":
-        on_core = [m.name for m in methods.METHODS.values() if m.problem != "two-link"]
-        raise ParamError(f"[optimise] method = {params.method!r} poses the two-link tap dancer's problem; a "
-                         f"recorded stride runs on the core: {', '.join(on_core)}")
+    schedule, on the core."""
     return _core(params, inputs["import_markers"], inputs["reduce"], inputs["gait_schedule"], ctx)
 
 

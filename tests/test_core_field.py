@@ -249,6 +249,6 @@ def test_the_optimised_walk_carries_the_schedule_it_was_optimised_under(walk, wa
 def test_fit_core_field_refuses_a_motion_without_a_contact_schedule():
     from pipeline.errors import ParamError
     from stages import fit_core_field
-    two_link = SimpleNamespace(optimised=SimpleNamespace(method="thesis-ch4"), schedule=None)
-    with pytest.raises(ParamError, match=r"'thesis-ch4' carries no contact schedule.*sqp"):
-        fit_core_field.run(fit_core_field.CoreFieldParams(), None, optimise=two_link)
+    unscheduled = SimpleNamespace(optimised=SimpleNamespace(method="thesis-ch4"), schedule=None)
+    with pytest.raises(ParamError, match=r"'thesis-ch4' carries no contact schedule.*sqp, thesis-ch4"):
+        fit_core_field.run(fit_core_field.CoreFieldParams(), None, optimise=unscheduled)

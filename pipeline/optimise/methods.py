@@ -12,12 +12,13 @@ A method is a ``Method``: its name, the params class it owns (the experiment's
 - ``thesis-ch5`` (problem "sampled") — position and torque series, circulant zero-phase
   pseudo-derivatives (``thesis_ch5``, ch. 5), on the same n uniform samples: any robot
   description and schedule.
-- ``thesis-ch4`` (problem "two-link") — polynomial state-space map and gradient descent
-  (``thesis_ch4``, ch. 4), on the two-link ``OrbitProblem``.
+- ``thesis-ch4`` (problem "sampled") — polynomial state-space map from the human state onto the
+  robot's (q, v) and gradient descent (``thesis_ch4``, ch. 4), on the same n uniform samples: any
+  robot description with nq = nv and a schedule in place.
 
 A "sampled" method solves ``(cycle: SampledCycle, params, tracking, human_switch_times_s,
-callback) -> (RobotTrajectory, KnotMotion)``; a "two-link" one ``(problem: OrbitProblem, human,
-params, callback) -> RobotTrajectory``. The thesis' methods satisfy the dynamics only
+callback) -> (RobotTrajectory, KnotMotion)``; its params give n as ``samples`` (0: the stage's
+knot intervals). The thesis' methods satisfy the dynamics only
 approximately and do not model the impacts; their trajectories carry the residuals as they are
 (``RobotTrajectory.checks``).
 """
@@ -34,13 +35,13 @@ from pipeline.optimise.thesis_ch6 import Ch6Params, solve_ch6
 
 @dataclass(frozen=True)
 class Method:
-    """One conversion method: ``name``; ``problem`` the problem it solves ("core", "sampled" or
-    "two-link"); ``params_table`` the ``[optimise.…]`` sub-table of its params and ``params`` their
+    """One conversion method: ``name``; ``problem`` the problem it solves ("core" or "sampled");
+    ``params_table`` the ``[optimise.…]`` sub-table of its params and ``params`` their
     class (``None`` for the core SQP); ``solve`` (``None`` for the core SQP, which the optimise
     stage runs through ``hybrid_orbit``)."""
 
     name: str
-    problem: Literal["core", "sampled", "two-link"]
+    problem: Literal["core", "sampled"]
     params_table: str | None = None
     params: type | None = None
     solve: Callable | None = None
@@ -48,7 +49,7 @@ class Method:
 
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("sqp", "core"),
-    Method("thesis-ch4", "two-link", "thesis_ch4", Ch4Params, solve_ch4),
+    Method("thesis-ch4", "sampled", "thesis_ch4", Ch4Params, solve_ch4),
     Method("thesis-ch5", "sampled", "thesis_ch5", Ch5Params, solve_ch5),
     Method("thesis-ch6", "sampled", "thesis_ch6", Ch6Params, solve_ch6),
 )}

@@ -52,6 +52,9 @@ class SampledCycle:
             positions interpolated from the start's knots, then v and a those of the periodic
             cubic spline through them, u by least-squares inverse dynamics.
         travel_m: the start's base x travel over the cycle [m].
+        reference_of: the motion joints' reference as a function ``(t, d)`` of times t after the
+            grid's origin [s] (any, wrapped onto the source's period) and the derivative order d:
+            (len(t), n_motion) [rad or m, /s^d] (``None`` when the cycle was built by hand).
     """
 
     problem: HybridProblem
@@ -64,6 +67,7 @@ class SampledCycle:
     a: np.ndarray
     u: np.ndarray
     travel_m: float = 0.0
+    reference_of: Callable[[np.ndarray, int], np.ndarray] | None = None
 
     @property
     def n(self) -> int:
@@ -128,9 +132,11 @@ def sample_cycle(problem: HybridProblem, start: KnotMotion, samples: int,
     v = spline(t, 1) + trend
     a = spline(t, 2)
     u, _ = inverse_dynamics(problem, q, v, a, phase)
-    ref = reference(np.mod(g.t0_s + t, period_s), 0)
-    return SampledCycle(problem=problem, dt_s=float(dt), t_s=t, phase=phase, reference=np.asarray(ref, dtype=float),
-                        q=q, v=v, a=a, u=u, travel_m=travel)
+    def reference_of(times: np.ndarray, d: int) -> np.ndarray:
+        return np.asarray(reference(np.mod(g.t0_s + np.asarray(times, dtype=float), period_s), d), dtype=float)
+
+    return SampledCycle(problem=problem, dt_s=float(dt), t_s=t, phase=phase, reference=reference_of(t, 0),
+                        q=q, v=v, a=a, u=u, travel_m=travel, reference_of=reference_of)
 
 
 @dataclass(frozen=True)

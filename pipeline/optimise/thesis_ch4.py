@@ -1,49 +1,72 @@
-"""Mapping-based motion conversion by gradient descent (thesis ch. 4, method "thesis-ch4").
+"""Thesis ch. 4 ("thesis-ch4") on the core: mapping-based motion conversion by gradient descent, on
+n uniform samples of the core's problem (``sampled_cycle``).
 
-Find the coefficients Θ_T of the state-space map ξ = T(x) = Θ_T φ(x̂) (``state_map``) and the
-robot inputs M = [μ_k] at n representative points of the human cycle that minimise (4.25)
+Find the coefficients Θ_T of the state-space map ξ = T(x) = Θ_T φ(x̂) (``state_map``, 4.8–4.14) and
+the robot inputs M = [μ_k] at the n representative points that minimise (4.25) with a hold term:
 
-    J = Σ_k (w1 |J1k|² + w2 |J2k|² + w4 J4k²) + w3 Σ_h J3h²
+    J = Σ_k (w1 |J1k|² + w2 |J2k|² + w4 J4k² + w_p |Ck|² + w_v |Hk|²) + w3 Σ_h |J3h|²
 
-    J1k = Θ_T2 φ(x_k) − Θ_T1 φ'(x_k) ẋ_k               velocity consistency (4.18, 4.26) [rad/s]
-    J2k = Θ_T φ'(x_k) ẋ_k − (f(ξ_k) + g(ξ_k) μ_k)       dynamics consistency (4.21, 4.27)
-    J3h = 0 − [Θ_T1 φ(x_ph)]_θ1                          key poses (4.22, 4.28) [rad]
+    J1k = v_k − Θ_q φ'(x_k) ẋ_k                          velocity consistency (4.18, 4.26) [m/s, rad/s]
+    J2k = Θ_T φ'(x_k) ẋ_k − (v_k, â(q_k, v_k, μ_k))     dynamics consistency (4.21, 4.27)
+    J3h = r_j(t_h) − q_j(t_h)                            key poses (4.22, 4.28) [rad or m]
     J4k = E_r − E(ξ_k)                                   kinetic energy (4.24, 4.29) [J]
+    Ck, Hk: the positions [m] and velocities J_h v [m/s] of what sample k's mode holds
 
-with ξ_k = T(x_k), x = (θ1, θ2, θ̇1, θ̇2) the human state and ẋ = (θ̇, θ̈) its rate from the data.
-f + g μ is the robot's stance dynamics ξ̇ = (θ̇, θ̈(θ, θ̇, μ)) with the stance foot the human's at
-step k (condition (a): right stance when the human's θ1 > 0). The first two rows of J2k are
-ξ̇_A's angle part minus ξ̇'s, i.e. −J1k: (4.25) as written counts velocity consistency twice;
-this module keeps it so (unit weights are the thesis' cost), and reports J2's acceleration rows
-[rad/s²] as the equation-of-motion residual ("constraint_violation").
-
-Choices the thesis leaves open (or where the seed's text is ambiguous), made here:
-- Representative points: 20 instants equally spaced in *time* over the cycle, offset by half a
-  spacing from the left→right switch so none coincides with a key pose, plus the 2 key poses — the
-  human's switch instants (θ1 = 0, double support). n = 22, and every term but J3 sums over all 22.
-- Key pose = θ1 only (the seed: "キーポーズは両足接地する瞬間の θ1 (= 0 rad)"; θ2 stays free, which
-  is what lets E_r reshape θ2, figs. 4.12–4.13). At a key pose the robot's stance foot is the one of
-  the phase that starts there.
-- M0: the thesis sets M0 = U, the human's inverse-dynamics inputs (4.34). For the recorded walk U
-  is ~108 N·m on a body of 73.6 kg, against a 0.5 kg-head robot whose motor gives 1.5 N·m: with
-  M0 = U the robot's head accelerations at the start are ~10⁴ times the human's and J is dominated
-  by a torque offset the descent removes in its first few hundred iterations, which says nothing
-  about the map. The default is therefore the *robot's* least-squares inverse dynamics on the human
-  angles at each representative point (``least_squares_inverse_dynamics``: the torque that best
-  explains the human motion on this robot, the "unoptimised" input of ``orbit.human_baseline``);
-  ``initial_inputs = "human"`` takes U as the thesis does (periodically interpolated).
-- The robot's dynamics and derivatives are ``stance.forward(..., derivatives=True)`` evaluated in
-  batch (``_stance_batch``: the same Pinocchio calls and implicit-function derivatives, the
-  per-sample Python work vectorised; the tests check it against ``stance.forward``). E is the
-  kinetic energy ½ vᵀ M(q) v of the pinned robot; its gradient uses RNEA derivatives of a
+- x = (r, ṙ) is the human state: the motion's reference coordinates (the retargeted motion joints;
+  the tap dancer's θ1, θ2) and their rates, ẋ = (ṙ, r̈) from the reference's own derivatives.
+- ξ = (q, v) is the core robot's *whole* state, floating base included (nq + nv rows of Θ_T);
+  Θ_q, Θ_v its position and velocity rows. The map's rate along the human flow is
+  ξ̇_A = Θ_T φ'(x) ẋ (the thesis' ξ̇_A; its position part is q̇ = v only when nq = nv).
+- â is sample k's constrained forward dynamics in its mode (the source's contacts at that
+  instant, the thesis' condition (a); ``constrained_forward`` through ``CycleDynamics``), with
+  exact derivatives. J2's position rows are −J1 (q̇_A − v): (4.25) as written counts velocity
+  consistency twice, and this module keeps it so. The EoM residual reported is J2's
+  acceleration rows [m/s², rad/s²].
+- J3: the key poses are the stance-switch instants t_h (every phase's start on the core's grid);
+  the key-pose joints (``key_pose_joints``, default the tap dancer's leg angle "tilt") match
+  the reference there. On the tap dancer this is the thesis' and the two-link version's key pose,
+  θ1 = 0 at double support (the schedule's switches are the human's θ1 zero crossings), θ2 left
+  free (which lets E_r reshape θ2, figs. 4.12–4.13).
+- E = ½ vᵀ M(q) v, the whole body's kinetic energy; its q gradient from RNEA derivatives of a
   zero-gravity copy of the model (∂(M(q) v)/∂q).
-- Output at the grid's knots: the human state x at the knot times (``problem.human_theta…``, from
-  ``human.evaluate``) mapped through T gives θ = Θ_T1 φ(x) and θ̇ = Θ_T2 φ(x) (4.15–4.16); θ̈ is the
-  map's Jacobian along the human flow, Θ_T2 φ'(x) ẋ (ξ̇_A's acceleration part, fig. 4.8's circles),
-  *not* the robot's dynamics: so the trajectory's equation-of-motion residual measures how far the
-  converted motion is from the robot's dynamics (θ̈ from the dynamics would zero that residual by
-  construction and hide the error in the inconsistency between θ̇ and dθ/dt). τ at the knots is M
-  interpolated linearly and periodically in time.
+
+What changed from the two-link version (and why):
+- The robot state is the core's (q, v): the base coordinates the two-link minimal coordinates
+  eliminated are rows of the map too, so nothing pins the stance foot except the dynamics'
+  acceleration-level holds. The hold term (w_p, w_v, as ch. 5's and ch. 6's J_c on the same
+  samples, ``CycleDynamics.hold_rows``) keeps the held points on the floor; the thesis has none
+  (its pinned model holds them exactly). One smooth map over the cycle must put the base where
+  either foot holds it, which is not smooth in x at a switch; what is left shows in the hold
+  drift the checks report.
+- Representative points: the cycle's n uniform samples (``representative_points``, thesis: 20),
+  from the grid's origin (a switch), each in its phase's mode. The key poses are extra points
+  where only J3 is evaluated (the two-link version also summed J1, J2, J4 there).
+- Θ_T0: the identity map on the motion joints (4.33: q_j = r_j, v_j = ṙ_j); the rows the human
+  state does not name (the base) start as the least-squares affine function of x through the
+  sampled start (``sample_cycle``: the reference with the holds met). M0: the start's torques,
+  the robot's least-squares inverse dynamics on it (the two-link version's default, for the same
+  reason: the human's torques, 4.34's M0 = U, are those of a 73.6 kg body).
+  ``initial_inputs = "human"`` is refused: the core's reference carries no human torques.
+- Step: "fixed" is the thesis' plain gradient descent (4.30–4.31) with the constant δ = ``step``,
+  halved (and kept halved) whenever the cost rises, since δ tuned on the two-link body's units
+  is not a stable step on the core's; "scaled" (default) is steepest descent in variables scaled
+  by the inverse column norms of the residual Jacobian at the start, with the Gauss–Newton model's
+  minimiser along it (× ``step_fraction``) as the step: the gradient is the same, the base rows'
+  and the powers' columns differ by orders of magnitude and a single δ moves only the largest.
+- Refused: a schedule that travels (a map of the periodic human state is periodic: it cannot
+  advance the base), nq ≠ nv (q̇ ≠ v), key-pose joints that are not motion joints, a reduced
+  dimension above the human state's.
+
+Output: the human state at the core grid's knot times mapped through T gives q and v (4.15–4.16);
+a is the map's rate along the human flow, Θ_v φ'(x) ẋ (ξ̇_A's acceleration part), *not* the robot's
+dynamics, so the trajectory's EoM residual measures how far the converted motion is from the
+robot's dynamics; u is M linear between samples, periodic (``knot_torques``); forces by least
+squares and checks recomputed (``sampled_cycle.knot_result``). The map is continuous in the human
+state, so the motion has no impacts: the checks report them.
+
+Gradient: J = R·R for the stacked weighted residual R; ∂R/∂(Θ_T, M) is exact (ξ_k is linear in
+Θ_T through φ(x_k), ξ̇_A through φ'(x_k) ẋ_k; â's and λ's derivatives from ``constrained_forward``,
+the holds' from ``point_kinematics``), ∇J = 2 (∂R)ᵀ R. No finite differences.
 """
 from __future__ import annotations
 
@@ -55,14 +78,13 @@ import numpy as np
 import pinocchio as pin
 from pydantic import Field
 
-from pipeline.mocap.motion import HumanMotion
-from pipeline.optimise import orbit
-from pipeline.optimise.orbit import OrbitProblem
+from pipeline.dynamics.eom import symmetric
+from pipeline.errors import ParamError
+from pipeline.optimise.motion_checks import KnotMotion
+from pipeline.optimise.sampled_cycle import CycleDynamics, SampledCycle, knot_result, knot_torques
 from pipeline.optimise.state_map import StateMap, state_map
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.params import Count, NonNegative, Positive, stage_params
-from pipeline.robots.inverse_dynamics import least_squares_inverse_dynamics
-from pipeline.robots.model import LEFT, RIGHT, RobotModel
 
 METHOD = "thesis-ch4"
 INITIAL_INPUTS = ("robot_inverse_dynamics", "human")
@@ -70,373 +92,373 @@ INITIAL_INPUTS = ("robot_inverse_dynamics", "human")
 
 @stage_params("optimise.thesis_ch4.weights")
 class Ch4Weights:
-    """Weights of the four terms of (4.25); the thesis' cost is all ones. Each multiplies a sum of
-    squares in its own units: w1 on (rad/s)², w2 on (rad/s)² and (rad/s²)², w3 on rad², w4 on J²."""
+    """Weights of the terms of (4.25) and of the hold term; the thesis' cost is ones on the four
+    and no hold term. Each multiplies a sum of squares in its own units: w1 on (m/s, rad/s)², w2
+    on those and (m/s², rad/s²)², w3 on (rad or m)², w4 on J², hold_position on m² (1e6: 1 mm
+    as 1 rad/s², ch. 5's and ch. 6's), hold_velocity on (m/s)² (1e4: 1 cm/s as 1 rad/s²)."""
 
     velocity: NonNegative = 1.0
     acceleration: NonNegative = 1.0
     key_pose: NonNegative = 1.0
     energy: NonNegative = 1.0
+    hold_position: NonNegative = 1e6
+    hold_velocity: NonNegative = 1e4
 
 
 @stage_params("optimise.thesis_ch4")
 class Ch4Params:
-    """Parameters of the thesis-ch4 conversion.
+    """Parameters of the thesis-ch4 conversion (module docstring).
 
     Attributes:
         order: ℓ, highest power of the reduced state in φ (thesis: 5).
-        reduced_dimension: dim x̂ (thesis: 4 → 2).
-        representative_points: instants equally spaced in time over the cycle (thesis: 20); the 2 key
-            poses are added to them.
-        step: δ of the descent (4.30–4.31), in units of (design variable)² per unit of J (thesis: 2e-7).
+        reduced_dimension: dim x̂ (thesis: 4 → 2), at most the human state's 2 n_motion.
+        representative_points: n, the uniform samples of the cycle (thesis: 20), at least 4.
+        key_pose_joints: the motion joints whose reference the robot matches at the switches
+            (J3); default the tap dancer's leg angle ("tilt", the thesis' θ1).
+        step: δ of the "fixed" step (4.30–4.31), in (design variable)² per unit of J (thesis: 2e-7).
+        step_rule: "scaled" (default: scaled steepest descent, Gauss–Newton step length) or
+            "fixed" (the thesis' δ, halved on a rise).
+        step_fraction: fraction of the Gauss–Newton step length taken by "scaled", in (0, 1].
+        max_backtracks: halvings of a step that raises the cost.
         iterations: gradient steps (thesis: 8000).
         reference_energy_j: E_r [J], constant over the cycle (thesis: 0.1 J; 0 J for figs. 4.12–4.13).
         weights: the terms' weights (``Ch4Weights``).
-        initial_inputs: how M0 is formed: "robot_inverse_dynamics" (default, see the module
-            docstring) or "human" (M0 = U, eq. 4.34).
+        initial_inputs: how M0 is formed: "robot_inverse_dynamics" (the start's least-squares
+            inverse dynamics); "human" (M0 = U, eq. 4.34) is refused on the core.
         gradient_tolerance: stop (and report converged) once |∇J| ≤ this × |∇J| at the start.
     """
 
     order: Annotated[int, Field(ge=1)] = 5
-    reduced_dimension: Annotated[int, Field(ge=1, le=4)] = 2
-    representative_points: Annotated[int, Field(ge=2)] = 20
+    reduced_dimension: Annotated[int, Field(ge=1)] = 2
+    representative_points: Annotated[int, Field(ge=4)] = 20
+    key_pose_joints: tuple[str, ...] = ("tilt",)
     step: Positive = 2e-7
+    step_rule: Literal["scaled", "fixed"] = "scaled"
+    step_fraction: Annotated[float, Field(gt=0, le=1)] = 0.8
+    max_backtracks: Count = 4
     iterations: Count = 8000
     reference_energy_j: NonNegative = 0.1
     weights: Ch4Weights = field(default_factory=Ch4Weights)
     initial_inputs: Literal[INITIAL_INPUTS] = "robot_inverse_dynamics"
     gradient_tolerance: NonNegative = 1e-6
 
+    @property
+    def samples(self) -> int:
+        """n, the samples of the cycle the optimise stage builds (``representative_points``)."""
+        return self.representative_points
 
-@dataclass(frozen=True)
-class Ch4Problem:
-    """The optimisation of (4.25), built and not yet solved (n representative points, P features).
 
-    Attributes:
-        robot: the target robot.
-        state_map: φ and T_x.
-        t_s: (n,) representative instants, absolute human time in [0, period) [s].
-        x: (n, 4) human states there [rad, rad/s]; x_dot: (n, 4) their rates [rad/s, rad/s²].
-        side: (n,) stance foot used in J2 and E (condition (a)).
-        key: (n,) True at the key poses.
-        key_theta1: (m,) key-pose angle θ1 [rad] (0: double support).
-        features: (n, P) φ(x_k); feature_rates: (n, P) φ'(x_k) ẋ_k.
-        theta0: (4, P) Θ_T0, the identity map; mu0: (n,) M0 [N·m].
-        reference_energy_j: (n,) E_r,k [J].
-        weights: the terms' weights.
-    """
+class KineticEnergy:
+    """E(q, v) = ½ vᵀ M(q) v [J] with ∂E/∂q = ½ vᵀ ∂(M(q) v)/∂q and ∂E/∂v = M(q) v."""
 
-    robot: RobotModel
-    state_map: StateMap
-    t_s: np.ndarray
-    x: np.ndarray
-    x_dot: np.ndarray
-    side: np.ndarray
-    key: np.ndarray
-    key_theta1: np.ndarray
-    features: np.ndarray
-    feature_rates: np.ndarray
-    theta0: np.ndarray
-    mu0: np.ndarray
-    reference_energy_j: np.ndarray
-    weights: Ch4Weights
+    def __init__(self, robot):
+        self.model = pin.Model(robot.model)
+        self.model.gravity.setZero()
+        self.data = self.model.createData()
+
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        model, data = self.model, self.data
+        mv = symmetric(pin.crba(model, data, q)) @ v
+        pin.computeRNEADerivatives(model, data, q, np.zeros(model.nv), v)   # τ = M(q) v without gravity
+        return 0.5 * float(v @ mv), 0.5 * (v @ np.array(data.dtau_dq)), mv
 
 
 @dataclass(frozen=True)
 class Ch4Evaluation:
-    """J and its parts at (Θ_T, M), the residuals and, if asked, the gradient.
+    """J and its parts at (Θ_T, M), the residuals and, with derivatives, ∂R and ∇J.
 
     Attributes:
-        cost: J; parts: {"J1", "J2", "J3", "J4"} weighted sums of squares.
-        xi: (n, 4) ξ_k = T(x_k); xi_dot_a: (n, 4) ξ̇_A = Θ_T φ' ẋ; theta_ddot_robot: (n, 2) θ̈ of
-            the robot's dynamics at (ξ_k, μ_k) [rad/s²].
-        j1: (n, 2); j2: (n, 4); j3: (m,); j4: (n,) residuals; energy_j: (n,) E(ξ_k) [J].
-        grad_theta: (4, P) ∂J/∂Θ_T; grad_mu: (n,) ∂J/∂μ (None without ``gradient``).
+        cost: J = R·R; parts: {"J1", "J2", "J3", "J4", "Jc"} weighted sums of squares.
+        residual: R; jacobian: ∂R/∂z (z = (Θ_T row-major, M sample-major)) or None.
+        q, v: (n, nq), (n, nv) ξ_k; rate: (n, nq + nv) ξ̇_A; a_hat: (n, nv) â [m/s², rad/s²].
+        eom: (n, nv) J2's acceleration rows v̇_A − â; key: (m,) J3 [rad or m]; energy_j: (n,) E(ξ_k).
+        hold_error_m: the largest held-position residual [m].
     """
 
     cost: float
     parts: dict
-    xi: np.ndarray
-    xi_dot_a: np.ndarray
-    theta_ddot_robot: np.ndarray
-    j1: np.ndarray
-    j2: np.ndarray
-    j3: np.ndarray
-    j4: np.ndarray
+    residual: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    rate: np.ndarray
+    a_hat: np.ndarray
+    eom: np.ndarray
+    key: np.ndarray
     energy_j: np.ndarray
-    grad_theta: np.ndarray | None = None
-    grad_mu: np.ndarray | None = None
+    hold_error_m: float
+    jacobian: np.ndarray | None = None
+
+    @property
+    def gradient(self) -> np.ndarray:
+        return 2.0 * self.jacobian.T @ self.residual
 
     @property
     def acceleration_residual_max(self) -> float:
-        """max |J2k's acceleration rows| [rad/s²]: how far the robot's dynamics are from holding."""
-        return float(np.max(np.abs(self.j2[:, 2:])))
+        """max |J2's acceleration rows| [m/s², rad/s²]."""
+        return float(np.max(np.abs(self.eom)))
 
 
-def representative_times(human: HumanMotion, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t (n,), side (n,), key (n,)): ``count`` instants equally spaced in time from the left→right
-    switch (offset by half a spacing), then the two switch instants (key poses), times in
-    [0, period) [s]. ``side`` is the sign of the human's θ1 (condition (a)); at a key pose the stance
-    of the phase that starts there (RIGHT after left→right, LEFT after right→left)."""
-    period = human.period_s
-    t_lr, t_rl = (float(s) for s in human.switch_times_s)
-    t = np.mod(t_lr + (np.arange(count) + 0.5) * period / count, period)
-    theta1 = human.evaluate(t, 0)[:, 0]
-    side = np.where(theta1 > 0.0, RIGHT, LEFT)
-    t_all = np.concatenate([t, [t_lr % period, t_rl % period]])
-    side_all = np.concatenate([side, [RIGHT, LEFT]]).astype(np.int8)
-    key = np.concatenate([np.zeros(count, bool), np.ones(2, bool)])
-    return t_all, side_all, key
+class Ch4Problem:
+    """The optimisation of (4.25) on a sampled cycle, built and not yet solved (module docstring).
 
+    Attributes:
+        cycle: the samples; robot; state_map: φ and T_x; x, x_dot: (n, d) human states and rates
+        at the samples; key_t_s: (m_t,) switch instants after the grid's origin [s]; key_x:
+        (m_t, d) the human states there; key_index: the key-pose joints' q indices; key_ref:
+        (m_t, len(key_index)) their reference at the switches; features, feature_rates: (n, P)
+        φ(x_k) and φ'(x_k) ẋ_k; key_features: (m_t, P); theta0 (nq + nv, P), mu0 (n, nu): the start.
+    """
 
-def _human_state(human: HumanMotion, t: np.ndarray, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    th, thd, thdd = (human.evaluate(t, d) for d in (0, 1, 2))
-    th[key, 0] = 0.0  # the switch instants are θ1's zero crossings (to round-off)
-    return np.hstack([th, thd]), np.hstack([thd, thdd])
+    def __init__(self, cycle: SampledCycle, params: Ch4Params):
+        problem = cycle.problem
+        robot = problem.robot
+        self.cycle, self.params, self.robot = cycle, params, robot
+        if params.initial_inputs == "human":
+            raise ParamError('[optimise.thesis_ch4] initial_inputs = "human" (M0 = U, eq. 4.34) is not '
+                             "available on the core: its reference carries no human torques; use "
+                             '"robot_inverse_dynamics"')
+        if problem.travel != "none":
+            raise ParamError(f"[optimise] method = \"thesis-ch4\" cannot convert a schedule that travels "
+                             f"({problem.travel!r}): its map of the periodic human state is periodic and "
+                             f"cannot advance the base; use thesis-ch5, thesis-ch6 or sqp")
+        if robot.nq != robot.nv:
+            raise ParamError(f"[optimise] method = \"thesis-ch4\" needs nq = nv (q̇ = v along the map); "
+                             f"robot {robot.name} has nq = {robot.nq}, nv = {robot.nv}")
+        if cycle.reference_of is None:
+            raise ParamError("thesis-ch4 needs the cycle's reference as a function of time (sample_cycle)")
+        joints = tuple(robot.description.motion_joints)
+        unknown = [j for j in params.key_pose_joints if j not in joints]
+        if unknown:
+            raise ParamError(f"[optimise.thesis_ch4] key_pose_joints names {', '.join(map(repr, unknown))}, "
+                             f"not a motion joint of {robot.name}; its motion joints: {', '.join(joints)}")
+        n_motion = len(joints)
+        if params.reduced_dimension > 2 * n_motion:
+            raise ParamError(f"[optimise.thesis_ch4] reduced_dimension = {params.reduced_dimension}: the "
+                             f"human state (the {n_motion} motion joints and their rates) has "
+                             f"{2 * n_motion} dimensions")
+        self.nq, self.nv, self.nu, self.n = robot.nq, robot.nv, robot.nu, cycle.n
+        self.D = self.nq + self.nv
+        self.motion_index = list(robot.motion_index)
+        g = problem.grid
+        # the human state (r, ṙ) and its rate at the samples, over a dense cycle for the SVD
+        ref = cycle.reference_of
+        self.x, self.x_dot = self.human_state(cycle.t_s)
+        dense = np.linspace(0.0, g.period_s, 200, endpoint=False)
+        self.state_map: StateMap = state_map(np.hstack([ref(dense, 0), ref(dense, 1)]), order=params.order,
+                                             rank=params.reduced_dimension)
+        self.P = self.state_map.n_features
+        self.features = self.state_map.features(self.x)
+        self.feature_rates = self.state_map.feature_rate(self.x, self.x_dot)
+        self.key_t_s = np.unique(g.t_s[g.start])
+        self.key_x = self.human_state(self.key_t_s)[0]
+        self.key_features = self.state_map.features(self.key_x)
+        self.key_index = [self.motion_index[joints.index(j)] for j in params.key_pose_joints]
+        self.key_ref = ref(self.key_t_s, 0)[:, [joints.index(j) for j in params.key_pose_joints]]
+        self.dyn = CycleDynamics(cycle)
+        self.energy = KineticEnergy(robot)
+        self.theta0 = self._identity_start()
+        self.mu0 = np.asarray(cycle.u, dtype=float).copy()
+        self.m = self.D * self.P + self.n * self.nu
+        self.scale = np.ones(self.m)
+        if params.step_rule == "scaled":
+            norms = np.linalg.norm(self.evaluate(self.pack(self.theta0, self.mu0)).jacobian, axis=0)
+            self.scale = np.where(norms > 0.0, 1.0 / np.where(norms > 0.0, norms, 1.0), 1.0)
 
+    def human_state(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(x, ẋ) (len(t), 2 n_motion) at times t after the grid's origin: x = (r, ṙ), ẋ = (ṙ, r̈)."""
+        r, rd, rdd = (self.cycle.reference_of(t, d) for d in (0, 1, 2))
+        return np.hstack([r, rd]), np.hstack([rd, rdd])
 
-def build_ch4(robot: RobotModel, human: HumanMotion, params: Ch4Params) -> Ch4Problem:
-    """The problem of (4.25) on ``human``'s cycle for ``robot`` (nothing is optimised here)."""
-    samples = np.hstack([human.theta_rad, human.theta_dot_rad_s])
-    smap = state_map(samples, order=params.order, rank=params.reduced_dimension)
-    t, side, key = representative_times(human, params.representative_points)
-    x, x_dot = _human_state(human, t, key)
-    if params.initial_inputs == "human":
-        period = human.period_s
-        mu0 = np.interp(t, human.t_s, human.human_torque_nm, period=period)
-    else:
-        mu0 = least_squares_inverse_dynamics(robot, side, x[:, :2], x[:, 2:], x_dot[:, 2:]).tau_nm
-    return Ch4Problem(robot=robot, state_map=smap, t_s=t, x=x, x_dot=x_dot, side=side, key=key,
-                      key_theta1=np.zeros(int(key.sum())), features=smap.features(x),
-                      feature_rates=smap.feature_rate(x, x_dot), theta0=smap.identity_coefficients(),
-                      mu0=np.asarray(mu0, dtype=float),
-                      reference_energy_j=np.full(t.shape[0], float(params.reference_energy_j)),
-                      weights=params.weights)
+    def _identity_start(self) -> np.ndarray:
+        """Θ_T0: the identity on the motion joints (4.33); the other rows the least-squares affine
+        function of x through the sampled start's q, v."""
+        c, nm = self.cycle, len(self.motion_index)
+        theta = np.zeros((self.D, self.P))
+        affine = self.features[:, :1 + 2 * nm]
+        start = np.hstack([c.q, c.v])
+        fit, *_ = np.linalg.lstsq(affine, start, rcond=None)
+        theta[:, :1 + 2 * nm] = fit.T
+        for m, i in enumerate(self.motion_index):
+            for row, col in ((i, 1 + m), (self.nq + i, 1 + nm + m)):
+                theta[row, :] = 0.0
+                theta[row, col] = 1.0
+        return theta
 
+    # -- layout ---------------------------------------------------------------------------------
+    def pack(self, theta: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(theta).reshape(-1), np.asarray(mu).reshape(-1)])
 
-# ---- the robot's stance dynamics and kinetic energy, batched ------------------------------------
+    def unpack(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Θ_T (nq + nv, P), M (n, nu)) of z."""
+        k = self.D * self.P
+        return z[:k].reshape(self.D, self.P), z[k:].reshape(self.n, self.nu)
 
-@dataclass(frozen=True)
-class _Dynamics:
-    theta_ddot: np.ndarray     # (n, 2) [rad/s²]
-    d_theta: np.ndarray        # (n, 2, 2) ∂θ̈/∂θ
-    d_theta_dot: np.ndarray    # (n, 2, 2) ∂θ̈/∂θ̇
-    d_tau: np.ndarray          # (n, 2) ∂θ̈/∂τ
-    energy: np.ndarray         # (n,) [J]
-    d_energy: np.ndarray       # (n, 4) ∂E/∂(θ, θ̇)
+    # -- the cost -------------------------------------------------------------------------------
+    def evaluate(self, z: np.ndarray, derivatives: bool = True) -> Ch4Evaluation:
+        """J of (4.25) with the hold term at z, and with ``derivatives`` its residual's Jacobian."""
+        w, n, nq, nv, nu, D = self.params.weights, self.n, self.nq, self.nv, self.nu, self.D
+        theta, mu = self.unpack(z)
+        xi = self.features @ theta.T                     # (n, D)
+        rate = self.feature_rates @ theta.T              # (n, D) ξ̇_A
+        Q, V = xi[:, :nq], xi[:, nq:]
+        steps = self.dyn.forward(Q, V, mu, derivatives)
+        a_hat = np.array([s.a for s in steps])
+        key_xi = self.key_features @ theta.T
+        s1, s2, s3, s4, sp, sv = (np.sqrt(x) for x in (w.velocity, w.acceleration, w.key_pose, w.energy,
+                                                        w.hold_position, w.hold_velocity))
+        j1 = V - rate[:, :nq]
+        eom = rate[:, nq:] - a_hat
+        j3 = self.key_ref - key_xi[:, self.key_index]
+        en = [self.energy(Q[k], V[k]) for k in range(n)]
+        e = np.array([x[0] for x in en])
+        j4 = self.params.reference_energy_j - e
+        pos, vel = self.dyn.hold_rows(Q, V)
+        blocks = [s1 * j1.reshape(-1), s2 * (-j1).reshape(-1), s2 * eom.reshape(-1), s3 * j3.reshape(-1),
+                  s4 * j4, sp * pos.value, sv * vel.value]
+        R = np.concatenate(blocks)
+        sq = [float(b @ b) for b in blocks]
+        parts = {"J1": sq[0], "J2": sq[1] + sq[2], "J3": sq[3], "J4": sq[4], "Jc": sq[5] + sq[6]}
+        common = dict(cost=float(R @ R), parts=parts, residual=R, q=Q, v=V, rate=rate, a_hat=a_hat, eom=eom,
+                      key=j3.reshape(-1), energy_j=e,
+                      hold_error_m=float(np.max(np.abs(pos.value), initial=0.0)))
+        if not derivatives:
+            return Ch4Evaluation(**common)
+        # each row: its point (sample k, or n + h for a key pose), ∂/∂ξ (D,), ∂/∂ξ̇_A (D,), ∂/∂μ (nu,)
+        rows_k, Gx, Ga, Gu = [], [], [], []
 
+        def add(k, gx=None, ga=None, gu=None):
+            r = len(k)
+            rows_k.append(np.asarray(k, dtype=int))
+            Gx.append(np.zeros((r, D)) if gx is None else gx)
+            Ga.append(np.zeros((r, D)) if ga is None else ga)
+            Gu.append(np.zeros((r, nu)) if gu is None else gu)
 
-_WORKSPACE: dict = {}
-_UPPER = np.triu(np.ones((4, 4), dtype=bool))
-
-
-def _workspace(robot: RobotModel) -> tuple[pin.Data, pin.Model, pin.Data]:
-    """(data, zero-gravity model, its data) for ``robot``, made once per model."""
-    key = id(robot.model)
-    if key not in _WORKSPACE:
-        model = pin.Model(robot.model)
-        model.gravity.setZero()
-        _WORKSPACE[key] = (robot.model, robot.new_data(), model, model.createData())
-    return _WORKSPACE[key][1:]
-
-
-def _symmetric(upper: np.ndarray) -> np.ndarray:
-    """(n, 4, 4) inertia from Pinocchio's upper triangles (``stance.symmetric_mass``, batched)."""
-    m = np.where(_UPPER, upper, 0.0)
-    return m + np.swapaxes(np.triu(m, 1), 1, 2)
-
-
-def _stance_batch(robot: RobotModel, side: np.ndarray, theta: np.ndarray, theta_dot: np.ndarray,
-                  tau: np.ndarray) -> _Dynamics:
-    """``stance.forward(..., derivatives=True)`` at n states at once (θ̈ and its derivatives only),
-    and the kinetic energy E = ½ vᵀ M v with its gradient."""
-    model = robot.model
-    data, model0, data0 = _workspace(robot)
-    n = theta.shape[0]
-    r = np.stack([robot.foot_local[int(s)] for s in side])  # (n, 2)
-    c, s = np.cos(theta[:, 0]), np.sin(theta[:, 0])
-    g = np.stack([c * r[:, 0] + s * r[:, 1], -s * r[:, 0] + c * r[:, 1]], axis=1)
-    gd = np.stack([-s * r[:, 0] + c * r[:, 1], -c * r[:, 0] - s * r[:, 1]], axis=1)
-    pd = theta_dot[:, 0]
-    q = np.column_stack([r[:, 0] - g[:, 0], r[:, 1] - g[:, 1], theta])        # anchor = foot_local
-    v = np.column_stack([-gd * pd[:, None], theta_dot])
-    a0 = np.column_stack([g * (pd ** 2)[:, None], np.zeros((n, 2))])
-    P = np.zeros((n, 4, 2))
-    P[:, 0:2, 0] = -gd
-    P[:, 2, 0] = 1.0
-    P[:, 3, 1] = 1.0
-    JT = np.zeros((n, 4, 2))        # J_sᵀ
-    JT[:, 0, 0] = JT[:, 1, 1] = 1.0
-    JT[:, 2, :] = gd
-    bias = np.empty((n, 4))
-    mass = np.empty((n, 4, 4))
-    for k in range(n):
-        bias[k] = pin.rnea(model, data, q[k], v[k], a0[k])
-        mass[k] = pin.crba(model, data, q[k])
-    mass = _symmetric(mass)
-    bias += robot.damping * v - robot.actuation * tau[:, None]
-    kkt = np.concatenate([mass @ P, -JT], axis=2)                             # (n, 4, 4)
-    sol = np.linalg.solve(kkt, -bias[..., None])[..., 0]
-    thdd, lam = sol[:, :2], sol[:, 2:]
-    a = a0 + (P @ thdd[..., None])[..., 0]
-    dq = np.empty((n, 4, 4))
-    dv = np.empty((n, 4, 4))
-    dmv = np.empty((n, 4, 4))       # ∂(M(q) v)/∂q at fixed v
-    zero = np.zeros(4)
-    for k in range(n):
-        pin.computeRNEADerivatives(model, data, q[k], v[k], a[k])
-        dq[k], dv[k] = data.dtau_dq, data.dtau_dv
-        pin.computeRNEADerivatives(model0, data0, q[k], zero, v[k])
-        dmv[k] = data0.dtau_dq
-    dv += np.diag(robot.damping)
-    pdd = thdd[:, 0]
-    dv_dth = np.zeros((n, 4, 2))
-    dv_dth[:, 0:2, 0] = g * pd[:, None]
-    da_dth = np.zeros((n, 4, 2))
-    da_dth[:, 0:2, 0] = g * pdd[:, None] + gd * (pd ** 2)[:, None]
-    da_dthd = np.zeros((n, 4, 2))
-    da_dthd[:, 0:2, 0] = 2.0 * g * pd[:, None]
-    djtl = np.zeros((n, 4, 2))
-    djtl[:, 2, 0] = -np.sum(g * lam, axis=1)
-    e_th = dq @ P + dv @ dv_dth + mass @ da_dth - djtl
-    e_thd = dv @ P + mass @ da_dthd
-    e_tau = np.broadcast_to(-robot.actuation, (n, 4))
-    inv = np.linalg.inv(kkt)
-    d_th = -(inv @ e_th)[:, :2]
-    d_thd = -(inv @ e_thd)[:, :2]
-    d_tau = -(inv @ e_tau[..., None])[:, :2, 0]
-    mv = (mass @ v[..., None])[..., 0]
-    energy = 0.5 * np.sum(v * mv, axis=1)
-    de_th = 0.5 * np.einsum("ni,nij,njk->nk", v, dmv, P) + np.einsum("ni,nik->nk", mv, dv_dth)
-    de_thd = np.einsum("nij,ni->nj", P, mv)
-    return _Dynamics(theta_ddot=thdd, d_theta=d_th, d_theta_dot=d_thd, d_tau=d_tau,
-                     energy=energy, d_energy=np.hstack([de_th, de_thd]))
-
-
-# ---- the cost and its gradient -----------------------------------------------------------------
-
-def evaluate(problem: Ch4Problem, theta_t: np.ndarray, mu: np.ndarray,
-             gradient: bool = True) -> Ch4Evaluation:
-    """J of (4.25) at (Θ_T (4, P), M (n,)) and, with ``gradient``, ∂J/∂Θ_T and ∂J/∂M (analytic)."""
-    w = problem.weights
-    phi, rate = problem.features, problem.feature_rates
-    xi = phi @ theta_t.T                      # (n, 4) ξ_k = T(x_k)
-    xa = rate @ theta_t.T                     # (n, 4) ξ̇_A
-    dyn = _stance_batch(problem.robot, problem.side, xi[:, :2], xi[:, 2:], mu)
-    j1 = xi[:, 2:] - xa[:, :2]
-    j2 = xa - np.hstack([xi[:, 2:], dyn.theta_ddot])
-    j3 = problem.key_theta1 - xi[problem.key, 0]
-    j4 = problem.reference_energy_j - dyn.energy
-    parts = {"J1": w.velocity * float(np.sum(j1 ** 2)), "J2": w.acceleration * float(np.sum(j2 ** 2)),
-             "J3": w.key_pose * float(np.sum(j3 ** 2)), "J4": w.energy * float(np.sum(j4 ** 2))}
-    out = dict(cost=sum(parts.values()), parts=parts, xi=xi, xi_dot_a=xa,
-               theta_ddot_robot=dyn.theta_ddot, j1=j1, j2=j2, j3=j3, j4=j4, energy_j=dyn.energy)
-    if not gradient:
-        return Ch4Evaluation(**out)
-    g_xi = np.zeros_like(xi)                  # ∂J/∂ξ_k
-    g_xa = 2.0 * w.acceleration * j2          # ∂J/∂ξ̇_A,k
-    g_xa[:, :2] -= 2.0 * w.velocity * j1
-    g_xi[:, 2:] += 2.0 * w.velocity * j1
-    # J2 = ξ̇_A − F(ξ, μ), F = (θ̇, θ̈(θ, θ̇, μ)): ∂F/∂ξ = [[0, I], [∂θ̈/∂θ, ∂θ̈/∂θ̇]]
-    acc = j2[:, 2:]
-    g_xi[:, 2:] -= 2.0 * w.acceleration * j2[:, :2]
-    g_xi[:, :2] -= 2.0 * w.acceleration * np.einsum("ni,nij->nj", acc, dyn.d_theta)
-    g_xi[:, 2:] -= 2.0 * w.acceleration * np.einsum("ni,nij->nj", acc, dyn.d_theta_dot)
-    g_xi -= 2.0 * w.energy * j4[:, None] * dyn.d_energy
-    g_xi[problem.key, 0] -= 2.0 * w.key_pose * j3
-    grad_theta = g_xi.T @ phi + g_xa.T @ rate
-    grad_mu = -2.0 * w.acceleration * np.sum(acc * dyn.d_tau, axis=1)
-    return Ch4Evaluation(**out, grad_theta=grad_theta, grad_mu=grad_mu)
+        ks = np.repeat(np.arange(n), nv)                 # sample-major rows (k, j)
+        eye_v = np.tile(np.eye(nv), (n, 1))              # (n nv, nv)
+        zq = np.zeros((n * nv, nq))
+        add(ks, s1 * np.hstack([zq, eye_v]), -s1 * np.hstack([eye_v, zq]))            # J1
+        add(ks, -s2 * np.hstack([zq, eye_v]), s2 * np.hstack([eye_v, zq]))            # J2, q̇_A − v
+        da_q = np.concatenate([s.da[0] for s in steps])  # (n nv, nq)
+        da_v = np.concatenate([s.da[1] for s in steps])
+        da_u = np.concatenate([s.da[2] for s in steps])
+        add(ks, -s2 * np.hstack([da_q, da_v]), s2 * np.hstack([np.zeros((n * nv, nq)), eye_v]), -s2 * da_u)
+        mk = self.key_ref.shape[1]
+        gk = np.zeros((j3.size, D))
+        gk[np.arange(j3.size), np.tile(self.key_index, self.key_ref.shape[0])] = -s3
+        add(n + np.repeat(np.arange(self.key_ref.shape[0]), mk), gk)                   # J3
+        add(np.arange(n), -s4 * np.array([np.concatenate([x[1], x[2]]) for x in en]))  # J4
+        if pos.value.size:
+            add(pos.k, sp * np.hstack([pos.dq, np.zeros((pos.value.size, nv))]))
+        if vel.value.size:
+            add(vel.k, sv * np.hstack([vel.dq, vel.dv]))
+        K, Gx, Ga, Gu = (np.concatenate(x) for x in (rows_k, Gx, Ga, Gu))
+        phi = np.vstack([self.features, self.key_features])
+        rates = np.vstack([self.feature_rates, np.zeros_like(self.key_features)])
+        jt = np.einsum("ri,rp->rip", Gx, phi[K]) + np.einsum("ri,rp->rip", Ga, rates[K])
+        jac = np.zeros((R.size, self.m))
+        jac[:, :D * self.P] = jt.reshape(R.size, -1)
+        on_sample = K < n
+        for i in range(nu):
+            r = np.nonzero(on_sample)[0]
+            jac[r, D * self.P + K[r] * nu + i] += Gu[r, i]
+        if pos.value.size and pos.k_prev is not None:          # a sticking point's previous sample
+            start = R.size - vel.value.size - pos.value.size
+            has = np.nonzero(pos.k_prev >= 0)[0]
+            g_prev = np.zeros((has.size, D))
+            g_prev[:, :nq] = sp * pos.dq_prev[has]
+            jac[start + has, :D * self.P] += np.einsum("ri,rp->rip", g_prev, phi[pos.k_prev[has]]).reshape(has.size, -1)
+        return Ch4Evaluation(**common, jacobian=jac)
 
 
 @dataclass(frozen=True)
 class Ch4Iteration:
-    """One descent step, as passed to the callback: the values *before* the step."""
+    """One descent step (passed to the callback; the history holds the same fields as arrays):
+    cost J; its parts J1..J4, Jc; constraint_violation: max |v̇_A − â| [m/s², rad/s²];
+    hold_error_m [m]; max_abs_key [rad or m]; gradient_norm; step_length; time_s since the start."""
 
     iteration: int
     cost: float
-    parts: dict
+    J1: float
+    J2: float
+    J3: float
+    J4: float
+    Jc: float
     constraint_violation: float
+    hold_error_m: float
+    max_abs_key: float
     gradient_norm: float
+    step_length: float
     time_s: float
 
 
-@dataclass(frozen=True)
-class Ch4Result:
-    """Θ_T (4, P), M (n,), the final evaluation, iterations, whether the gradient tolerance was
-    reached, and the history (arrays "cost", "J1".."J4", "constraint_violation", "gradient_norm",
-    "time_s", one entry per evaluated iterate, the start included)."""
-
-    theta_t: np.ndarray
-    mu: np.ndarray
-    final: Ch4Evaluation
-    iterations: int
-    converged: bool
-    history: dict
+def _row(it: int, ev: Ch4Evaluation, step: float, t0: float) -> Ch4Iteration:
+    return Ch4Iteration(iteration=it, cost=ev.cost, **ev.parts, constraint_violation=ev.acceleration_residual_max,
+                        hold_error_m=ev.hold_error_m, max_abs_key=float(np.max(np.abs(ev.key), initial=0.0)),
+                        gradient_norm=float(np.linalg.norm(ev.gradient)), step_length=step,
+                        time_s=time.perf_counter() - t0)
 
 
-def descend(problem: Ch4Problem, params: Ch4Params,
-            callback: Callable[[Ch4Iteration], None] | None = None) -> Ch4Result:
-    """Plain gradient descent (4.30–4.31) from (Θ_T0, M0) with the fixed step δ."""
-    theta_t, mu = problem.theta0.copy(), problem.mu0.copy()
-    keys = ("cost", "J1", "J2", "J3", "J4", "constraint_violation", "gradient_norm", "time_s")
-    hist = {k: [] for k in keys}
+def descend(p: Ch4Problem, callback: Callable[[Ch4Iteration], None] | None = None
+            ) -> tuple[np.ndarray, list[Ch4Iteration], bool]:
+    """Gradient descent (4.30–4.31) from (Θ_T0, M0): (z, per-iteration rows, converged)."""
+    params = p.params
     t0 = time.perf_counter()
-    g0 = None
+    z = p.pack(p.theta0, p.mu0)
+    ev = p.evaluate(z)
+    rows = [_row(0, ev, 0.0, t0)]
+    if callback:
+        callback(rows[0])
+    g0 = rows[0].gradient_norm
+    delta = params.step
     converged = False
-    it = 0
-    while True:
-        ev = evaluate(problem, theta_t, mu)
-        gnorm = float(np.sqrt(np.sum(ev.grad_theta ** 2) + np.sum(ev.grad_mu ** 2)))
-        g0 = gnorm if g0 is None else g0
-        row = Ch4Iteration(iteration=it, cost=ev.cost, parts=ev.parts,
-                           constraint_violation=ev.acceleration_residual_max, gradient_norm=gnorm,
-                           time_s=time.perf_counter() - t0)
-        for k in ("cost", "constraint_violation", "gradient_norm", "time_s"):
-            hist[k].append(getattr(row, k))
-        for k, val in ev.parts.items():
-            hist[k].append(val)
-        if callback is not None:
-            callback(row)
-        if gnorm <= params.gradient_tolerance * g0 and it > 0:
+    for it in range(1, params.iterations + 1):
+        grad = ev.gradient
+        if params.step_rule == "fixed":
+            d, t = -grad, delta
+        else:
+            d = -(p.scale ** 2) * grad
+            jd = ev.jacobian @ d
+            curvature = 2.0 * float(jd @ jd)
+            t = params.step_fraction * (-float(grad @ d) / curvature if curvature > 0.0 else 0.0)
+        for attempt in range(params.max_backtracks + 1):
+            z_new = z + t * d
+            ev_new = p.evaluate(z_new)
+            if ev_new.cost <= ev.cost or attempt == params.max_backtracks:
+                break
+            t *= 0.5
+        if params.step_rule == "fixed":
+            delta = t
+        z, ev = z_new, ev_new
+        rows.append(_row(it, ev, t, t0))
+        if callback:
+            callback(rows[-1])
+        if rows[-1].gradient_norm <= params.gradient_tolerance * g0:
             converged = True
             break
-        if it >= params.iterations:
-            break
-        theta_t = theta_t - params.step * ev.grad_theta
-        mu = mu - params.step * ev.grad_mu
-        it += 1
-    history = {k: np.asarray(v, dtype=float) for k, v in hist.items()}
-    return Ch4Result(theta_t=theta_t, mu=mu, final=ev, iterations=it, converged=converged,
-                     history=history)
+    return z, rows, converged
 
 
-def knot_motion(problem: Ch4Problem, result: Ch4Result, orbit_problem: OrbitProblem,
-                period_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(θ, θ̇, θ̈ (K, 2), τ (K,)) at the grid's knots: the human's knot states through T, θ̈ from the
-    map's Jacobian along the human flow, τ = M interpolated periodically (module docstring)."""
-    op = orbit_problem
-    x = np.hstack([op.human_theta, op.human_theta_dot])
-    x_dot = np.hstack([op.human_theta_dot, op.human_theta_ddot])
-    smap = problem.state_map
-    xi = smap.apply(result.theta_t, x)
-    xa = smap.feature_rate(x, x_dot) @ result.theta_t.T
-    t_knots = np.mod(op.grid.t0_s + op.grid.t_s, period_s)
-    tau = np.interp(t_knots, problem.t_s, result.mu, period=period_s)
-    return xi[:, :2], xi[:, 2:], xa[:, 2:], tau
+def _history(rows: list[Ch4Iteration]) -> dict:
+    return {k: np.array([getattr(r, k) for r in rows], dtype=float) for k in Ch4Iteration.__dataclass_fields__}
 
 
-def solve_ch4(problem: OrbitProblem, human: HumanMotion, params: Ch4Params = Ch4Params(),
-              callback: Callable[[Ch4Iteration], None] | None = None) -> RobotTrajectory:
-    """Convert ``human`` for ``problem.robot`` by the thesis' ch. 4 method and check the result.
+def knot_motion(p: Ch4Problem, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(q, v, a, u) at the core grid's knots: the human's knot states through T, a the map's rate
+    along the human flow, u = M linear between samples (module docstring)."""
+    theta, mu = p.unpack(z)
+    x, x_dot = p.human_state(p.cycle.problem.grid.t_s)
+    xi = p.state_map.features(x) @ theta.T
+    rate = p.state_map.feature_rate(x, x_dot) @ theta.T
+    return xi[:, :p.nq], xi[:, p.nq:], rate[:, p.nq:], knot_torques(p.cycle, mu)
 
-    The motion satisfies the robot's dynamics only as well as the descent got J2 down: the returned
-    trajectory's ``checks`` (equation-of-motion residual, periodicity after the impact map, floor
-    forces, torque) are recomputed independently and are not forced.
-    """
-    ch4 = build_ch4(problem.robot, human, params)
-    result = descend(ch4, params, callback)
-    theta, theta_dot, theta_ddot, tau = knot_motion(ch4, result, problem, human.period_s)
-    return orbit.trajectory_from_motion(problem, theta, theta_dot, theta_ddot, tau, method=METHOD,
-                                        converged=result.converged, iterations=result.iterations,
-                                        history=result.history)
+
+def solve_ch4(cycle: SampledCycle, params: Ch4Params, tracking: np.ndarray, human_switch_times_s,
+              callback: Callable[[Ch4Iteration], None] | None = None) -> tuple[RobotTrajectory, KnotMotion]:
+    """Thesis ch. 4 on a sampled cycle; the result's checks are the core's, recomputed.
+    ``tracking`` is not used: the map starts at the identity and J has no tracking term (the
+    thesis' cost); the key poses tie the motion to the human at the switches."""
+    p = Ch4Problem(cycle, params)
+    z, rows, converged = descend(p, callback)
+    q, v, a, u = knot_motion(p, z)
+    return knot_result(cycle, q, v, a, u, method=METHOD, converged=converged, iterations=len(rows) - 1,
+                       history=_history(rows), human_switch_times_s=human_switch_times_s)

@@ -91,7 +91,7 @@ class OptimiseOutput:
     ``baseline`` is the human angles taken as they are, with the robot's least-squares inverse
     dynamics as inputs (thesis fig. 5.5's "unoptimised data"): it violates the equations of motion,
     and its residuals say by how much. ``schedule`` is the contact schedule a core method optimised
-    the motion under (``pipeline.contact.schedule``; None for the two-link methods): what
+    the motion under (``pipeline.contact.schedule``; None for a motion built outside the stage): what
     downstream stages that linearise or simulate the motion's hybrid dynamics read.
     """
 
