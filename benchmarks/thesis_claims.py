@@ -4,8 +4,8 @@ For each method (sqp, thesis-ch4, thesis-ch5, thesis-ch6) it runs, through the p
 cache, the experiments `tapdance-small[-thesis-chN]` and `tapdance-large-heavy[-thesis-chN]`,
 measures each optimised motion (`pipeline.report.claims.motion_figures`) and judges the claims;
 with `--with-simulation` it runs them end to end and adds which motions hold in PyBullet.
-Then the same side by side on the 7-link biped (ch. 5 and ch. 6 run on the core's sampled problem,
-ch. 4 only on the tap dancer's two-link one): sqp, thesis-ch5 and thesis-ch6 on `biped-walk[-…]`
+Then the same side by side on the 7-link biped (every thesis method runs on the core's sampled
+problem, but ch. 4's map of the periodic human state refuses a schedule that travels): sqp, thesis-ch5 and thesis-ch6 on `biped-walk[-…]`
 and `biped-moonwalk[-…]`, each motion's figures as the report checks them, and with
 `--with-simulation` the clock-free field's PyBullet cycles. Writes `reports/benchmarks/claims.md`
 and prints it.

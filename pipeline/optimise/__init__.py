@@ -1,9 +1,11 @@
 """Motion conversion as optimisation.
 
 The core (any robot description and contact schedule) is ``transcription`` + ``hybrid_orbit``,
-solved by ``sqp`` on ``qp``; thesis-ch5 and thesis-ch6 solve n uniform samples of the same problem
-(``sampled_cycle``); thesis-ch4 poses its problem in the two-link formulation (``methods`` names each
-method's problem). Modules, and the names a user imports from them:
+solved by ``sqp`` on ``qp``; thesis-ch4, thesis-ch5 and thesis-ch6 solve n uniform samples of the
+same problem (``sampled_cycle``; ``methods`` names each method's problem). The two-link formulation
+(``grid``, ``orbit_transcription``, ``orbit``, ``verify``) is no optimise method's any more; the
+tap dancer's field, simulators, ch. 3 maps, tests and benchmarks still build on it. Modules, and the
+names a user imports from them:
 
 - ``transcription``         the core's one hybrid transcription: ``build_transcription``, ``HybridProblem``,
   ``TranscriptionWeights``, ``TranscriptionLimits``
@@ -26,7 +28,8 @@ method's problem). Modules, and the names a user imports from them:
 - ``orbit``                 the two-link orbit: problem, solve, result: ``build``, ``solve_orbit``,
   ``human_baseline``
 - ``verify``                independent checks of a two-link trajectory: ``check_trajectory``
-- ``thesis_ch4``            mapping-based conversion by gradient descent (thesis-ch4): ``solve_ch4``, ``Ch4Params``
+- ``thesis_ch4``            mapping-based conversion by gradient descent (thesis-ch4, on the core):
+  ``solve_ch4``, ``Ch4Params``
 - ``state_map``             its polynomial state map ξ = T(x): ``state_map``, ``StateMap``
 - ``thesis_ch5``            time-series optimisation with differential relations (thesis-ch5, on the core):
   ``solve_ch5``, ``Ch5Params``

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-import pinocchio as pin
 import scipy.sparse as sp
 
 from pipeline.mocap.motion import HumanMotion
@@ -146,34 +145,6 @@ def trajectory(problem: OrbitProblem, x: np.ndarray, *, method: str, converged: 
         human_theta_rad=problem.human_theta, torque_limit_nm=problem.limits.torque_limit_nm,
         friction_mu=problem.limits.friction_mu, min_normal_force_n=problem.limits.min_normal_force_n,
         converged=converged, iterations=iterations, history=history, checks=checks)
-
-
-def floor_force_from_base_rows(robot: RobotModel, phase: np.ndarray, theta: np.ndarray,
-                               theta_dot: np.ndarray, theta_ddot: np.ndarray,
-                               tau: np.ndarray) -> np.ndarray:
-    """(K, 2) stance-foot force [N] that satisfies the base's x and z rows of the equations of
-    motion exactly for the given motion and torque (J's x, z rows are the identity); whatever the
-    motion violates is then left in the tilt and head rows, where ``verify`` reports it."""
-    data = robot.new_data()
-    force = np.zeros((theta.shape[0], 2))
-    for k in range(theta.shape[0]):
-        side = int(phase[k])
-        q, v, a = stance.pinned_state(robot, side, theta[k], theta_dot[k], theta_ddot[k])
-        gen = pin.rnea(robot.model, data, q, v, a) + robot.damping * v - robot.actuation * tau[k]
-        force[k] = gen[:2]
-    return force
-
-
-def trajectory_from_motion(problem: OrbitProblem, theta: np.ndarray, theta_dot: np.ndarray,
-                           theta_ddot: np.ndarray, tau: np.ndarray, *, method: str,
-                           converged: bool, iterations: int, history: dict) -> RobotTrajectory:
-    """A ``RobotTrajectory`` from a motion and torques at the grid's knots (each (K, 2) / (K,)),
-    for methods that do not carry floor forces as variables (the thesis' gradient methods): the
-    forces come from ``floor_force_from_base_rows`` and every check is recomputed."""
-    force = floor_force_from_base_rows(problem.robot, problem.grid.phase, theta, theta_dot,
-                                       theta_ddot, tau)
-    return trajectory(problem, _knot_vars(problem, theta, theta_dot, theta_ddot, tau, force),
-                      method=method, converged=converged, iterations=iterations, history=history)
 
 
 def solve_orbit(problem: OrbitProblem, settings: SqpSettings,

@@ -21,7 +21,7 @@ Modules, and the names a user imports from them:
 - ``inverse_dynamics``  its least-squares inverse dynamics: ``least_squares_inverse_dynamics``
 
 The two-link modules (``model``, ``stance``, ``impact``, ``inverse_dynamics``) serve the field, the
-closed-loop simulators, the ch. 3 maps and the thesis' methods; the core uses ``multibody``.
+closed-loop simulators and the ch. 3 maps; the core (and every optimise method) uses ``multibody``.
 """
 __all__ = ["anthropometry", "biped7_urdf", "cartpole_urdf", "description", "impact", "inverse_dynamics",
            "model", "multibody", "registry", "smooth_system", "stance", "tapdance_urdf", "two_mass_urdf"]
