@@ -38,9 +38,15 @@ What changed from the two-link version (and why):
   (its pinned model holds them exactly). One smooth map over the cycle must put the base where
   either foot holds it, which is not smooth in x at a switch; what is left shows in the hold
   drift the checks report.
-- Representative points: the cycle's n uniform samples (``representative_points``, thesis: 20),
-  from the grid's origin (a switch), each in its phase's mode. The key poses are extra points
-  where only J3 is evaluated (the two-link version also summed J1, J2, J4 there).
+- Representative points: the cycle's n uniform samples from the grid's origin (a switch), each in
+  its phase's mode; n = ``representative_points``, 40 by default, not the thesis' 20. The map has
+  nq + nv rows of P features (8 × 23 for the tap dancer at ℓ = 5, twice the two-link version's
+  rows) and 20 samples do not determine it: between them it is free, and the longer the descent
+  the further the knots stray. Measured on tapdance-small (E_r = 0.1 J), the EoM residual at the
+  knots after 300 / 1500 / 8000 iterations at n = 20: 1.8 / 7.1 / 17.2; at n = 40 after 1000
+  iterations 1.67 (hold drift 2.5 mm), at n = 60 1.52 (1.8 mm) for 1.7 times the time. The key
+  poses are extra points where only J3 is evaluated (the two-link version also summed J1, J2,
+  J4 there).
 - Θ_T0: the identity map on the motion joints (4.33: q_j = r_j, v_j = ṙ_j); the rows the human
   state does not name (the base) start as the least-squares affine function of x through the
   sampled start (``sample_cycle``: the reference with the holds met). M0: the start's torques,
@@ -50,9 +56,15 @@ What changed from the two-link version (and why):
 - Step: "fixed" is the thesis' plain gradient descent (4.30–4.31) with the constant δ = ``step``,
   halved (and kept halved) whenever the cost rises, since δ tuned on the two-link body's units
   is not a stable step on the core's; "scaled" (default) is steepest descent in variables scaled
-  by the inverse column norms of the residual Jacobian at the start, with the Gauss–Newton model's
-  minimiser along it (× ``step_fraction``) as the step: the gradient is the same, the base rows'
-  and the powers' columns differ by orders of magnitude and a single δ moves only the largest.
+  by one factor per group — each row of Θ_T, each motor's inputs — the inverse RMS column norm of
+  the residual Jacobian at the start, with the Gauss–Newton model's minimiser along it
+  (× ``step_fraction``) as the step: the gradient is the same, the rows differ by orders of
+  magnitude (base position against head velocity) and a single δ moves only the largest. One
+  factor per column instead amplifies the directions the samples determine worst (measured at
+  n = 20, 300 iterations: EoM residual at the knots 4.3 per column, 1.8 per row).
+- Iterations: 1000 by default (thesis: 8000); at n = 40 one iteration is one constrained forward
+  dynamics pass with derivatives over the samples (about 70 ms), and the cost has levelled off
+  (J from 3.2e4 to 51 on tapdance-small).
 - Refused: a schedule that travels (a map of the periodic human state is periodic: it cannot
   advance the base), nq ≠ nv (q̇ ≠ v), key-pose joints that are not motion joints, a reduced
   dimension above the human state's.
@@ -112,7 +124,8 @@ class Ch4Params:
     Attributes:
         order: ℓ, highest power of the reduced state in φ (thesis: 5).
         reduced_dimension: dim x̂ (thesis: 4 → 2), at most the human state's 2 n_motion.
-        representative_points: n, the uniform samples of the cycle (thesis: 20), at least 4.
+        representative_points: n, the uniform samples of the cycle (thesis: 20; 40 here, see the
+            module docstring), at least 4.
         key_pose_joints: the motion joints whose reference the robot matches at the switches
             (J3); default the tap dancer's leg angle ("tilt", the thesis' θ1).
         step: δ of the "fixed" step (4.30–4.31), in (design variable)² per unit of J (thesis: 2e-7).
@@ -120,7 +133,7 @@ class Ch4Params:
             "fixed" (the thesis' δ, halved on a rise).
         step_fraction: fraction of the Gauss–Newton step length taken by "scaled", in (0, 1].
         max_backtracks: halvings of a step that raises the cost.
-        iterations: gradient steps (thesis: 8000).
+        iterations: gradient steps (thesis: 8000; 1000 here, see the module docstring).
         reference_energy_j: E_r [J], constant over the cycle (thesis: 0.1 J; 0 J for figs. 4.12–4.13).
         weights: the terms' weights (``Ch4Weights``).
         initial_inputs: how M0 is formed: "robot_inverse_dynamics" (the start's least-squares
@@ -130,13 +143,13 @@ class Ch4Params:
 
     order: Annotated[int, Field(ge=1)] = 5
     reduced_dimension: Annotated[int, Field(ge=1)] = 2
-    representative_points: Annotated[int, Field(ge=4)] = 20
+    representative_points: Annotated[int, Field(ge=4)] = 40
     key_pose_joints: tuple[str, ...] = ("tilt",)
     step: Positive = 2e-7
     step_rule: Literal["scaled", "fixed"] = "scaled"
     step_fraction: Annotated[float, Field(gt=0, le=1)] = 0.8
     max_backtracks: Count = 4
-    iterations: Count = 8000
+    iterations: Count = 1000
     reference_energy_j: NonNegative = 0.1
     weights: Ch4Weights = field(default_factory=Ch4Weights)
     initial_inputs: Literal[INITIAL_INPUTS] = "robot_inverse_dynamics"
@@ -261,8 +274,16 @@ class Ch4Problem:
         self.m = self.D * self.P + self.n * self.nu
         self.scale = np.ones(self.m)
         if params.step_rule == "scaled":
+            # one scale per group — each row of Θ_T (one coordinate of ξ), each motor's μ — the inverse
+            # RMS column norm of ∂R/∂z at the start (per column, the poorly determined directions
+            # of the map between the samples would be the ones amplified)
             norms = np.linalg.norm(self.evaluate(self.pack(self.theta0, self.mu0)).jacobian, axis=0)
-            self.scale = np.where(norms > 0.0, 1.0 / np.where(norms > 0.0, norms, 1.0), 1.0)
+            k = self.D * self.P
+            groups = [slice(i * self.P, (i + 1) * self.P) for i in range(self.D)] + \
+                [np.arange(k + i, self.m, self.nu) for i in range(self.nu)]
+            for grp in groups:
+                rms = float(np.sqrt(np.mean(norms[grp] ** 2)))
+                self.scale[grp] = 1.0 / rms if rms > 0.0 else 1.0
 
     def human_state(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(x, ẋ) (len(t), 2 n_motion) at times t after the grid's origin: x = (r, ṙ), ẋ = (ṙ, r̈)."""
