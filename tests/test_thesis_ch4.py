@@ -116,7 +116,8 @@ def test_the_cost_and_the_dynamics_residual_fall_and_scaling_beats_the_thesis_fi
 def test_the_key_pose_term_vanishes_at_the_optimum_of_a_key_pose_only_cost(cycle):
     """Only J3 weighted and the start's leg angle offset by 0.05 rad: J3 = 2 × 0.05² at the start,
     and the descent drives it to zero (a linear least-squares problem in Θ_T)."""
-    weights = ch4.Ch4Weights(velocity=0.0, acceleration=0.0, energy=0.0, hold_position=0.0, hold_velocity=0.0)
+    weights = ch4.Ch4Weights(velocity=0.0, acceleration=0.0, key_pose=1.0, energy=0.0, hold_position=0.0,
+                             hold_velocity=0.0)
     p = ch4.Ch4Problem(cycle, ch4.Ch4Params(**QUICK, weights=weights, iterations=50, step_fraction=1.0))
     tilt = cycle.problem.robot.motion_index[0]
     p.theta0[tilt, 0] += 0.05

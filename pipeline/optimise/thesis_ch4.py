@@ -107,11 +107,17 @@ class Ch4Weights:
     """Weights of the terms of (4.25) and of the hold term; the thesis' cost is ones on the four
     and no hold term. Each multiplies a sum of squares in its own units: w1 on (m/s, rad/s)², w2
     on those and (m/s², rad/s²)², w3 on (rad or m)², w4 on J², hold_position on m² (1e6: 1 mm
-    as 1 rad/s², ch. 5's and ch. 6's), hold_velocity on (m/s)² (1e4: 1 cm/s as 1 rad/s²)."""
+    as 1 rad/s², ch. 5's and ch. 6's), hold_velocity on (m/s)² (1e4: 1 cm/s as 1 rad/s²).
+
+    key_pose is 1e4, not the thesis' 1: against the core's J2 (the base's rows included) and the
+    hold term a unit weight leaves the key poses loose. Measured on tapdance-small (n = 40, 1000
+    iterations): at 1 the leg angle at the switches ends 0.049 rad off the human's and θ1 crosses
+    zero 36 ms off the human's switch instants; at 1e4, 0.0099 rad and 8 ms, with the EoM residual
+    at the knots 1.65 instead of 1.67 and the hold drift 1.3 mm instead of 2.5 mm."""
 
     velocity: NonNegative = 1.0
     acceleration: NonNegative = 1.0
-    key_pose: NonNegative = 1.0
+    key_pose: NonNegative = 1e4
     energy: NonNegative = 1.0
     hold_position: NonNegative = 1e6
     hold_velocity: NonNegative = 1e4
