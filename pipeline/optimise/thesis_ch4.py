@@ -62,6 +62,8 @@ What changed from the two-link version (and why):
   magnitude (base position against head velocity) and a single δ moves only the largest. One
   factor per column instead amplifies the directions the samples determine worst (measured at
   n = 20, 300 iterations: EoM residual at the knots 4.3 per column, 1.8 per row).
+- Weights: the thesis' ones, but the key poses' 1e4 (``Ch4Weights``: a unit weight leaves them
+  loose against the core's J2 and the hold term).
 - Iterations: 1000 by default (thesis: 8000); at n = 40 one iteration is one constrained forward
   dynamics pass with derivatives over the samples (about 70 ms), and the cost has levelled off
   (J from 3.2e4 to 51 on tapdance-small).
@@ -75,6 +77,12 @@ dynamics, so the trajectory's EoM residual measures how far the converted motion
 robot's dynamics; u is M linear between samples, periodic (``knot_torques``); forces by least
 squares and checks recomputed (``sampled_cycle.knot_result``). The map is continuous in the human
 state, so the motion has no impacts: the checks report them.
+
+Measured with the defaults on tapdance-small (E_r = 0.1 J; README, "Experiments"): J from 3.2e4
+to 59 in 1000 iterations (23 s), EoM residual at the knots 1.65, periodicity 0.086, hold drift
+1.3 mm, min λn 31.5 N, |τ| ≤ 0.22 N·m, tracking RMS 3.45° / 1.60°, θ1 crossing zero 8 ms off the
+human's switches; the two-link version had 1.6, 0.072, no drift (pinned), 31.8 N, 0.136 N·m,
+2.73° / 0.24°, 1.8 ms. E_r = 0 J changes next to nothing (EoM residual 1.65, |τ| ≤ 0.22 N·m).
 
 Gradient: J = R·R for the stacked weighted residual R; ∂R/∂(Θ_T, M) is exact (ξ_k is linear in
 Θ_T through φ(x_k), ξ̇_A through φ'(x_k) ẋ_k; â's and λ's derivatives from ``constrained_forward``,
