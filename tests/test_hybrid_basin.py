@@ -39,6 +39,7 @@ def test_the_survivor_row_asks_for_the_target_fraction_of_the_starts_asked_for()
     rows = {c.id: c for c in hybrid_criteria(params, _basin([10] * 94 + [2] * 6))}
     assert rows["hybrid.field.survivors"].threshold == 95 and not rows["hybrid.field.survivors"].passed
     assert "'slip': 6" in rows["hybrid.field.survivors"].description
+    assert "; 0 ran 20 periods without a fall" in rows["hybrid.field.survivors"].description
     # starts that could not be drawn count as fallen: 18 drawn of 20 asked, all surviving, fails
     short = {c.id: c for c in hybrid_criteria(params, _basin([10] * 18, requested=20))}
     assert short["hybrid.field.survivors"].value == 18 and short["hybrid.field.survivors"].threshold == 19

@@ -104,6 +104,7 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
         if o.fell:
             falls[o.fall_kind] = falls.get(o.fall_kind, 0) + 1
     missing = basin.requested - len(basin.outcomes)
+    stalled = sum(int(not o.fell and o.cycles < n) for o in basin.outcomes)
     out.append(criterion(
         "hybrid.field.survivors",
         f"Pinocchio hybrid model, the clock-free field ({field}): of {basin.requested} random starts (seed "
@@ -111,8 +112,8 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
         f"contacts; {basin.discarded} draws discarded inside the floor"
         + (f", {missing} not drawn ({basin.unprojected} whose contacts could not be put back): they count as "
            f"fallen" if missing else "")
-        + f"), those completing {n} cycles (falls by kind: {falls or 'none'}; the others ran "
-        f"{2 * n} periods without completing them)",
+        + f"), those completing {n} cycles (falls by kind: {falls or 'none'}; {stalled} ran {2 * n} periods "
+        f"without a fall and without completing them)",
         int(basin.survivors(n)), int(math.ceil(float(params.min_hybrid_fraction) * basin.requested - 1e-9)),
         ">=", "runs", GROUP_HYBRID, True))
     return out
