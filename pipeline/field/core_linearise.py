@@ -57,10 +57,11 @@ import numpy as np
 import pinocchio as pin
 
 from pipeline.contact.schedule import ContactSchedule
+from pipeline.dynamics.mode_rows import ModeRows
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.robots.multibody import Multibody
 
-X, Z = 0, 2
+Z = 2
 
 
 @dataclass(frozen=True)
@@ -90,56 +91,13 @@ class CoreLinearisedCycle:
         return int(self.x_ref.shape[0])
 
 
-class ContactDynamics:
-    """The constrained step F(x, u) of one robot under a contact schedule (module docstring)."""
+class ContactDynamics(ModeRows):
+    """The constrained step F(x, u) of one robot under a contact schedule (module docstring): the
+    schedule's held rows and projection (``pipeline.dynamics.mode_rows``), the constrained
+    acceleration, the touchdown guard and the step."""
 
     def __init__(self, mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule):
-        self.mb = mb
-        self.data = mb.new_data()
-        self.names = tuple(contact_names)
-        self.frames = [mb.contact_frame[n] for n in self.names]
-        # held world axes of each contact in each mode (empty: not active in that mode)
-        self.axes = []
-        for mode in schedule.modes:
-            kinds = dict(zip(mode.contacts, mode.kinds))
-            unknown = sorted(set(kinds) - set(self.names))
-            if unknown:
-                raise ValueError(f"contact schedule mode {mode.name!r} names {unknown}, not contacts "
-                                 f"of the motion ({', '.join(self.names)})")
-            self.axes.append([((X, Z) if kinds[n] == "point" else (Z,)) if n in kinds else ()
-                              for n in self.names])
-
-    def active(self, mode: int) -> np.ndarray:
-        """(C,) bool: the contacts held in ``mode``."""
-        return np.array([bool(a) for a in self.axes[mode]])
-
-    def _rows(self, q: np.ndarray, v: np.ndarray, mode: int, velocity_terms: bool):
-        """(J (R, nv), J̇ v (R,)) of the mode's held rows at (q, v)."""
-        model, data = self.mb.model, self.data
-        if velocity_terms:
-            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J, dJv = [], []
-        for c in np.nonzero(self.active(mode))[0]:
-            f = self.frames[c]
-            Jc = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3]
-            acc = (pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear
-                   if velocity_terms else np.zeros(3))
-            for axis in self.axes[mode][c]:
-                J.append(Jc[axis])
-                dJv.append(acc[axis])
-        return np.array(J).reshape(-1, model.nv), np.array(dJv)
-
-    def project(self, q: np.ndarray, v: np.ndarray, mode: int) -> np.ndarray:
-        """v ← v − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J v: the inelastic projection on the mode's held rows."""
-        if not self.active(mode).any():
-            return v
-        J, _ = self._rows(q, v, mode, velocity_terms=False)
-        Minv = np.linalg.inv(pin.crba(self.mb.model, self.data, q))
-        Minv = 0.5 * (Minv + Minv.T)
-        lam = np.linalg.lstsq(J @ Minv @ J.T, J @ v, rcond=1e-10)[0]
-        return v - Minv @ J.T @ lam
+        super().__init__(mb, contact_names, schedule.modes)
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, mode: int) -> np.ndarray:
         """a of the constrained dynamics (module docstring) [m/s², rad/s²]."""

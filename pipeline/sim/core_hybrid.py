@@ -7,8 +7,8 @@ feedback u = h(q, v) (a ``LocalAffineField``), sampled every ``control_period_s`
 its order of modes.
 
 Flow. In a mode the state (q, v) follows the constrained dynamics of its active contacts
-(``ModeRows``, the rows of ``core_linearise.ContactDynamics``: x and z of a sticking ``point``, z
-of a ``roller`` or ``slide``),
+(``pipeline.dynamics.mode_rows.ModeRows``, shared with the field's linearisation: x and z of a
+sticking ``point``, z of a ``roller`` or ``slide``),
 
     M a + h + D v = S u + J_cᵀ λ,      J_c a + J̇_c v = 0,
 
@@ -77,9 +77,8 @@ import numpy as np
 import pinocchio as pin
 
 from pipeline.contact.schedule import ContactSchedule
+from pipeline.dynamics.mode_rows import X, Z, ModeRows
 from pipeline.robots.multibody import Multibody
-
-X, Z = 0, 2
 
 CHATTER_SWITCHES = 50
 """Touchdowns at consecutive steps after which a run stops as "chatter" (module docstring)."""
@@ -176,67 +175,13 @@ class CoreHybridRun:
     max_drift_m: float
 
 
-class ModeRows:
-    """The held rows of each mode (x and z of a ``point``, z of a ``roller`` or ``slide``), their
-    Jacobian and J̇ v, and the inelastic projection — the conventions of
-    ``pipeline.field.core_linearise.ContactDynamics`` (which this package, below ``field``, does not
-    import; ``tests/test_core_hybrid.py`` checks that both give the same accelerations)."""
-
-    def __init__(self, mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule):
-        self.mb = mb
-        self.data = mb.new_data()
-        self.names = tuple(contact_names)
-        self.frames = [mb.contact_frame[n] for n in self.names]
-        self.axes = []
-        for mode in schedule.modes:
-            kinds = dict(zip(mode.contacts, mode.kinds))
-            unknown = sorted(set(kinds) - set(self.names))
-            if unknown:
-                raise ValueError(f"contact schedule mode {mode.name!r} names {unknown}, not contacts "
-                                 f"of the motion ({', '.join(self.names)})")
-            self.axes.append([((X, Z) if kinds[n] == "point" else (Z,)) if n in kinds else ()
-                              for n in self.names])
-
-    def active(self, mode: int) -> np.ndarray:
-        """(C,) bool: the contacts held in ``mode``."""
-        return np.array([bool(a) for a in self.axes[mode]])
-
-    def _rows(self, q: np.ndarray, v: np.ndarray, mode: int, velocity_terms: bool):
-        """(J (R, nv), J̇ v (R,)) of the mode's held rows at (q, v); the frames placed at q."""
-        model, data = self.mb.model, self.data
-        if velocity_terms:
-            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J, dJv = [], []
-        for c in np.nonzero(self.active(mode))[0]:
-            f = self.frames[c]
-            Jc = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3]
-            acc = (pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear
-                   if velocity_terms else np.zeros(3))
-            for axis in self.axes[mode][c]:
-                J.append(Jc[axis])
-                dJv.append(acc[axis])
-        return np.array(J).reshape(-1, model.nv), np.array(dJv)
-
-    def project(self, q: np.ndarray, v: np.ndarray, mode: int) -> np.ndarray:
-        """v ← v − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J v: the inelastic projection on the mode's held rows."""
-        if not self.active(mode).any():
-            return v
-        J, _ = self._rows(q, v, mode, velocity_terms=False)
-        Minv = np.linalg.inv(pin.crba(self.mb.model, self.data, q))
-        Minv = 0.5 * (Minv + Minv.T)
-        lam = np.linalg.lstsq(J @ Minv @ J.T, J @ v, rcond=1e-10)[0]
-        return v - Minv @ J.T @ lam
-
-
 class CoreHybridModel:
     """The constrained dynamics, events and checks of one robot under one schedule (module
     docstring); build once, run many starts (``simulate``)."""
 
     def __init__(self, mb: Multibody, contact_names: tuple[str, ...], schedule: ContactSchedule):
         self.mb = mb
-        self.dyn = ModeRows(mb, tuple(contact_names), schedule)
+        self.dyn = ModeRows(mb, tuple(contact_names), schedule.modes)
         self.names = self.dyn.names
         self.P = len(schedule.modes)
         self.period_s = float(schedule.period_s)
