@@ -65,7 +65,7 @@ def main() -> None:
     until = "validate_field" if chosen else "fit_core_field" if has_field else "optimise"
     result = run(experiment, until=until, console=Console(file=io.StringIO()))
     motion = result.output("optimise").optimised
-    schedule = result.output("gait_schedule" if "gait_schedule" in names else "contact_schedule")
+    schedule = result.output("optimise").schedule      # the schedule the motion was optimised under
     mb = load_multibody(motion.robot)
     if chosen:
         fitted, k = result.output("fit_core_field"), result.output("validate_field").chosen
