@@ -79,7 +79,7 @@ def main() -> None:
     drawn = draw_perturbed_starts(mb, motion, args.starts, fraction, seed)
     settings = CoreHybridSettings(duration_s=2.0 * args.cycles * float(motion.period_s),
                                   control_period_s=float(np.mean(np.diff(motion.t_s))), log_every=1000,
-                                  limits=FallLimits(friction_mu=float(motion.friction_mu)),
+                                  limits=FallLimits(friction_mu=float(mb.description.friction_mu)),
                                   max_cycles=args.cycles)
     outcomes = run_core_hybrid_starts(mb.name, tuple(motion.contact_names), schedule, field, drawn.starts,
                                       settings, backend_from_environment())

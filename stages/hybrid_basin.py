@@ -4,13 +4,15 @@ The field ``validate_field`` chose among ``fit_core_field``'s candidates runs fr
 first knot and from ``starts`` random starts on the hybrid model of the robot's description
 (``pipeline.sim.core_hybrid``: the constrained dynamics of each contact mode, touchdowns as located
 events with the inelastic impact map, lift-offs where the leaving point's normal force reaches
-zero, falls with their reasons). The starts are ``pipeline.sim.perturbed_starts``' (uniform within
-± ``perturbation_fraction`` of each coordinate's amplitude, from ``perturbation_seed``, put back on
-the stance contacts): with ``validate_field``'s seed and fraction, its PyBullet starts are the
-first of these. A run counts the cycles it completed (passes through the schedule's modes, each
-lasting at least half the period) and stops once it has ``cycles`` of them, or after twice as many
-periods of run time. The runs go to the sweep backend (``pipeline.sim.sweep``). The report decides
-what passes.
+zero, falls with their reasons). A sticking point slips against the floor's μ (the robot's
+description, ``[floor] friction_mu``), not the motion's: an ``[optimise] friction_mu`` below the
+floor's is a margin the optimiser kept, which the floor does not share. The starts are
+``pipeline.sim.perturbed_starts``' (uniform within ± ``perturbation_fraction`` of each coordinate's
+amplitude, from ``perturbation_seed``, put back on the stance contacts): with ``validate_field``'s
+seed and fraction, its PyBullet starts are the first of these. A run counts the cycles it completed
+(passes through the schedule's modes, each lasting at least half the period) and stops once it has
+``cycles`` of them, or after twice as many periods of run time. The runs go to the sweep backend
+(``pipeline.sim.sweep``). The report decides what passes.
 
 Cost, measured: 0.6–0.9 s of one core per simulated second at a 1 ms RK4 step on the tap dancer,
 so 100 starts of 10 cycles take about 10 min on two cores; the two-link model's sweep
@@ -91,7 +93,7 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
     names = tuple(motion.contact_names)
     settings = CoreHybridSettings(duration_s=2.0 * params.cycles * float(motion.period_s), step_s=params.step_s,
                                   control_period_s=float(np.mean(np.diff(motion.t_s))), log_every=1000,
-                                  limits=FallLimits(friction_mu=float(motion.friction_mu)),
+                                  limits=FallLimits(friction_mu=float(mb.description.friction_mu)),
                                   max_cycles=params.cycles, method=params.method)
     drawn = draw_perturbed_starts(mb, motion, params.starts, params.perturbation_fraction, params.perturbation_seed)
     backend = backend_from_environment()
@@ -122,5 +124,5 @@ def data_files(params: HybridBasinParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="hybrid_basin", version=1, params=HybridBasinParams, output=HybridBasin,
+STAGE = Stage.from_function(run, name="hybrid_basin", version=2, params=HybridBasinParams, output=HybridBasin,
                             files=data_files)

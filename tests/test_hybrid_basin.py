@@ -72,6 +72,34 @@ def test_the_stage_runs_the_chosen_candidate_from_the_first_knot_and_the_seeded_
     assert any("hybrid_basin: first knot 1 cycles" in line for line in ctx.lines)
 
 
+def test_a_sticking_point_slips_against_the_floors_mu_not_the_motions(tap, tmp_path, monkeypatch):
+    """A motion optimised inside a smaller cone than the floor's (a friction margin) is run on a
+    floor of the description's μ: the hybrid loop's slip limit is the floor's."""
+    from dataclasses import replace
+
+    from pipeline.robots.multibody import load_multibody
+    floor_mu = float(load_multibody(tap.motion.robot).description.friction_mu)
+    motion = replace(tap.motion, friction_mu=0.5 * floor_mu)
+    seen = []
+
+    def fake_task(task):
+        seen.append(task.settings)
+        return [_outcome("first knot", 1)]
+
+    def fake_starts(robot, names, schedule, field, starts, settings, backend):
+        seen.append(settings)
+        return [_outcome(f"s{i}", 1) for i in range(len(starts))]
+
+    monkeypatch.setattr(hybrid_basin, "run_task", fake_task)
+    monkeypatch.setattr(hybrid_basin, "run_core_hybrid_starts", fake_starts)
+    fitted = SimpleNamespace(candidates=(tap.field,), field=tap.field)
+    hybrid_basin.run(hybrid_basin.HybridBasinParams(starts=2, cycles=1, perturbation_seed=3), Context(tmp_path),
+                     optimise=SimpleNamespace(optimised=motion, schedule=tap.schedule), fit_core_field=fitted,
+                     validate_field=SimpleNamespace(chosen=0))
+    assert len(seen) == 2
+    assert all(s.limits.friction_mu == floor_mu != motion.friction_mu for s in seen)
+
+
 def test_the_core_chains_run_it_after_the_pybullet_validation_and_report_it():
     for chain in (BIPED, PIPELINES["tapdance-core"]):
         names = [s.name for s in chain]
