@@ -24,7 +24,7 @@ from pipeline.engine.stage import Stage, StageContext
 from pipeline.field.attractor import AttractorField, FieldOutput
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
 from pipeline.params import Check, Count, PositiveFinite, stage_params
-from pipeline.robots.registry import family_files
+from pipeline.robots.registry import description, family_files
 from pipeline.sim.bullet import BulletSettings, simulate_pybullet
 from pipeline.sim.robustness import RobustnessPlan, measure
 from pipeline.sim.rollout import Rollout, SimulationOutput
@@ -90,13 +90,15 @@ class SimulateParams:
 
 def bullet_settings(params: SimulateParams, trajectory: RobotTrajectory,
                     field: AttractorField) -> BulletSettings:
-    """The PyBullet scenario of one controller: its control period is the field's step."""
+    """The PyBullet scenario of one controller: its control period is the field's step; the floor's
+    friction is the robot description's (the world's), not the μ the motion was optimised
+    against (``[optimise] friction_mu``, which may keep a margin below it)."""
     control_period = float(trajectory.period_s) / field.reference_x.shape[0]
     step = control_period / params.substeps
     return BulletSettings(duration_s=params.cycles * float(trajectory.period_s),
                           control_period_s=control_period, substeps=params.substeps,
                           solver_iterations=params.solver_iterations,
-                          friction_mu=float(trajectory.friction_mu),
+                          friction_mu=float(description(trajectory.robot).friction_mu),
                           tilt_limit_rad=params.tilt_limit_rad,
                           log_every=max(1, math.ceil(1.0 / (params.log_rate_hz * step) - 1e-9)))
 

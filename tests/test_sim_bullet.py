@@ -303,3 +303,16 @@ def test_pybullet_meets_the_floor_at_the_settings_friction_times_the_scale(frict
             assert floor * link_mu == pytest.approx(0.8 * friction_scale, rel=1e-6)
     finally:
         pb.disconnect(client)
+
+
+def test_the_pybullet_floor_has_the_robot_descriptions_friction_not_the_optimisers():
+    """A motion optimised with a friction margin (``[optimise] friction_mu`` 0.6) still meets the
+    world's floor (tapdance_small's description: μ 0.8) in PyBullet."""
+    from types import SimpleNamespace
+
+    from stages.simulate import SimulateParams, bullet_settings
+    trajectory = SimpleNamespace(robot="tapdance_small", period_s=1.2, friction_mu=0.6)
+    field = SimpleNamespace(reference_x=np.zeros((200, 4)))
+    settings = bullet_settings(SimulateParams(), trajectory, field)
+    assert settings.friction_mu == 0.8
+    assert settings.control_period_s == pytest.approx(1.2 / 200)

@@ -33,6 +33,7 @@ import numpy as np
 from pipeline.field.attractor import FieldOutput
 from pipeline.mocap.motion import HumanMotion
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
+from pipeline.robots.registry import description
 from pipeline.sim.rollout import Rollout, SimulationOutput
 
 COMPARISONS = ("<=", ">=", "in")
@@ -149,7 +150,8 @@ def motion_criteria(params: Any, trajectory: RobotTrajectory, human: HumanMotion
                     group: str, prefix: str, gating: bool) -> list[Criterion]:
     """The optimised-motion criteria for one trajectory (the optimised one, or the baseline)."""
     f_min = float(trajectory.min_normal_force_n)
-    mu = float(trajectory.friction_mu)
+    # the motion's cone is the smaller of the μ it was optimised against and the floor's
+    mu = min(float(trajectory.friction_mu), float(description(trajectory.robot).friction_mu))
     limit = float(params.torque_limit_nm) + float(params.torque_slack_nm)
     what = "the unoptimised human data" if not gating else "the optimised motion"
     free = bool(trajectory.checks.get("free_period", False))
@@ -169,7 +171,7 @@ def motion_criteria(params: Any, trajectory: RobotTrajectory, human: HumanMotion
                   f"(+{params.torque_slack_nm:g} slack)",
                   _check(trajectory, "max_abs_torque_nm"), limit, "<=", "N·m", group, gating),
         criterion(f"{prefix}max_friction_ratio",
-                  "max |F_t| / F_n at the stance foot ≤ friction coefficient μ",
+                  "max |F_t| / F_n at the stance foot ≤ friction coefficient μ (the smaller of the optimiser's and the floor's)",
                   _check(trajectory, "max_friction_ratio"), mu, "<=", "", group, gating),
         criterion(f"{prefix}switch_time_error",
                   "max |robot − human| stance switch instant"
