@@ -70,7 +70,7 @@ def main() -> None:
     if chosen:
         fitted, k = result.output("fit_core_field"), result.output("validate_field").chosen
         field = (tuple(fitted.candidates) or (fitted.field,))[k]
-        origin = f"validate_field's choice (σ {field.blend_width:g}, ε {field.settings.input_ridge:g})"
+        origin = f"validate_field's choice (j {field.settings.j}, σ {field.blend_width:g}, ε {field.settings.input_ridge:g})"
     elif has_field:
         field, origin = result.output("fit_core_field").field, "fit_core_field's field"
     else:

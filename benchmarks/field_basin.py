@@ -60,7 +60,7 @@ def main() -> None:
              for c in validate_field.CONTROLLERS for s in drawn.starts]
     runs = run_tasks(validate_field._run, tasks, backend_from_environment())
     n = len(drawn.starts)
-    print(f"{args.experiment}: σ {field.blend_width:g}, ε {field.settings.input_ridge:g}; {n} starts of seed "
+    print(f"{args.experiment}: j {field.settings.j}, σ {field.blend_width:g}, ε {field.settings.input_ridge:g}; {n} starts of seed "
           f"{args.seed} (±{params.perturbation_fraction:g} of the amplitudes, {drawn.discarded} draws discarded "
           f"inside the floor), {params.cycles} periods each")
     for k, controller in enumerate(validate_field.CONTROLLERS):

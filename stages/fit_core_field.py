@@ -42,9 +42,11 @@ class CoreFieldParams:
         velocity_weight: the rates' weight against the positions', in the law and the blend.
         blend_width: σ of the blend of the local pieces (0: the nearest point's alone).
         substeps: semi-implicit Euler substeps per interval of the linearisation.
-        blend_widths, input_ridges: further candidates (empty: the single ``blend_width``,
-            ``input_ridge``); every combination is built, the first being (``blend_width``,
-            ``input_ridge``), and ``validate_field`` chooses among them on starts of its own.
+        blend_widths, input_ridges, js: further candidates (empty: the single ``blend_width``,
+            ``input_ridge``, ``j``); every combination is built, the first being (``j``,
+            ``blend_width``, ``input_ridge``), and ``validate_field`` chooses among them on starts
+            of its own (the horizon is what ch. 2 leaves most open: on the tap dancer the law's
+            cycle multiplier goes from 13.7 at j 20 to 1.98 at j 60 and 0.0024 at j 100, below).
         coordinates: "full" — the law on the linear model in all field coordinates; "tangent" —
             on the model restricted to the tangent space of the active contacts' holds, gains
             mapped back (``contact_tangent``). Measured on tapdance_small's core motion (N = 200,
@@ -80,6 +82,7 @@ class CoreFieldParams:
     substeps: Annotated[int, Field(ge=1, le=200)] = 16
     blend_widths: tuple[NonNegative, ...] = ()
     input_ridges: tuple[Positive, ...] = ()
+    js: tuple[Annotated[int, Field(ge=1, le=200)], ...] = ()
     coordinates: Literal["full", "tangent"] = "full"
     touchdown: Literal["fixed", "event"] = "fixed"
 
@@ -125,19 +128,21 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput)
                 f"({params.touchdown} touchdowns)")
     widths = (params.blend_width,) + tuple(w for w in params.blend_widths if w != params.blend_width)
     ridges = (params.input_ridge,) + tuple(r for r in params.input_ridges if r != params.input_ridge)
-    candidates, by_ridge = [], {}
-    for ridge in ridges:
-        for width in widths:
-            settings = LocalFieldSettings(j=params.j, input_ridge=ridge,
-                                          velocity_weight=params.velocity_weight, blend_width=width)
-            if ridge not in by_ridge:                 # the gains depend on ε, not on σ
-                by_ridge[ridge] = fit_local_field(lin, index, mb.nq - (drop is not None), mb.torque_limit,
-                                                  settings, tangent=tangent)
-            candidates.append(replace(by_ridge[ridge], blend_width=float(width), settings=settings))
-    for f in by_ridge.values():
+    horizons = (params.j,) + tuple(dict.fromkeys(j for j in params.js if j != params.j))
+    candidates, laws = [], {}
+    for j in horizons:
+        for ridge in ridges:
+            for width in widths:
+                settings = LocalFieldSettings(j=j, input_ridge=ridge,
+                                              velocity_weight=params.velocity_weight, blend_width=width)
+                if (j, ridge) not in laws:                 # the gains depend on j and ε, not on σ
+                    laws[j, ridge] = fit_local_field(lin, index, mb.nq - (drop is not None), mb.torque_limit,
+                                                     settings, tangent=tangent)
+                candidates.append(replace(laws[j, ridge], blend_width=float(width), settings=settings))
+    for f in laws.values():
         ctx.log(f"fit_core_field: {lin.size} reference points, {len(index)} state coordinates, "
                 f"{mb.nu} motors; linearisation defect ≤ {cycle.defect.max():.3g}; pull-back law (j "
-                f"{params.j}, ε {f.settings.input_ridge:g}) cycle multiplier {f.closed_loop_multiplier:.3g} "
+                f"{f.settings.j}, ε {f.settings.input_ridge:g}) cycle multiplier {f.closed_loop_multiplier:.3g} "
                 f"on the {'reduced ' if tangent else ''}linear model; |K| ≤ {abs(f.gains).max():.3g}")
     return CoreFieldOutput(robot=motion.robot, field=candidates[0], cycle=cycle,
                            candidates=tuple(candidates), tangent=tangent)

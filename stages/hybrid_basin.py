@@ -60,7 +60,8 @@ class HybridBasin:
     """The runs on the hybrid model: ``reference`` from the first knot, ``outcomes`` from the
     random starts in draw order; the draws asked for, their seed and fraction, those discarded
     inside the floor and those whose contacts could not be put back (missing ones count as fallen
-    in the report); the cycles asked for, the field's σ and ε."""
+    in the report); the cycles asked for, the field's σ, ε and pull-back horizon j (0: not
+    recorded)."""
 
     robot: str
     reference: CoreHybridOutcome | None
@@ -73,6 +74,7 @@ class HybridBasin:
     cycles_asked: int
     blend_width: float
     input_ridge: float
+    horizon: int = 0
 
     def survivors(self, min_cycles: int) -> int:
         """Random starts that completed ``min_cycles`` cycles."""
@@ -86,7 +88,8 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
     field = candidates[validate_field.chosen]
     ask = dict(robot=motion.robot, requested=params.starts, seed=params.perturbation_seed,
                fraction=params.perturbation_fraction, cycles_asked=params.cycles,
-               blend_width=float(field.blend_width), input_ridge=float(field.settings.input_ridge))
+               blend_width=float(field.blend_width), input_ridge=float(field.settings.input_ridge),
+               horizon=int(field.settings.j))
     if params.starts == 0:
         return HybridBasin(reference=None, outcomes=(), discarded=0, unprojected=0, **ask)
     mb = load_multibody(motion.robot)

@@ -168,9 +168,11 @@ def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: S
     table = []
     for k, f in enumerate(candidates):
         cycles = [r.cycles for r in results[k * n:(k + 1) * n]]
-        table.append({"blend_width": f.blend_width, "input_ridge": f.settings.input_ridge, "cycles": cycles,
+        table.append({"j": f.settings.j, "blend_width": f.blend_width, "input_ridge": f.settings.input_ridge,
+                      "cycles": cycles,
                       "walked_all": sum(c >= params.selection_cycles for c in cycles)})
-        ctx.log(f"validate_field choice: σ {f.blend_width:g}, ε {f.settings.input_ridge:g}: cycles {cycles}")
+        ctx.log(f"validate_field choice: j {f.settings.j}, σ {f.blend_width:g}, ε {f.settings.input_ridge:g}: "
+                f"cycles {cycles}")
     best = max(range(len(table)), key=lambda k: (table[k]["walked_all"], sum(table[k]["cycles"]), -k))
     return best, tuple(table)
 
@@ -220,7 +222,8 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
     chosen, selection = _choose(params, motion, candidates, dt_s, ctx)
     field = candidates[chosen]
     if selection:
-        ctx.log(f"validate_field: chose σ {field.blend_width:g}, ε {field.settings.input_ridge:g}")
+        ctx.log(f"validate_field: chose j {field.settings.j}, σ {field.blend_width:g}, ε "
+                f"{field.settings.input_ridge:g}")
     drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.perturbed_starts,
                                   params.perturbation_fraction, params.perturbation_seed)
     starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]

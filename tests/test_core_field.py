@@ -252,3 +252,16 @@ def test_fit_core_field_refuses_a_motion_without_a_contact_schedule():
     unscheduled = SimpleNamespace(optimised=SimpleNamespace(method="thesis-ch4"), schedule=None)
     with pytest.raises(ParamError, match=r"'thesis-ch4' carries no contact schedule.*sqp, thesis-ch4"):
         fit_core_field.run(fit_core_field.CoreFieldParams(), None, optimise=unscheduled)
+
+
+def test_fit_core_field_builds_one_law_per_horizon_and_ridge_and_a_candidate_per_spread(walk, walk_run, tmp_path):
+    from stage_context import Context
+    from stages import fit_core_field
+    params = fit_core_field.CoreFieldParams(j=20, js=(10, 20), blend_widths=(0.1,))
+    out = fit_core_field.run(params, Context(tmp_path), optimise=walk_run.output("optimise"))
+    got = [(f.settings.j, f.settings.input_ridge, f.blend_width) for f in out.candidates]
+    assert got == [(20, 1.0, 0.3), (20, 1.0, 0.1), (10, 1.0, 0.3), (10, 1.0, 0.1)]   # the first is (j, ε, σ)
+    assert out.field is out.candidates[0]
+    assert np.array_equal(out.candidates[0].gains, out.candidates[1].gains)    # σ only blends
+    assert not np.allclose(out.candidates[0].gains, out.candidates[2].gains)   # j changes the law
+    assert out.candidates[2].closed_loop_multiplier != out.candidates[0].closed_loop_multiplier

@@ -95,7 +95,7 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
         return []
     n, ref = int(basin.cycles_asked), basin.reference
     fell = f"fell at {ref.fall_time_s:.2f} s: {ref.fall_reason}" if ref.fell else "no fall"
-    field = f"σ {basin.blend_width:g}, ε {basin.input_ridge:g}"
+    field = (f"j {basin.horizon}, " if basin.horizon else "") + f"σ {basin.blend_width:g}, ε {basin.input_ridge:g}"
     out = [criterion("hybrid.field.cycles",
                      f"Pinocchio hybrid model, the clock-free field ({field}): cycles completed from the first "
                      f"knot, up to {n} ({fell})", int(ref.cycles), n, ">=", "cycles", GROUP_HYBRID, True)]
