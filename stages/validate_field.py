@@ -41,7 +41,7 @@ from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
 from pipeline.sim.core_disturbances import core_model_errors
 from pipeline.sim.core_pushes import (CorePushTask, FieldTrial, ModelErrorTask, run_core_push_search,
-                                      run_model_error)
+                                      run_model_error, run_unpushed)
 from pipeline.sim.field_runs import ClockedLaw, FieldLaw, WalkRun, run_law
 from pipeline.sim.multibody_bullet import BulletWorld
 from pipeline.sim.perturbed_starts import draw_perturbed_starts
@@ -186,8 +186,10 @@ def _robustness(params: ValidateFieldParams, motion, field, dt_s, ctx: StageCont
                        float(motion.period_s), float(motion.travel_m), np.asarray(motion.q), params.log_every)
     out: dict = {}
     if params.push_phases:
+        with ctx.progress(f"PyBullet, {motion.robot}: the run the pushes are judged against", total=None):
+            unpushed = run_unpushed(trial, params.push_after_cycles, params.recovery_cycles)
         tasks = [CorePushTask(trial, d, float(ph), float(params.push_max_ns), params.push_iterations,
-                              params.push_after_cycles, params.recovery_cycles, params.push_link)
+                              params.push_after_cycles, params.recovery_cycles, params.push_link, unpushed)
                  for ph in params.push_phases for d in (1, -1)]
         with ctx.progress(f"PyBullet, {motion.robot}: pushes at {len(params.push_phases)} phases × ±x, "
                           f"bisected on [0, {params.push_max_ns:g}] N·s", total=len(tasks)) as bar:

@@ -11,7 +11,7 @@ import pytest
 from pipeline.sim.core_disturbances import (CoreModelError, CorePush, PushHook, apply_model_error,
                                             core_model_errors, push_time_s, world_mass)
 from pipeline.sim.core_pushes import (CorePushTask, FieldTrial, ModelErrorTask, bisect_impulse,
-                                      run_core_push_search, run_model_error)
+                                      run_core_push_search, run_model_error, run_unpushed)
 from pipeline.sim.multibody_bullet import BulletWorld, WorldSettings, simulate
 
 
@@ -129,6 +129,17 @@ def test_the_standing_tap_dancer_recovers_pushes_below_the_bracket_and_falls_abo
     assert r.largest_recovered_ns == pytest.approx(0.8125) and r.smallest_failed_ns == pytest.approx(0.875)
     assert "touched the floor" in r.fall_reason
     assert [tuple(t) for t in r.trials] == [(2.0, 0), (1.0, 0), (0.5, 1), (0.75, 1), (0.875, 0), (0.8125, 1)]
+
+
+def test_a_shared_unpushed_run_gives_the_bisection_the_task_would_find_alone():
+    trial = _standing_trial()
+    unpushed = run_unpushed(trial, 1, 2)
+    assert unpushed.cycles == 4 and not unpushed.run.fell
+    alone = run_core_push_search(CorePushTask(trial, -1, 0.5, 2.0, 3, 1, 2))
+    shared = run_core_push_search(CorePushTask(trial, -1, 0.5, 2.0, 3, 1, 2, unpushed=unpushed))
+    assert np.array_equal(shared.trials, alone.trials) and shared.trials.shape[0] >= 2
+    assert (shared.largest_recovered_ns, shared.fall_reason, shared.unpushed_cycles) == \
+        (alone.largest_recovered_ns, alone.fall_reason, alone.unpushed_cycles)
 
 
 def test_a_model_error_run_is_the_field_in_the_scaled_world():

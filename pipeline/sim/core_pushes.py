@@ -8,7 +8,7 @@ A trial runs the field (``field_runs.FieldLaw``) from the motion's first knot an
 goes on to (k + 1 + R) T, R = ``recovery_cycles``. The push is recovered when the run does not fall
 and walks, counted by ``field_runs.walked_cycles`` (a walk by its travel, a motion in place by its
 oscillations), at least n₀ − 1 whole cycles, n₀ those of the same run unpushed (run first, once
-per bisection): one cycle of allowance, the push's own, in which the pace may lag — so a robot
+per field and shared by its bisections): one cycle of allowance, the push's own, in which the pace may lag — so a robot
 knocked into standing still, or into shuffling at a fraction of the pace, has not recovered even
 when it stays up, while a field whose own pace differs from the motion's (which the unpushed run
 shows) is not failed for it. An unpushed run that falls before the push time leaves the bisection
@@ -93,7 +93,10 @@ class FieldTrial:
 
 @dataclass(frozen=True)
 class CorePushTask:
-    """One bisection: ``direction`` ±1 along world x at ``phase`` of cycle ``after_cycles``."""
+    """One bisection: ``direction`` ±1 along world x at ``phase`` of cycle ``after_cycles``;
+    ``unpushed``: the trial's run unpushed over the same time (``run_unpushed``), shared by every
+    bisection of one field (None: the task runs it itself — the runs are deterministic, so the
+    result is the same)."""
 
     trial: FieldTrial
     direction: int
@@ -103,6 +106,7 @@ class CorePushTask:
     after_cycles: int
     recovery_cycles: int
     link: str = ""
+    unpushed: Any = None
 
 
 @dataclass(frozen=True)
@@ -143,11 +147,18 @@ class _NotReached(Exception):
     pass
 
 
+def run_unpushed(trial: FieldTrial, after_cycles: int, recovery_cycles: int) -> WalkRun:
+    """The trial's run without a push over a bisection's run time, (k + 1 + R) periods (module
+    docstring): what every push of one field is judged against."""
+    return _run(trial, float(after_cycles + 1 + recovery_cycles))[0]
+
+
 def run_core_push_search(task: CorePushTask) -> CorePushSearch:
     """Bisect the impulse for one direction and phase (module docstring; a sweep task)."""
     t_push = push_time_s(task.after_cycles, task.phase, task.trial.period_s)
     total = float(task.after_cycles + 1 + task.recovery_cycles)
-    base, _ = _run(task.trial, total)
+    base = task.unpushed if task.unpushed is not None else run_unpushed(task.trial, task.after_cycles,
+                                                                        task.recovery_cycles)
     if base.run.fell and base.run.fall_time_s <= t_push:
         return CorePushSearch(task.direction, task.phase, math.nan, math.nan, np.zeros((0, 2)),
                               f"the unpushed run fell at {base.run.fall_time_s:.2f} s, before the push: "
