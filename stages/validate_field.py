@@ -11,8 +11,13 @@ backend (``pipeline.sim.sweep``). The report decides what passes.
 When ``fit_core_field`` built several candidates and ``selection_starts`` > 0, the field is first
 chosen among them in PyBullet on starts of its own (``selection_seed``, which must differ from
 ``perturbation_seed``): each candidate runs ``selection_cycles`` periods from the first knot and
-from those starts, and the one with the most runs walking all of them wins (ties: the most cycles
-walked in all, then the first candidate). The validation's starts are then drawn afresh from
+from those starts, and the one with the most runs that keep the gait wins — no fall, and at least
+``selection_cycles`` − 1 cycles walked (one cycle of allowance for a field on its own pace, as a
+pushed run is allowed, ``pipeline.sim.core_pushes``) — ties: the most cycles walked in all, then
+the first candidate. (Counting only runs that walk every period, as before, chose a fast but
+fragile field on the tap dancer: of 18 candidates, j 100, σ 0.3, ε 3, which walked 10 cycles from
+1 of its 6 selection starts and fell from 3, over j 100, σ 0.1 candidates that walked 8–9 from
+all 6; the chosen one then kept 3 of the 20 validation starts.) The validation's starts are then drawn afresh from
 ``perturbation_seed``, so the perturbed count the report gates on is on starts the choice has
 not seen (the first knot, the motion's own start, is in both).
 
@@ -168,12 +173,13 @@ def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: S
     table = []
     for k, f in enumerate(candidates):
         cycles = [r.cycles for r in results[k * n:(k + 1) * n]]
+        runs = results[k * n:(k + 1) * n]
+        kept = sum(not r.run.fell and r.cycles >= params.selection_cycles - 1 for r in runs)
         table.append({"j": f.settings.j, "blend_width": f.blend_width, "input_ridge": f.settings.input_ridge,
-                      "cycles": cycles,
-                      "walked_all": sum(c >= params.selection_cycles for c in cycles)})
+                      "cycles": cycles, "fell": [bool(r.run.fell) for r in runs], "kept": kept})
         ctx.log(f"validate_field choice: j {f.settings.j}, σ {f.blend_width:g}, ε {f.settings.input_ridge:g}: "
-                f"cycles {cycles}")
-    best = max(range(len(table)), key=lambda k: (table[k]["walked_all"], sum(table[k]["cycles"]), -k))
+                f"cycles {cycles}, {kept} of {n} keep the gait")
+    best = max(range(len(table)), key=lambda k: (table[k]["kept"], sum(table[k]["cycles"]), -k))
     return best, tuple(table)
 
 

@@ -206,7 +206,9 @@ def test_the_field_is_chosen_on_starts_of_its_own_and_validated_on_others(walk, 
     base = fit_local_field(red, index, mb.nq - 1, mb.torque_limit, LocalFieldSettings(j=6))
     from dataclasses import replace
     candidates = tuple(replace(base, blend_width=w) for w in (0.1, 0.3, 1.0))
-    walked = {0.1: [10, 3, 10], 0.3: [10, 10, 9], 1.0: [10, 2, 2]}      # cycles per start, per σ
+    # (cycles, fell) per start, per σ: 0.3 is a cycle slow from every start, 1.0 faster but fragile
+    walked = {0.1: [(10, False), (3, True), (10, False)], 0.3: [(9, False), (9, False), (9, False)],
+              1.0: [(11, False), (2, True), (2, True)]}
     seen = []
 
     def fake_run_tasks(fn, tasks, backend, on_result=None):
@@ -216,7 +218,8 @@ def test_the_field_is_chosen_on_starts_of_its_own_and_validated_on_others(walk, 
         for t in tasks:
             k = per_label.setdefault(t.field.blend_width, 0)
             per_label[t.field.blend_width] = k + 1
-            out.append(SimpleNamespace(cycles=walked[t.field.blend_width][k]))
+            cycles, fell = walked[t.field.blend_width][k]
+            out.append(SimpleNamespace(cycles=cycles, run=SimpleNamespace(fell=fell)))
         return out
     monkeypatch.setattr(vf, "run_tasks", fake_run_tasks)
 
@@ -228,9 +231,11 @@ def test_the_field_is_chosen_on_starts_of_its_own_and_validated_on_others(walk, 
             return contextlib.nullcontext(SimpleNamespace(advance=lambda *a, **k: None))
     params = vf.ValidateFieldParams(selection_starts=2, selection_seed=3, perturbation_seed=4)
     chosen, table = vf._choose(params, motion, candidates, red.dt_s, Ctx())
-    # σ 0.1 and 0.3 both walk 2 of 3 runs through; 0.3 walked more cycles in all (29 against 23)
-    assert [r["walked_all"] for r in table] == [2, 2, 1] and chosen == 1
-    assert [r["cycles"] for r in table] == [[10, 3, 10], [10, 10, 9], [10, 2, 2]]
+    # σ 0.3 keeps the gait from all 3 starts, a cycle behind in 10 periods; σ 0.1 from 2 (one fell)
+    # and σ 1.0 from 1, though it walked the most cycles of all from the first knot
+    assert [r["kept"] for r in table] == [2, 3, 1] and chosen == 1
+    assert [r["cycles"] for r in table] == [[10, 3, 10], [9, 9, 9], [11, 2, 2]]
+    assert [r["fell"] for r in table] == [[False, True, False], [False] * 3, [False, True, True]]
     selection_q0 = [t.q0 for t in seen[0][1:3]]
     validation = draw_perturbed_starts(mb, motion, 2, params.perturbation_fraction, params.perturbation_seed)
     assert all(np.abs(a - s.q0).max() > 1e-6 for a in selection_q0 for s in validation.starts)

@@ -161,12 +161,13 @@ def key_figures_lines(figures: dict) -> list[str]:
         out.append(f"- PyBullet, {f['cycles_asked']} periods from the reference start and from random starts "
                    f"(seed {f['seed']}, ±{f['fraction']:g} of the amplitudes): " + "; ".join(parts) + ".")
         if f.get("selection"):
-            rows = ", ".join(f"σ {r['blend_width']:g} / ε {r['input_ridge']:g}: {r['walked_all']}"
-                             for r in f["selection"])
+            def name(r):
+                return (f"j {r['j']}, " if "j" in r else "") + f"σ {r['blend_width']:g} / ε {r['input_ridge']:g}"
+            rows = ", ".join(f"{name(r)}: {r['kept']}" for r in f["selection"])
             pick = f["selection"][f["chosen"]]
             out.append(f"- The field chosen among {len(f['selection'])} candidates on starts of its own "
-                       f"(runs walking every selection period, of {len(pick['cycles'])}: {rows}): σ "
-                       f"{pick['blend_width']:g}, ε {pick['input_ridge']:g}.")
+                       f"(runs keeping the gait — no fall, at most one cycle short of the selection "
+                       f"periods — of {len(pick['cycles'])}: {rows}): {name(pick)}.")
     else:
         out.append("- Clock-free field in PyBullet: not run.")
     y = figures.get("yardstick")
