@@ -70,6 +70,11 @@ class OptimiseParams:
         com_between, com_margin_m: two contact points (low x, high x) between which the centre
             of mass's x must stay by ``com_margin_m`` [m] at every knot — a margin against
             tipping over the stance foot (sqp only; empty: no such rows).
+        unload_at_lift_off: at every lift-off switch (one that only releases holds, e.g. the
+            biped's toe-off into a heel-only mode) each released contact point's normal force is
+            0 N at the last knot before the switch, its f_min bound at that knot relaxed to 0
+            (sqp only; ``pipeline.optimise.transcription``). Default false: a lift-off may release
+            a point under load (the biped walk's left toe at 10.8 N).
         coarse_samples: 0, or intervals per cycle of a first solve whose result, refined, is the
             guess of the solve at ``samples_per_cycle`` (sqp only; ``pipeline.optimise.refine``):
             both start from the human data, the coarse one's iterations are cheap.
@@ -107,6 +112,7 @@ class OptimiseParams:
     com_between: Annotated[tuple[str, ...], Check("empty or two contact points (low x, high x)",
                                                   lambda names: len(names) in (0, 2))] = ()
     com_margin_m: NonNegative = 0.0
+    unload_at_lift_off: bool = False
     coarse_samples: Annotated[int, Check("0 (none) or an integer ≥ 10", lambda n: n == 0 or n >= 10)] = 0
     max_iterations: Annotated[int, Field(ge=1)] = 30
     constraint_tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-8
@@ -133,6 +139,9 @@ class OptimiseParams:
                 raise Refusal("com_between", 'must be empty unless method = "sqp"', self.com_between)
             if self.free_period:
                 raise Refusal("free_period", 'must be false unless method = "sqp"', self.free_period)
+            if self.unload_at_lift_off:
+                raise Refusal("unload_at_lift_off", 'must be false unless method = "sqp"',
+                              self.unload_at_lift_off)
         if self.use_reduced_coordinates and methods.method(self.method).problem == "sampled":
             raise Refusal("use_reduced_coordinates", f'must be false for method = "{self.method}" (its '
                           f"series are not restricted to the reduce stage's subspace)",
@@ -205,7 +214,8 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
                                  torque_rate=params.weight_torque_rate,
                                  acceleration=params.weight_acceleration),
             limits, samples=samples, free_period=params.free_period, subspace=subspace,
-            com_between=params.com_between or None, com_margin_m=params.com_margin_m)
+            com_between=params.com_between or None, com_margin_m=params.com_margin_m,
+            unload_at_lift_off=params.unload_at_lift_off)
 
     def solve(problem, ref_d, ref_dd, guess=None):
         with ctx.progress(f"sqp {robot.name}, {problem.grid.knots} knots", total=settings.max_iterations) as bar:

@@ -11,7 +11,12 @@ point the SQP starts from):
 - the equality rows have full row rank at the baseline;
 - the core's SQP with the experiment's settings (Clarabel's QPs, weight_acceleration 1e-3)
   converges from the baseline: violation ≤ 1e-8 in at most 40 iterations (32, 1.6 s measured),
-  normal forces ≥ f_min, torques within the motors' limits.
+  normal forces ≥ f_min, torques within the motors' limits;
+- ``unload_at_lift_off`` adds one equality row at the lift-off (the left toe's normal force at
+  the last knot of the first phase, ``unload[switch=0,left_toe]``) and relaxes that one bound
+  from f_min to 0; nothing else changes, and off it adds nothing. On, the equality rows keep full
+  row rank, and the SQP converges to a motion that releases the toe with ≤ 1e-8 N on it (27
+  iterations, 1.2 s measured), every other normal force ≥ f_min.
 """
 from __future__ import annotations
 
@@ -21,7 +26,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 import recorded_walk
-from pipeline.optimise.transcription import build_transcription
+from pipeline.optimise.transcription import build_transcription, normal_force_row, unload_rows
 
 pytestmark = recorded_walk.needs_data
 
@@ -123,3 +128,68 @@ def test_the_sqp_converges_on_the_walk_with_the_experiments_settings(walk):
         lam = result.x[layout.lam[k]:layout.lam[k] + terms.n_lambda]
         normal = [f for label, f in zip(terms.lambda_labels, lam) if label.endswith(".z")]
         assert min(normal) >= p.min_normal_force_n - 1e-8
+
+
+@pytest.fixture(scope="module")
+def unloaded_walk(walk):
+    from dataclasses import replace
+    problem, _, _, x0, p = walk
+    problem = replace(problem, unload_at_lift_off=True)
+    nlp, layout = build_transcription(problem, x0)
+    return problem, nlp, layout, x0, p
+
+
+def test_unloading_at_the_lift_off_adds_one_row_and_relaxes_one_bound(walk, unloaded_walk):
+    problem, nlp, layout, _, _ = walk
+    _, on, _, _, _ = unloaded_walk
+    assert not problem.unload_at_lift_off and not unload_rows(problem, layout)
+    assert not [label for label in nlp.eq_labels if label.startswith("unload[")]
+    k = int(problem.grid.end[0])                     # the last knot before the lift-off
+    extra = [i for i, label in enumerate(on.eq_labels) if label.startswith("unload[")]
+    assert [on.eq_labels[i] for i in extra] == ["unload[switch=0,left_toe]"]
+    keep = [i for i in range(len(on.eq_labels)) if i not in extra]
+    assert [on.eq_labels[i] for i in keep] == list(nlp.eq_labels)
+    assert (on.A[keep] != nlp.A).nnz == 0 and np.array_equal(on.b[keep], nlp.b)
+    T = problem.terms[0]
+    row = on.A[extra[0]].toarray().ravel()
+    lam = layout.lam[k] + T.lambda_labels.index("left_toe.z")
+    assert np.flatnonzero(row).tolist() == [lam] and row[lam] == 1.0 and on.b[extra[0]] == 0.0
+    # the same inequality rows; only the toe's f_min at that knot is 0
+    assert on.ineq_labels == nlp.ineq_labels and (on.C != nlp.C).nnz == 0
+    assert np.array_equal(on.u, nlp.u) and on.nl_labels == nlp.nl_labels
+    changed = np.flatnonzero(on.l != nlp.l)
+    label = f"{T.lambda_row_labels[normal_force_row(T, 'left_toe')]}[k={k}]"
+    assert [on.ineq_labels[i] for i in changed] == [label] == [f"left_toe.normal_force[k={k}]"]
+    assert on.l[changed[0]] == 0.0 and nlp.l[changed[0]] == problem.limits.min_normal_force_n
+
+
+def test_the_unloaded_rows_keep_full_row_rank(unloaded_walk):
+    _, nlp, _, x0, _ = unloaded_walk
+    _, jc = nlp.constraints(x0)
+    E = sp.vstack([nlp.A, jc]).toarray()
+    E /= np.linalg.norm(E, axis=1, keepdims=True)
+    s = np.linalg.svd(E, compute_uv=False)
+    assert s[-1] > 1e-7 * s[0]
+
+
+def test_the_sqp_releases_the_toe_unloaded(unloaded_walk):
+    from dataclasses import replace
+
+    from pipeline.optimise.sqp import solve_sqp
+    problem, nlp, layout, _, p = unloaded_walk
+    settings = p.sqp_settings()
+    result = solve_sqp(nlp, replace(settings, max_iterations=40))
+    assert result.converged, result.message
+    assert nlp.max_violation(result.x) <= settings.constraint_tolerance
+    last = int(problem.grid.end[0])
+    for k in range(layout.K):
+        terms = problem.terms[problem.grid.phase[k]]
+        lam = dict(zip(terms.lambda_labels, result.x[layout.lam[k]:layout.lam[k] + terms.n_lambda]))
+        for label, f in lam.items():
+            if not label.endswith(".z"):
+                continue
+            if k == last and label == "left_toe.z":
+                assert abs(f) <= 1e-8                          # released with no load on it
+                assert abs(lam["left_toe.x"]) <= 1e-8         # and so, in its cone, no friction
+            else:
+                assert f >= p.min_normal_force_n - 1e-8

@@ -7,7 +7,9 @@ dancer and a small synthetic human cycle (θ1 = 0.077 sin ωt, θ2 = −0.09 sin
   (``pipeline.robots.stance`` / ``impact``, themselves checked against thesis appendix B);
 - the SQP finds an orbit that holds every constraint to round-off, and it meets the two-link
   formulation's orbit as the grid refines (they differ by the discretisation of the base's motion);
-- with ``free_period`` the robot finds its own period inside the bounds.
+- with ``free_period`` the robot finds its own period inside the bounds;
+- ``unload_at_lift_off`` changes nothing on a schedule without a lift-off (the tap dancer's
+  switches are touchdowns).
 """
 from __future__ import annotations
 
@@ -169,3 +171,17 @@ def test_the_cycle_closes_modulo_a_forward_travel_d():
     assert abs((nlp.A @ x - nlp.b)[row]) < 1e-15
     x[layout.d] = -0.3
     assert abs((nlp.A @ x - nlp.b)[row]) == pytest.approx(0.6)
+
+
+def test_unloading_at_lift_off_changes_nothing_without_a_lift_off():
+    from dataclasses import replace
+    _, problem, rd, rdd = _problem(samples=12)
+    layout = Layout(problem)
+    assert layout.touchdown.all()
+    x0 = pack(problem, layout, baseline(problem, rd, rdd))
+    off, _ = build_transcription(problem, x0)
+    on, _ = build_transcription(replace(problem, unload_at_lift_off=True), x0)
+    assert on.eq_labels == off.eq_labels and on.ineq_labels == off.ineq_labels
+    assert (on.A != off.A).nnz == 0 and (on.C != off.C).nnz == 0
+    for name in ("b", "l", "u"):
+        assert np.array_equal(getattr(on, name), getattr(off, name))

@@ -43,7 +43,17 @@ Constraints (all hard):
   change consistent);
 - inactive contact points above the floor (z ≥ 0); a sliding point sliding its way;
 - optionally the centre of mass's x between two contact points by a margin (against tipping);
-- force limits (normal ≥ f_min, friction cone), |u| ≤ the motors' limits, joint limits.
+- force limits (normal ≥ f_min, friction cone), |u| ≤ the motors' limits, joint limits;
+- optionally (``unload_at_lift_off``) at every lift-off switch s, each contact point the switch
+  releases (active in the mode before it, not in the mode after) carries no normal force at the
+  last knot of the phase before it: one linear row ``unload[switch=s,<contact>]`` on that knot's
+  normal-force variable, λ_n = 0 [N]. Only that point's normal-force lower bound at only that
+  knot is relaxed from f_min to 0 (the bound would contradict the row); its friction cone there
+  then holds its tangential force at 0 too. The row is the knot's only linear equality on λ (the
+  others on it are the equations of motion), and a point is released once per switch, so no
+  equality row repeats. Without the option a lift-off may release a point under load (the biped
+  walk's left toe at 10.8 N), where the hybrid closed loop (``pipeline.sim.core_hybrid``) lets a
+  point go only when its normal force reaches 0 N.
 
 Cost (dimensionless): (1/K) Σ_k [Σ_j w_j ((q_kj − r_kj)/A_j)² + w_u Σ (u_k/u_max)²
 + w_du Σ ((u_{k+1} − u_k)/u_max)² + w_a Σ (a_k/A_REF)²] over the motion joints j with reference r
@@ -113,6 +123,9 @@ class HybridProblem:
         subspace: optional (basis (n_motion, r), mean (n_motion,)) the motion joints must stay in.
         com_between: optional (low, high) contact points whose world x bound the centre of
             mass's x, each by ``com_margin_m`` [m] (a margin against tipping over a foot).
+        unload_at_lift_off: at every lift-off switch, the normal force [N] of each point it
+            releases is 0 at the last knot of the phase before it (that knot's f_min bound of
+            that point relaxed to 0; module docstring).
     """
 
     robot: Multibody
@@ -128,11 +141,41 @@ class HybridProblem:
     subspace: tuple[np.ndarray, np.ndarray] | None = None
     com_between: tuple[int, int] | None = None
     com_margin_m: float = 0.0
+    unload_at_lift_off: bool = False
 
 
 def _hold_keys(terms: ModeTerms) -> set[tuple[int, int, int, str]]:
     """What a mode holds: (point a, point b, axis, rule) of each of its holds."""
     return {(h.a, h.b, h.axis, h.rule) for h in terms.holds}
+
+
+def released_points(before: ModeTerms, after: ModeTerms) -> tuple[int, ...]:
+    """The contact points a switch from mode ``before`` to mode ``after`` releases: active
+    before, not after."""
+    return tuple(c for c in before.active_points if c not in after.active_points)
+
+
+def normal_force_row(terms: ModeTerms, contact: str) -> int:
+    """The row of ``terms.lambda_rows`` that is ``contact``'s normal force [N] (the row its
+    f_min bound applies to)."""
+    return terms.lambda_row_labels.index(f"{contact}.normal_force")
+
+
+def unload_rows(problem: HybridProblem, layout: Layout) -> list[tuple[int, int, int, str]]:
+    """(switch, knot, row of ``lambda_rows``, contact) of each normal force that
+    ``unload_at_lift_off`` holds at 0: every point a lift-off releases, at the last knot of the
+    phase before it. Empty when the option is off."""
+    if not problem.unload_at_lift_off:
+        return []
+    g, names = problem.grid, problem.robot.description.contact_names
+    out = []
+    for s in range(layout.P):
+        if layout.touchdown[s]:
+            continue
+        before, after = problem.terms[s], problem.terms[(s + 1) % layout.P]
+        for c in released_points(before, after):
+            out.append((s, int(g.end[s]), normal_force_row(before, names[c]), names[c]))
+    return out
 
 
 class Layout:
@@ -640,6 +683,14 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
                    f"velocity_continuity[switch={s},{robot.joint_names[i]}]")
             for j in range(len(problem.terms[(s + 1) % L.P].holds)):
                 eq([(L.Lam[s] + j, 1.0)], 0.0, f"no_impulse[switch={s}][{j}]")
+    # unload_at_lift_off: each point a lift-off releases carries no normal force at the last knot
+    # before it (its f_min bound there relaxed to 0 below)
+    unloaded = unload_rows(problem, L)
+    for s, k, r, contact in unloaded:
+        T = problem.terms[g.phase[k]]
+        eq([(L.lam[k] + j, T.lambda_rows[r, j]) for j in range(T.n_lambda) if T.lambda_rows[r, j]], 0.0,
+           f"unload[switch={s},{contact}]")
+    relaxed = {(k, r) for _, k, r, _ in unloaded}
     if base_x is not None:
         eq([(L.q[0] + base_x, 1.0)], float(x0[L.q[0] + base_x]), "gauge[base x at knot 0]")
     if problem.subspace is not None:
@@ -667,7 +718,7 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
         T = problem.terms[g.phase[k]]
         for r in range(T.lambda_rows.shape[0]):
             ineq([(L.lam[k] + j, T.lambda_rows[r, j]) for j in range(T.n_lambda) if T.lambda_rows[r, j]],
-                 T.lambda_lo[r], T.lambda_hi[r], f"{T.lambda_row_labels[r]}[k={k}]")
+                 0.0 if (k, r) in relaxed else T.lambda_lo[r], T.lambda_hi[r], f"{T.lambda_row_labels[r]}[k={k}]")
         for j in range(nu):
             ineq([(L.u[k] + j, 1.0)], -ulim[j], ulim[j], f"torque[k={k},{robot.description.motors[j].joint}]")
         for i in limited:
