@@ -193,3 +193,11 @@ def test_the_sqp_releases_the_toe_unloaded(unloaded_walk):
                 assert abs(lam["left_toe.x"]) <= 1e-8         # and so, in its cone, no friction
             else:
                 assert f >= p.min_normal_force_n - 1e-8
+    # the motion's checks leave the released toe out of the f_min figure and report it apart
+    from pipeline.optimise.hybrid_orbit import decode, unpack
+    m, extra = unpack(problem, layout, result.x)
+    checks = decode(problem, m, extra, human_switch_times_s=np.zeros(problem.grid.phases), method="sqp",
+                    converged=True, iterations=result.iterations, history={}).checks
+    assert checks["unloaded_at_lift_off"] == [[last, "left_toe"]]
+    assert checks["released_force_max_n"] <= 1e-8
+    assert checks["min_normal_force_n"] >= p.min_normal_force_n - 1e-8

@@ -24,7 +24,7 @@ from pipeline.optimise.motion_checks import KnotMotion, check_motion, eom_residu
 from pipeline.optimise.sqp import SqpIteration, SqpSettings, require_feasible, solve_sqp
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.optimise.transcription import (HybridProblem, Layout, TranscriptionLimits,
-                                             TranscriptionWeights, build_transcription)
+                                             TranscriptionWeights, build_transcription, unload_rows)
 from pipeline.robots.multibody import Multibody
 
 
@@ -247,9 +247,10 @@ def decode(problem: HybridProblem, m: KnotMotion, extra: dict, *, human_switch_t
     recomputed independently."""
     robot, g = problem.robot, problem.grid
     lim = problem.limits
+    unloaded = tuple((k, contact) for _, k, _, contact in unload_rows(problem, Layout(problem)))
     checks = check_motion(robot, problem.terms, problem.frame_ids, g, m, travel_m=extra["travel_m"],
                           reference=problem.reference,
-                          human_switch_times_s=human_switch_times_s)
+                          human_switch_times_s=human_switch_times_s, unloaded=unloaded)
     checks["velocity_correction_max"] = extra["gamma_max"]
     durations = np.asarray(extra["durations_s"], dtype=float)
     period = float(durations.sum())

@@ -88,9 +88,14 @@ def point_positions(robot: Multibody, frame_ids: tuple[int, ...], q: np.ndarray)
 
 def check_motion(robot: Multibody, terms: tuple[ModeTerms, ...], frame_ids: tuple[int, ...],
                  grid: PhaseGrid, m: KnotMotion, *, travel_m: float, reference: np.ndarray,
-                 human_switch_times_s: np.ndarray) -> dict:
+                 human_switch_times_s: np.ndarray, unloaded: tuple[tuple[int, str], ...] = ()) -> dict:
     """Figures of a motion, recomputed (keys as ``RobotTrajectory.checks``, plus
-    ``contact_drift_velocity_m_s`` — the largest held-point speed — and ``loop_error_m``)."""
+    ``contact_drift_velocity_m_s`` — the largest held-point speed — and ``loop_error_m``).
+    ``unloaded``: (knot, contact) pairs whose normal force the problem holds at 0 (a point a
+    lift-off releases, ``transcription.unload_rows``): left out of ``min_normal_force_n`` (its
+    bound there is 0, not f_min), their largest |force| reported as ``released_force_max_n`` and
+    the pairs as ``unloaded_at_lift_off``."""
+    released = 0.0
     res = eom_residual(robot, terms, frame_ids, grid, m)
     pts = point_positions(robot, frame_ids, m.q)
     model, data = robot.model, robot.new_data()
@@ -125,6 +130,9 @@ def check_motion(robot: Multibody, terms: tuple[ModeTerms, ...], frame_ids: tupl
             for contact in T.mode.contacts:
                 idx = {ax: i for i, (name, ax) in enumerate(T.lambda_owner) if name == contact}
                 lz = float(lam[idx[2]])
+                if (k, contact) in unloaded:
+                    released = max(released, max(abs(float(lam[i])) for i in idx.values()))
+                    continue
                 min_normal = min(min_normal, lz)
                 if 0 in idx:
                     ratio = max(ratio, abs(float(lam[idx[0]])) / max(lz, 1e-12))
@@ -155,6 +163,8 @@ def check_motion(robot: Multibody, terms: tuple[ModeTerms, ...], frame_ids: tupl
         "loop_error_m": float(loop),
         "swing_clearance_min_m": float(clearance) if np.isfinite(clearance) else 0.0,
         "min_normal_force_n": float(min_normal),
+        "released_force_max_n": float(released),
+        "unloaded_at_lift_off": [[int(k), str(c)] for k, c in unloaded],
         "max_friction_ratio": float(ratio),
         "max_abs_torque_nm": float(np.max(np.abs(m.u))),
         "switch_time_error_s": float(np.max(dsw)),

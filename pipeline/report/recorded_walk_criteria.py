@@ -187,6 +187,8 @@ def motion_figures(robot: Multibody, trajectory: RobotTrajectory, schedule: Cont
     rolling = {}                       # a roller point's |z| while active (y_m of the moonwalk)
     ratio = 0.0
     anchor: dict[str, float] = {}      # a sticking point's x where its run of sticking phases began
+    checks = tr.checks if isinstance(tr.checks, dict) else {}
+    released = [list(pair) for pair in checks.get("unloaded_at_lift_off", ())]
     for p in range(min(P, len(modes))):
         mode = modes[p]
         ks = np.arange(int(tr.phase_start[p]), int(tr.phase_end[p]) + 1)
@@ -199,7 +201,10 @@ def motion_figures(robot: Multibody, trajectory: RobotTrajectory, schedule: Cont
                 continue
             k_ = kind(mode.kinds[mode.contacts.index(name)])
             fn, ft = forces[ks, c, 1], forces[ks, c, 0]
-            min_normal[name] = min(min_normal[name], float(fn.min()))
+            # a point a lift-off releases unloaded is held at 0 N there, not at f_min
+            held = np.array([[int(k), name] not in released for k in ks], dtype=bool)
+            if held.any():
+                min_normal[name] = min(min_normal[name], float(fn[held].min()))
             mu_eff = mu if (X in k_.force_axes or k_.tangential_from_normal) else 0.0
             excess[name] = max(excess[name], float(np.max(np.abs(ft) - mu_eff * fn)))
             if X in k_.force_axes:
@@ -280,6 +285,8 @@ def motion_criteria(params: Any, robot: Multibody, trajectory: RobotTrajectory,
     worst_row = int(np.argmax(f.eom_rows)) if f.eom_rows.size else 0
     g = GROUP_MOTION
     normal, n_at = _worst({k: -v for k, v in f.min_normal_n.items() if math.isfinite(v)})
+    released = (trajectory.checks.get("unloaded_at_lift_off", ()) if isinstance(trajectory.checks, dict)
+                else ())
     friction, fr_at = _worst({k: v for k, v in f.friction_excess_n.items() if math.isfinite(v)})
     inactive, in_at = _worst(f.inactive_force_n)
     drift, dr_at = _worst(f.hold_drift_m)
@@ -307,7 +314,10 @@ def motion_criteria(params: Any, robot: Multibody, trajectory: RobotTrajectory,
                   f.switch_jump, float(params.periodicity_tolerance), "<=", "", g),
         criterion("motion.min_normal_force",
                   f"min floor normal force on an active contact point (lowest: {n_at}) ≥ f_min "
-                  f"{f_min:g} N (the [optimise] bound) − {params.normal_force_tolerance_n:g} N",
+                  f"{f_min:g} N (the [optimise] bound) − {params.normal_force_tolerance_n:g} N"
+                  + (f"; the {len(released)} points released unloaded at a lift-off "
+                     f"([optimise] unload_at_lift_off) are left out there, where their bound is 0 N"
+                     if released else ""),
                   -normal if math.isfinite(normal) else float("nan"),
                   f_min - float(params.normal_force_tolerance_n), ">=", "N", g),
         criterion("motion.friction_cone",
