@@ -75,6 +75,9 @@ class OptimiseParams:
             0 N at the last knot before the switch, its f_min bound at that knot relaxed to 0
             (sqp only; ``pipeline.optimise.transcription``). Default false: a lift-off may release
             a point under load (the biped walk's left toe at 10.8 N).
+        continuous_torque_at_lift_off: at every lift-off switch the motor torques at the knots
+            either side of it are equal (sqp only): a state feedback gives one torque where a
+            lift-off keeps the state (``pipeline.optimise.transcription``).
         coarse_samples: 0, or intervals per cycle of a first solve whose result, refined, is the
             guess of the solve at ``samples_per_cycle`` (sqp only; ``pipeline.optimise.refine``):
             both start from the human data, the coarse one's iterations are cheap.
@@ -113,6 +116,7 @@ class OptimiseParams:
                                                   lambda names: len(names) in (0, 2))] = ()
     com_margin_m: NonNegative = 0.0
     unload_at_lift_off: bool = False
+    continuous_torque_at_lift_off: bool = False
     coarse_samples: Annotated[int, Check("0 (none) or an integer ≥ 10", lambda n: n == 0 or n >= 10)] = 0
     max_iterations: Annotated[int, Field(ge=1)] = 30
     constraint_tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-8
@@ -142,6 +146,9 @@ class OptimiseParams:
             if self.unload_at_lift_off:
                 raise Refusal("unload_at_lift_off", 'must be false unless method = "sqp"',
                               self.unload_at_lift_off)
+            if self.continuous_torque_at_lift_off:
+                raise Refusal("continuous_torque_at_lift_off", 'must be false unless method = "sqp"',
+                              self.continuous_torque_at_lift_off)
         if self.use_reduced_coordinates and methods.method(self.method).problem == "sampled":
             raise Refusal("use_reduced_coordinates", f'must be false for method = "{self.method}" (its '
                           f"series are not restricted to the reduce stage's subspace)",
@@ -215,7 +222,8 @@ def _core(params: OptimiseParams, human: HumanMotion | RecordedCycle, basis: Mot
                                  acceleration=params.weight_acceleration),
             limits, samples=samples, free_period=params.free_period, subspace=subspace,
             com_between=params.com_between or None, com_margin_m=params.com_margin_m,
-            unload_at_lift_off=params.unload_at_lift_off)
+            unload_at_lift_off=params.unload_at_lift_off,
+            continuous_torque_at_lift_off=params.continuous_torque_at_lift_off)
 
     def solve(problem, ref_d, ref_dd, guess=None):
         with ctx.progress(f"sqp {robot.name}, {problem.grid.knots} knots", total=settings.max_iterations) as bar:

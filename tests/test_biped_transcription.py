@@ -201,3 +201,23 @@ def test_the_sqp_releases_the_toe_unloaded(unloaded_walk):
     assert checks["unloaded_at_lift_off"] == [[last, "left_toe"]]
     assert checks["released_force_max_n"] <= 1e-8
     assert checks["min_normal_force_n"] >= p.min_normal_force_n - 1e-8
+
+
+def test_continuous_torque_at_the_lift_off_ties_the_two_knots_and_the_sqp_meets_it(walk):
+    from dataclasses import replace
+
+    from pipeline.optimise.sqp import solve_sqp
+    problem, nlp, layout, x0, p = walk
+    on_problem = replace(problem, unload_at_lift_off=True, continuous_torque_at_lift_off=True)
+    on, _ = build_transcription(on_problem, x0)
+    pre, post = int(problem.grid.end[0]), int(problem.grid.start[1])   # the one lift-off: switch 0
+    extra = [label for label in on.eq_labels if label.startswith("torque_continuity[")]
+    assert extra == [f"torque_continuity[switch=0,{m.joint}]" for m in problem.robot.description.motors]
+    result = solve_sqp(on, replace(p.sqp_settings(), max_iterations=40))
+    assert result.converged, result.message
+    u = result.x[layout.u[:, None] + np.arange(layout.nu)]
+    assert np.abs(u[pre] - u[post]).max() <= 1e-8
+    free = solve_sqp(build_transcription(replace(problem, unload_at_lift_off=True), x0)[0],
+                     replace(p.sqp_settings(), max_iterations=40))
+    u_free = free.x[layout.u[:, None] + np.arange(layout.nu)]
+    assert np.abs(u_free[pre] - u_free[post]).max() > 0.1    # without the rows it jumps there

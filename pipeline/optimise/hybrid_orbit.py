@@ -43,10 +43,11 @@ def build_problem(robot: Multibody, schedule: ContactSchedule, reference: Motion
                   weights: TranscriptionWeights, limits: TranscriptionLimits, samples: int,
                   free_period: bool = False, subspace=None, com_between: tuple[str, str] | None = None,
                   com_margin_m: float = 0.0,
-                  unload_at_lift_off: bool = False) -> tuple[HybridProblem, np.ndarray, np.ndarray]:
+                  unload_at_lift_off: bool = False,
+                  continuous_torque_at_lift_off: bool = False) -> tuple[HybridProblem, np.ndarray, np.ndarray]:
     """The problem, and the reference's rates and accelerations at the knots ((K, n) each).
     ``com_between``: two contact point names bounding the centre of mass's x (by ``com_margin_m``);
-    ``unload_at_lift_off``: ``HybridProblem``'s."""
+    ``unload_at_lift_off``, ``continuous_torque_at_lift_off``: ``HybridProblem``'s."""
     grid = phase_grid(schedule, samples)
     names, frames = problem_frames(robot)
     terms = tuple(mode_terms(robot, m, names, limits.friction_mu, limits.min_normal_force_n)
@@ -60,7 +61,8 @@ def build_problem(robot: Multibody, schedule: ContactSchedule, reference: Motion
                             travel=schedule.travel, free_period=free_period, subspace=subspace,
                             com_between=(None if not com_between else
                                          (names.index(com_between[0]), names.index(com_between[1]))),
-                            com_margin_m=float(com_margin_m), unload_at_lift_off=bool(unload_at_lift_off))
+                            com_margin_m=float(com_margin_m), unload_at_lift_off=bool(unload_at_lift_off),
+                            continuous_torque_at_lift_off=bool(continuous_torque_at_lift_off))
     return problem, ref_d, ref_dd
 
 

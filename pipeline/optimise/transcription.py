@@ -53,7 +53,14 @@ Constraints (all hard):
   others on it are the equations of motion), and a point is released once per switch, so no
   equality row repeats. Without the option a lift-off may release a point under load (the biped
   walk's left toe at 10.8 N), where the hybrid closed loop (``pipeline.sim.core_hybrid``) lets a
-  point go only when its normal force reaches 0 N.
+  point go only when its normal force reaches 0 N;
+- optionally (``continuous_torque_at_lift_off``) at every lift-off switch the motor torques are
+  the same at the knots either side of it, u⁺ = u⁻ (nu linear rows
+  ``torque_continuity[switch=s,<motor>]``): a lift-off keeps q and v, so a state feedback gives
+  one torque there, and a motion whose torques jump at it cannot be its attractor (measured on the
+  biped walk with ``unload_at_lift_off``: a 1.62 N·m jump at the right hip). u at those two knots
+  appears otherwise only in their equations of motion and the torque bounds, so the rows repeat
+  nothing.
 
 Cost (dimensionless): (1/K) Σ_k [Σ_j w_j ((q_kj − r_kj)/A_j)² + w_u Σ (u_k/u_max)²
 + w_du Σ ((u_{k+1} − u_k)/u_max)² + w_a Σ (a_k/A_REF)²] over the motion joints j with reference r
@@ -126,6 +133,8 @@ class HybridProblem:
         unload_at_lift_off: at every lift-off switch, the normal force [N] of each point it
             releases is 0 at the last knot of the phase before it (that knot's f_min bound of
             that point relaxed to 0; module docstring).
+        continuous_torque_at_lift_off: at every lift-off switch, the same motor torques [N·m] at
+            the knots either side of it (module docstring).
     """
 
     robot: Multibody
@@ -142,6 +151,7 @@ class HybridProblem:
     com_between: tuple[int, int] | None = None
     com_margin_m: float = 0.0
     unload_at_lift_off: bool = False
+    continuous_torque_at_lift_off: bool = False
 
 
 def _hold_keys(terms: ModeTerms) -> set[tuple[int, int, int, str]]:
@@ -691,6 +701,14 @@ def build_transcription(problem: HybridProblem, x0: np.ndarray) -> tuple[Nonline
         eq([(L.lam[k] + j, T.lambda_rows[r, j]) for j in range(T.n_lambda) if T.lambda_rows[r, j]], 0.0,
            f"unload[switch={s},{contact}]")
     relaxed = {(k, r) for _, k, r, _ in unloaded}
+    if problem.continuous_torque_at_lift_off:
+        for s in range(L.P):
+            if L.touchdown[s]:
+                continue
+            pre, post = int(g.end[s]), int(g.start[(s + 1) % L.P])
+            for j in range(nu):
+                eq([(L.u[post] + j, 1.0), (L.u[pre] + j, -1.0)], 0.0,
+                   f"torque_continuity[switch={s},{robot.description.motors[j].joint}]")
     if base_x is not None:
         eq([(L.q[0] + base_x, 1.0)], float(x0[L.q[0] + base_x]), "gauge[base x at knot 0]")
     if problem.subspace is not None:
