@@ -17,9 +17,10 @@ pushed run is allowed, ``pipeline.sim.core_pushes``) — ties: the most cycles w
 the first candidate. (Counting only runs that walk every period, as before, chose a fast but
 fragile field on the tap dancer: of 18 candidates, j 100, σ 0.3, ε 3, which walked 10 cycles from
 1 of its 6 selection starts and fell from 3, over j 100, σ 0.1 candidates that walked 8–9 from
-all 6; the chosen one then kept 3 of the 20 validation starts.) The validation's starts are then drawn afresh from
-``perturbation_seed``, so the perturbed count the report gates on is on starts the choice has
-not seen (the first knot, the motion's own start, is in both).
+all 6; the chosen one then walked 30 cycles from 2 of the 20 validation starts, the one chosen now
+from 10.) The validation's starts are then drawn afresh from ``perturbation_seed``, so the
+perturbed count the report gates on is on starts the choice has not seen (the first knot, the
+motion's own start, is in both).
 
 Robustness trials (off by default; ``pipeline.sim.core_pushes``, ``pipeline.sim.core_disturbances``),
 on the chosen field from the first knot: for each phase of ``push_phases`` and each direction (+x,
@@ -172,8 +173,8 @@ def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: S
     n = len(starts)
     table = []
     for k, f in enumerate(candidates):
-        cycles = [r.cycles for r in results[k * n:(k + 1) * n]]
         runs = results[k * n:(k + 1) * n]
+        cycles = [r.cycles for r in runs]
         kept = sum(not r.run.fell and r.cycles >= params.selection_cycles - 1 for r in runs)
         table.append({"j": f.settings.j, "blend_width": f.blend_width, "input_ridge": f.settings.input_ridge,
                       "cycles": cycles, "fell": [bool(r.run.fell) for r in runs], "kept": kept})
