@@ -100,12 +100,18 @@ def test_the_first_qp_of_the_walk_is_consistent(walk):
     assert _min_l1_slack(nlp, x0) < 1e-9
 
 
-def test_the_equality_rows_have_full_row_rank_at_the_baseline(walk):
-    problem, nlp, layout, x0, _ = walk
+def _equality_rows(nlp, x0) -> tuple[np.ndarray, np.ndarray]:
+    """The linear and linearised nonlinear equality rows at x0, each scaled to unit norm, and
+    their singular values."""
     _, jc = nlp.constraints(x0)
     E = sp.vstack([nlp.A, jc]).toarray()
     E /= np.linalg.norm(E, axis=1, keepdims=True)
-    s = np.linalg.svd(E, compute_uv=False)
+    return E, np.linalg.svd(E, compute_uv=False)
+
+
+def test_the_equality_rows_have_full_row_rank_at_the_baseline(walk):
+    problem, nlp, layout, x0, _ = walk
+    E, s = _equality_rows(nlp, x0)
     assert E.shape[0] < E.shape[1]
     assert s[-1] > 1e-7 * s[0]
 
@@ -165,10 +171,7 @@ def test_unloading_at_the_lift_off_adds_one_row_and_relaxes_one_bound(walk, unlo
 
 def test_the_unloaded_rows_keep_full_row_rank(unloaded_walk):
     _, nlp, _, x0, _ = unloaded_walk
-    _, jc = nlp.constraints(x0)
-    E = sp.vstack([nlp.A, jc]).toarray()
-    E /= np.linalg.norm(E, axis=1, keepdims=True)
-    s = np.linalg.svd(E, compute_uv=False)
+    _, s = _equality_rows(nlp, x0)
     assert s[-1] > 1e-7 * s[0]
 
 
