@@ -38,9 +38,12 @@ import pinocchio as pin
 from pipeline.contact.kinds import X, Z, kind
 from pipeline.contact.mode_terms import mode_terms, problem_frames
 from pipeline.contact.schedule import ContactSchedule
+from pipeline.mocap.motion import HumanMotion
 from pipeline.mocap.walk_cycle import RecordedCycle
 from pipeline.optimise.motion_checks import impact_map
 from pipeline.optimise.trajectory import RobotTrajectory
+from pipeline.report.clip_criteria import clip_criteria
+from pipeline.report.knot_clock import knot_phases, reference_clock
 from pipeline.report.criteria import Criterion, criterion
 from pipeline.report.recorded_walk_robustness import hybrid_criteria, robustness_criteria
 from pipeline.robots.multibody import Multibody, load_multibody
@@ -58,29 +61,6 @@ class KnotContacts:
 
     phase: np.ndarray
     modes: tuple
-
-
-def knot_phases(trajectory: RobotTrajectory) -> np.ndarray:
-    """(K,) phase index of each knot (the knot at a switch appears twice: once in each phase)."""
-    out = np.full(len(trajectory.t_s), -1, dtype=int)
-    for p, (a, b) in enumerate(zip(trajectory.phase_start, trajectory.phase_end)):
-        out[int(a):int(b) + 1] = p
-    return out
-
-
-def reference_clock(trajectory: RobotTrajectory, schedule: ContactSchedule) -> np.ndarray:
-    """(K,) each knot's time in the schedule's (the imported stride's) clock [s]: phase p's start
-    there plus the knot's fraction of the phase × the schedule's duration of it (the identity for
-    a motion on the schedule's period; a free-period motion is mapped phase by phase)."""
-    t = np.asarray(trajectory.t_s, dtype=float)
-    out = np.zeros_like(t)
-    durations = schedule.durations_s
-    for p, (a, b) in enumerate(zip(trajectory.phase_start, trajectory.phase_end)):
-        a, b = int(a), int(b)
-        span = t[b] - t[a]
-        frac = (t[a:b + 1] - t[a]) / span if span > 0 else np.zeros(b - a + 1)
-        out[a:b + 1] = schedule.t0_s + schedule.start_s[p] + frac * durations[p]
-    return out
 
 
 def eom_residual(robot: Multibody, trajectory: RobotTrajectory) -> np.ndarray:
@@ -487,15 +467,20 @@ def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
 
 def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: ContactSchedule,
                            optimise_output: Any, tracking_output: Any = None,
-                           validation: Any = None, hybrid: Any = None) -> list[Criterion]:
+                           validation: Any = None, hybrid: Any = None,
+                           clip: HumanMotion | None = None) -> list[Criterion]:
     """Every criterion of a recorded walk, in report order (motion, tracking, pybullet).
-    ``params``: a ``recorded_walk_part.RecordedReportParams`` (any object with its attributes)."""
+    ``params``: a ``recorded_walk_part.RecordedReportParams`` (any object with its attributes);
+    ``clip``: the imported clip of a clip's chain, whose rows (``clip_criteria``) follow the
+    motion's and the field's."""
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
     out = motion_criteria(params, robot, trajectory, schedule, human)
     out += yardstick_criteria(params, tracking_output)
     x = robot.base_index[0] if robot.base_index else None
     out += field_criteria(params, validation, schedule.travel, x, float(trajectory.period_s))
+    if clip is not None:
+        out += clip_criteria(params, robot, trajectory, schedule, clip, validation)
     out += robustness_criteria(params, validation)
     out += hybrid_criteria(params, hybrid)
     return out

@@ -28,7 +28,7 @@ from pipeline.contact.schedule import ContactSchedule  # noqa: E402
 from pipeline.mocap.walk_cycle import RecordedCycle  # noqa: E402
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory  # noqa: E402
 from pipeline.report.figures import caption_title, save_figure  # noqa: E402
-from pipeline.report.recorded_walk_criteria import knot_phases, reference_clock  # noqa: E402
+from pipeline.report.knot_clock import knot_phases, reference_clock  # noqa: E402
 from pipeline.report.recorded_walk_robustness import fig_pushes  # noqa: E402
 from pipeline.report.robot_drawing import segment_plan, segments  # noqa: E402
 from pipeline.robots.multibody import Multibody, load_multibody  # noqa: E402

@@ -123,8 +123,11 @@ def _fine(value: Any, unit: str = "") -> str:
 def key_figures_lines(figures: dict) -> list[str]:
     """Bullet lines of the key figures."""
     opt, m = figures.get("optimiser") or {}, figures.get("optimised") or {}
+    clip = figures.get("clip") or {}
     source = (f"stride of `{figures.get('source')}`: {_n(figures.get('human_period_s'), 's')} → "
               f"{_n(figures.get('period_s'), 's')} on the robot" if figures.get("source") is not None
+              else f"clip `{clip.get('source')}` (stance agreement {_n(clip.get('stance_agreement'))}): "
+              f"{_n(clip.get('period_s'), 's')} → {_n(figures.get('period_s'), 's')} on the robot" if clip
               else f"cycle {_n(figures.get('period_s'), 's')}")
     out = [f"- Robot `{figures.get('robot')}`, method `{figures.get('method')}`, {figures.get('knots')} "
            f"knots; {source}, {_n(_abs(figures.get('travel_m')), 'm')} "

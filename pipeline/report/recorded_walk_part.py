@@ -22,7 +22,7 @@ from typing import Annotated, Mapping, Sequence
 
 from pydantic import Field
 
-from pipeline.params import Count, PositiveFinite, stage_params
+from pipeline.params import Count, Fraction, PositiveFinite, stage_params
 from pipeline.report.criteria import Criterion
 from pipeline.report.part import FigureList, Inputs, ReportPart
 from pipeline.report.recorded_walk_criteria import evaluate_recorded_walk
@@ -52,6 +52,14 @@ class RecordedReportParams:
         switch_time_tolerance_s: max |switch instant − the schedule's| and |period − the
             schedule's| [s].
         max_tracking_rms_deg: RMS of robot − human per motion joint [deg] (informational rows).
+        clip_tracking_rms_deg: for a clip (``CLIP_PART``), the bound on the RMS of robot − the
+            clip's angle per motion joint in the description's order [deg] (gating; the tap
+            dance's (θ1, θ2) bounds; ``clip_criteria``).
+        min_stance_agreement: for a clip, the smallest fraction of its frames where θ1's sign names
+            the weight-bearing foot (gating; the import's own refusal bound is ``[import]``'s).
+        period_tolerance_fraction: for a clip, how far the field's PyBullet period from the
+            reference start may be from the clip's, as a fraction of it.
+        pace_gating: whether that period row decides the run (the tap dance's report gates it).
         yardstick_min_cycles: cycles the PyBullet tracking yardstick should complete [cycles].
         min_perturbed_survivors: perturbed yardstick starts that should complete
             ``yardstick_min_cycles`` [runs].
@@ -80,6 +88,10 @@ class RecordedReportParams:
     clearance_min_m: Annotated[float, Field(allow_inf_nan=False)] = -1e-9
     switch_time_tolerance_s: PositiveFinite = 1e-9
     max_tracking_rms_deg: PositiveFinite = 5.0
+    clip_tracking_rms_deg: tuple[PositiveFinite, ...] = (3.0, 8.0)
+    min_stance_agreement: Fraction = 0.7
+    period_tolerance_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.05
+    pace_gating: bool = False
     yardstick_min_cycles: Annotated[int, Field(ge=1)] = 10
     min_perturbed_survivors: Count = 4
     yardstick_gating: bool = False
@@ -103,7 +115,8 @@ def _schedule(inputs: Inputs):
 
 def _criteria(params: RecordedReportParams, inputs: Inputs) -> list[Criterion]:
     return evaluate_recorded_walk(params, _stride(inputs), _schedule(inputs), inputs["optimise"],
-                                  inputs.get("track"), inputs.get("validate_field"), inputs.get("hybrid_basin"))
+                                  inputs.get("track"), inputs.get("validate_field"), inputs.get("hybrid_basin"),
+                                  clip=inputs.get("import"))
 
 
 def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> FigureList:
@@ -114,10 +127,15 @@ def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> Fig
 
 def _key_figures(params: RecordedReportParams, inputs: Inputs, criteria: Sequence[Criterion],
                  stage_seconds: Mapping[str, float | None]) -> dict:
-    return recorded_walk_key_figures(_stride(inputs), inputs.get("reduce"), _schedule(inputs),
-                                     inputs["optimise"], inputs.get("track"), criteria,
-                                     optimise_seconds=stage_seconds.get("optimise"),
-                                     validation=inputs.get("validate_field"))
+    figures = recorded_walk_key_figures(_stride(inputs), inputs.get("reduce"), _schedule(inputs),
+                                        inputs["optimise"], inputs.get("track"), criteria,
+                                        optimise_seconds=stage_seconds.get("optimise"),
+                                        validation=inputs.get("validate_field"))
+    clip = inputs.get("import")
+    if clip is not None:   # a clip's chain: its file, period and stance agreement
+        figures["clip"] = {"source": Path(clip.source).name, "period_s": float(clip.period_s),
+                           "stance_agreement": float(clip.stance_agreement)}
+    return figures
 
 
 def _recording(params: RecordedReportParams, inputs: Inputs, path: Path) -> object:
