@@ -25,6 +25,7 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from pipeline.contact.schedule import ContactSchedule  # noqa: E402
+from pipeline.mocap.motion import HumanMotion  # noqa: E402
 from pipeline.mocap.walk_cycle import RecordedCycle  # noqa: E402
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory  # noqa: E402
 from pipeline.report.figures import caption_title, save_figure  # noqa: E402
@@ -91,9 +92,10 @@ def _drawn_joints(robot: Multibody) -> list[int]:
 
 
 def fig_joint_angles(cycle: RecordedCycle | None, schedule: ContactSchedule, trajectory: RobotTrajectory,
-                     robot: Multibody, out_dir: Path) -> list[tuple[str, str]]:
+                     robot: Multibody, out_dir: Path, clip: HumanMotion | None = None) -> list[tuple[str, str]]:
     """Each joint: the robot's optimised angle at the knots, the human's (the IK, per frame) and
-    the retargeted stride the optimiser tracked, on the stride's clock, the modes shaded."""
+    the retargeted stride the optimiser tracked, on the stride's clock, the modes shaded; for a
+    clip (``clip``), its θ1, θ2 (per frame and the Fourier series tracked) on the motion joints."""
     joints = _drawn_joints(robot)
     t = reference_clock(trajectory, schedule)
     fig, axes = _grid(len(joints))
@@ -112,12 +114,25 @@ def fig_joint_angles(cycle: RecordedCycle | None, schedule: ContactSchedule, tra
             elif cycle.config_joints and name in cycle.config_joints:
                 ax.plot(tt, np.degrees(cycle.configuration(tt)[:, cycle.config_joints.index(name)]), ":",
                         color="tab:orange", lw=1.2, label="retargeting (not tracked)")
+        motion = tuple(robot.description.motion_joints)
+        if clip is not None and name in motion:
+            k = motion.index(name)
+            tt = np.linspace(0.0, clip.period_s, 300)
+            ax.plot(clip.frame_t_s, np.degrees(clip.frame_theta_rad[:, k]), ".", ms=2.5, color="0.35",
+                    label=f"clip θ{k + 1} (frames)")
+            ax.plot(tt, np.degrees(clip.evaluate(tt)[:, k]), "--", color="tab:orange", lw=1.2,
+                    label=f"clip θ{k + 1}, Fourier series (tracked)")
         ax.plot(t, np.degrees(q[:, i]), "-", color="tab:blue", lw=1.5, label="robot (optimised)")
         _label(ax, name, "deg")
-    caption = (f"After fig. 5.14 — joint angles of {robot.name} over one cycle: the optimised motion "
-               + ("against the human stride (IK frames) and its retargeting the optimiser tracked, "
-                  if cycle is not None else "")
-               + "the contact modes shaded")
+    if clip is not None:
+        caption = (f"Fig. 5.1 (after fig. 5.14 for every joint) — joint angles of {robot.name} over one "
+                   f"cycle: the optimised motion against the clip's θ1, θ2 on the motion joints "
+                   f"({', '.join(robot.description.motion_joints)}), the contact modes shaded")
+    else:
+        caption = (f"After fig. 5.14 — joint angles of {robot.name} over one cycle: the optimised motion "
+                   + ("against the human stride (IK frames) and its retargeting the optimiser tracked, "
+                      if cycle is not None else "")
+                   + "the contact modes shaded")
     return _finish(fig, axes, trajectory, out_dir, FIG_ANGLES, caption, "time in the stride [s]", 3)
 
 
@@ -288,12 +303,12 @@ def fig_starts(validation: Any, tracking_output: Any, robot: Multibody, out_dir:
 def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule,
                           optimise_output: OptimiseOutput, tracking_output: Any,
                           out_dir: Path, validation: Any = None, min_cycles: int = 10,
-                          min_push_ns: float = 0.2) -> list[tuple[str, str]]:
+                          min_push_ns: float = 0.2, clip: HumanMotion | None = None) -> list[tuple[str, str]]:
     """Every figure of a recorded walk's report, in report order (``validation``: the
-    ``validate_field`` artefact, or None)."""
+    ``validate_field`` artefact, or None; ``clip``: a clip chain's imported clip)."""
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
-    out = fig_joint_angles(cycle, schedule, trajectory, robot, Path(out_dir))
+    out = fig_joint_angles(cycle, schedule, trajectory, robot, Path(out_dir), clip=clip)
     out += fig_contact_forces(trajectory, robot, Path(out_dir))
     out += fig_torques(trajectory, robot, Path(out_dir))
     out += fig_stick(trajectory, robot, Path(out_dir))
