@@ -116,4 +116,6 @@ def test_the_clips_core_report_carries_the_clip_rows_and_names_the_clip(clip_run
     text = (tmp_path / "report.md").read_text()
     assert text.startswith("# Core report")
     assert "clip `humanoid3d_walk.txt` (stance agreement 0.947" in text
+    assert "## Thesis claims" in text and "| 5.1 | the robot switches stance at the human's instants |" in text
+    assert "| 5.8 | tapdance_small needs head angular accelerations above 80 rad/s²" in text
     assert "Fig. 5.1 (after fig. 5.14 for every joint)" in text and (tmp_path / "figures" / "fig5_14_joint_angles.png").exists()

@@ -17,8 +17,9 @@ from pipeline.contact.schedule import ContactSchedule
 from pipeline.mocap.walk_cycle import RecordedCycle
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.reduce.basis import MotionBasis
+from pipeline.report.claims import ClaimVerdict
 from pipeline.report.criteria import Criterion
-from pipeline.report.markdown import FIGURES_DIR, report_head
+from pipeline.report.markdown import FIGURES_DIR, claims_section, report_head
 from pipeline.report.validation_files import (atomic_write, format_number, format_threshold, json_value,
                                               wall_time_s)
 from pipeline.robots.multibody import load_multibody
@@ -198,8 +199,10 @@ def failed_lines(criteria: Sequence[Criterion]) -> list[str]:
 
 
 def render_recorded_walk_report(experiment: str, created: str, criteria: Sequence[Criterion],
-                                figure_list: Sequence[tuple[str, str]], figures: dict) -> str:
-    """The whole ``report.md`` text."""
+                                figure_list: Sequence[tuple[str, str]], figures: dict,
+                                claims: Sequence[ClaimVerdict] | None = None) -> str:
+    """The whole ``report.md`` text; ``claims``: the thesis' claims a clip's motion is judged on
+    (None: no section)."""
     criteria = list(criteria)
     if figures.get("source") is not None:
         title, intro = f"Recorded walk report — {experiment}", (
@@ -215,15 +218,18 @@ def render_recorded_walk_report(experiment: str, created: str, criteria: Sequenc
             f"`run.rrd` shows the optimised robot and its PyBullet run side by side.")
     lines = report_head(title, intro, criteria, figure_list)
     lines += ["## Key figures", ""] + key_figures_lines(figures)
+    if claims is not None:
+        lines += ["", "## Thesis claims", ""] + claims_section(claims)
     lines += ["", "## What did not reach its number", ""] + failed_lines(criteria)
     return "\n".join(lines) + "\n"
 
 
 def write_recorded_walk_report(path: Path, experiment: str, created: str, criteria: Sequence[Criterion],
-                               figure_list: Sequence[tuple[str, str]], figures: dict) -> Path:
+                               figure_list: Sequence[tuple[str, str]], figures: dict,
+                               claims: Sequence[ClaimVerdict] | None = None) -> Path:
     """Write ``report.md``; returns the path."""
     atomic_write(Path(path), render_recorded_walk_report(experiment, created, criteria, figure_list,
-                                                         figures).encode())
+                                                         figures, claims).encode())
     return Path(path)
 
 

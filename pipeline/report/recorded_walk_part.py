@@ -23,6 +23,7 @@ from typing import Annotated, Mapping, Sequence
 from pydantic import Field
 
 from pipeline.params import Count, Fraction, PositiveFinite, stage_params
+from pipeline.report.claims import single_robot_claims
 from pipeline.report.criteria import Criterion
 from pipeline.report.part import FigureList, Inputs, ReportPart
 from pipeline.report.recorded_walk_criteria import evaluate_recorded_walk
@@ -60,6 +61,9 @@ class RecordedReportParams:
         period_tolerance_fraction: for a clip, how far the field's PyBullet period from the
             reference start may be from the clip's, as a fraction of it.
         pace_gating: whether that period row decides the run (the tap dance's report gates it).
+        claim_switch_tolerance_s: for a clip, how close the robot's own θ1 zero crossings must come
+            to the clip's switch instants for the thesis' fig. 5.1 claim to count as confirmed [s]
+            (``claims``; the report's "Thesis claims" section).
         yardstick_min_cycles: cycles the PyBullet tracking yardstick should complete [cycles].
         min_perturbed_survivors: perturbed yardstick starts that should complete
             ``yardstick_min_cycles`` [runs].
@@ -92,6 +96,7 @@ class RecordedReportParams:
     min_stance_agreement: Fraction = 0.7
     period_tolerance_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.05
     pace_gating: bool = False
+    claim_switch_tolerance_s: PositiveFinite = 1e-3
     yardstick_min_cycles: Annotated[int, Field(ge=1)] = 10
     min_perturbed_survivors: Count = 4
     yardstick_gating: bool = False
@@ -148,7 +153,9 @@ def _recording(params: RecordedReportParams, inputs: Inputs, path: Path) -> obje
 
 def _markdown(params: RecordedReportParams, inputs: Inputs, path: Path, experiment: str, created: str,
               criteria: Sequence[Criterion], figure_list: Sequence[tuple[str, str]], figures: dict) -> object:
-    return write_recorded_walk_report(path, experiment, created, criteria, figure_list, figures)
+    claims = (single_robot_claims(inputs["optimise"].optimised, params.claim_switch_tolerance_s)
+              if inputs.get("import") is not None else None)   # the thesis' claims concern its clips
+    return write_recorded_walk_report(path, experiment, created, criteria, figure_list, figures, claims)
 
 
 PART = ReportPart(params=RecordedReportParams,
