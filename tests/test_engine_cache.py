@@ -446,3 +446,23 @@ def test_a_sink_gets_the_earlier_stages_wall_times_which_are_not_cached_content(
     assert all(isinstance(t, float) and 0 <= t < 10 for t in first.values())
     indexed = {e.stage: e.duration_s for e in cache.entries()}
     assert cached == {n: indexed[n] for n in cached}  # a cached stage's time comes from the index
+
+
+def test_downstream_stages_get_the_stored_artefact_whether_it_was_just_computed_or_cached(cache):
+    """A stage's output reaches the next stage as it was stored: a Fortran-ordered array comes
+    back C-ordered either way, so a computation sensitive to layout (a BLAS kernel's last bit, then
+    a chaotic simulation) cannot differ between a fresh run and one from the cache."""
+    seen = []
+
+    def run_transposed(params, inputs, ctx):
+        return Series(np.asfortranarray(np.arange(12.0).reshape(3, 4)), "transposed")
+
+    def run_layout(params, inputs, ctx):
+        seen.append(inputs["import"].x.flags.c_contiguous)
+        return Series(inputs["import"].x.sum(axis=0), "layout")
+
+    stages = (Stage("import", 1, ImportParams, (), Series, run_transposed),
+              Stage("layout", 1, ClipParams, ("import",), Series, run_layout))
+    go(experiment(), stages)
+    go(experiment(), stages, force=("layout",))
+    assert seen == [True, True]

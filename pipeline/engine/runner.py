@@ -309,7 +309,11 @@ def _compute(stage: Stage, exp: ExperimentLike, a: _Assessment, known: Mapping[s
     store.write_entry(IndexEntry(cache_key=st.cache_key, artefact=artefact, stage=stage.name,
                                  created=utc_now(), duration_s=round(duration, 6)))
     log.line(f"  {name}  done in {_seconds(duration)} (key {st.cache_key[:6]}…)")
-    return dataclasses.replace(st, artefact=artefact), value, round(duration, 6)
+    # Downstream stages get the stored artefact, not the object the stage returned: what they
+    # compute must not depend on whether their inputs were just computed or read from the cache
+    # (an in-memory value can differ from its encoding, e.g. in array layout, and a chaotic
+    # simulation turns a last-bit difference into a different run).
+    return dataclasses.replace(st, artefact=artefact), store.get(artefact, stage.output), round(duration, 6)
 
 
 def _remove_report_leftovers(rdir: Path) -> int:
