@@ -9,7 +9,7 @@ report's pieces; the stage's run (``ReportRun``) is the same for all:
 - ``RECORDED_STAGE``: ``report`` of a recorded walk on any legged robot (``biped`` chain: the
   optimised motion against its robot's description and its gait schedule, the field's PyBullet
   runs, the tracking yardstick; ``pipeline.report.recorded_walk_part``);
-- ``CLIP_CORE_STAGE``: the same report of a core motion retargeted from a clip (``tapdance-core``
+- ``CLIP_CORE_STAGE``: the same report of a core motion retargeted from a clip (``tapdance``
   chain; ``recorded_walk_part.CLIP_PART``);
 - ``LINEAR_MAP_STAGE``: ``report_linear_map`` (``linear-map`` chain, thesis 3.2;
   ``pipeline.report.linear_map_part``);

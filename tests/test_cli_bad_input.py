@@ -190,8 +190,8 @@ def test_a_bad_parameter_names_the_file_the_table_and_the_key(env, clips, cached
 
 
 def test_a_misspelt_key_names_the_table_and_lists_the_valid_keys(env, clips):
-    exp = experiment_file(clips, "bad-key", "[simulate]\ncycle = 12\n")
+    exp = experiment_file(clips, "bad-key", "[validate_field]\ncycle = 12\n")
     proc = pipeline(env, "run", str(exp))
     assert proc.returncode == 2
-    assert f"{exp}: table [simulate]: unknown key 'cycle'; valid keys: cycles, perturbations," in proc.stderr
+    assert f"{exp}: table [validate_field]: unknown key 'cycle'; valid keys: cycles, perturbed_starts," in proc.stderr
     assert "Traceback" not in proc.stderr + proc.stdout

@@ -19,17 +19,17 @@ def empty_cache(tmp_path, monkeypatch):
 
 
 def test_forcing_a_stage_after_until_is_refused_before_anything_runs(tmp_path):
-    result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "simulate"])
+    result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "validate_field"])
     assert result.exit_code == 2, result.output
-    assert ("--force simulate has no effect with --until reduce: simulate runs after reduce; drop --force "
-            "simulate or run --until simulate") in result.output
+    assert ("--force validate_field has no effect with --until reduce: validate_field runs after reduce; "
+            "drop --force validate_field or run --until validate_field") in result.output
     assert "▶" not in result.output and "Traceback" not in result.output
     assert not (tmp_path / "reports").exists()
     assert not any(p.is_file() for p in (tmp_path / "cache").rglob("*"))
 
 
 def test_a_misspelt_forced_stage_lists_the_stages(tmp_path):
-    result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "simulat"])
+    result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "validate_feld"])
     assert result.exit_code == 2, result.output
-    assert ("unknown stage 'simulat'; valid choices: contact_schedule, fit_field, import, optimise, reduce, "
-            "report, simulate, track") in result.output
+    assert ("unknown stage 'validate_feld'; valid choices: contact_schedule, fit_core_field, hybrid_basin, "
+            "import, optimise, reduce, report, track, validate_field") in result.output

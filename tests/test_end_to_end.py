@@ -2,7 +2,7 @@
 it passes its validation, writes every report file, is fully cached the second time, and a change
 reruns exactly the stages downstream of it.
 
-The runs share one temporary cache and reports root (module fixture); they take about 30 s.
+The runs share one temporary cache and reports root (module fixture); they take about 80 s.
 """
 from __future__ import annotations
 
@@ -24,10 +24,11 @@ from pipeline.experiment import experiments_dir, load_experiment
 pytestmark = pytest.mark.slow
 
 EXPERIMENT = "tapdance-small-quick"
-STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_field", "simulate", "track", "report")
-UPSTREAM_OF_SIMULATE = ("import", "reduce", "contact_schedule", "optimise", "fit_field")
+STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_core_field", "validate_field", "hybrid_basin",
+          "track", "report")
+UPSTREAM_OF_VALIDATE = ("import", "reduce", "contact_schedule", "optimise", "fit_core_field")
 PARAMS = load_experiment(EXPERIMENT).params
-CYCLES = PARAMS["simulate"].cycles
+CYCLES = PARAMS["validate_field"].cycles
 
 
 def pipeline_command() -> list[str]:
@@ -76,10 +77,10 @@ def runs(tmp_path_factory):
     out["second"] = cli("run", EXPERIMENT)
     out["status"] = cli("status", EXPERIMENT)
     out["index_before_force"] = sorted(p.name for p in (cli.cache / "index").iterdir())
-    out["forced"] = cli("run", EXPERIMENT, "--force", "simulate")
+    out["forced"] = cli("run", EXPERIMENT, "--force", "validate_field")
     out["index_after_force"] = sorted(p.name for p in (cli.cache / "index").iterdir())
 
-    # a copy of the experiment with one [simulate] parameter changed, under the same name (so it
+    # a copy of the experiment with one [validate_field] parameter changed, under the same name (so it
     # shares the last-run records and the report directory): parent chain copied alongside
     exp_dir = cli.root / "experiments"
     exp_dir.mkdir()
@@ -87,7 +88,7 @@ def runs(tmp_path_factory):
     shutil.copy(experiments_dir() / f"{EXPERIMENT}.toml", exp_dir / "quick-parent.toml")
     child = exp_dir / f"{EXPERIMENT}.toml"
     child.write_text('description = "the quick experiment, one more simulated cycle"\n'
-                     f'extends = "quick-parent"\n\n[simulate]\ncycles = {CYCLES + 1}\n')
+                     f'extends = "quick-parent"\n\n[validate_field]\ncycles = {CYCLES + 1}\n')
     out["changed"] = cli("run", str(child))
     out["status_changed"] = cli("status", str(child))
     return out
@@ -123,7 +124,7 @@ def test_the_report_directory_holds_every_report_file(report_dir):
     for png in pngs:
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"figures/{png.name}" in report, f"report.md does not show {png.name}"
-    assert f"# Motion conversion report — {EXPERIMENT}" in report
+    assert f"# Core report — {EXPERIMENT}" in report
     assert "**PASS**" in report
 
 
@@ -134,27 +135,29 @@ def test_validation_passes_with_every_gating_criterion_met(validation):
               for c in gating if not c["passed"]]
     assert not failed, "gating criteria failed: " + "; ".join(failed)
     assert validation["passed"] is True
-    # 15: pybullet.perturbed_survivors is replaced by the robustness criteria, which the quick
-    # experiment reports without gating (robustness_gating = false: 12 starts cannot judge 95 %)
-    assert len(gating) >= 15
-    robust = [c for c in validation["criteria"] if c["group"] == "robustness"]
-    assert robust and not any(c["gating"] for c in robust)
-    assert "pybullet.perturbed_survivors" not in {c["id"] for c in validation["criteria"]}
+    # the motion's 15 rows and its motor's, the field's cycles from the first knot, the clip's
+    # tracking (θ1, θ2) and stance agreement; the 3 random starts' row does not gate
+    # (robustness_gating = false: 3 starts cannot judge 19 of 20) nor does the field's period
+    assert len(gating) == 19
+    by_id = {c["id"]: c for c in validation["criteria"]}
+    assert not by_id["pybullet.field.perturbed_survivors"]["gating"]
+    assert not by_id["pybullet.field.step_period"]["gating"]
+    assert by_id["tracking.rms.tilt"]["gating"] and by_id["human.stance_agreement"]["gating"]
     counts = validation["figures"]["criteria"]
     assert counts["gating"] == counts["gating_passed"] == len(gating)
     groups = {c["group"] for c in gating}
-    assert groups == {"optimised motion", "pybullet"}
+    assert groups == {"optimised motion", "pybullet", "tracking"}
 
 
 def test_the_optimised_motion_solves_the_equations_of_motion_and_is_periodic(validation):
     motion = validation["figures"]["optimised"]
     assert motion["eom_residual_max"] <= 1e-6        # measured 5.0e-12 N·m
     assert motion["periodicity_error"] <= 1e-6       # measured 9.3e-12
-    assert motion["max_abs_torque_nm"] <= 1.5
+    assert motion["max_abs_torque_nm"]["head_joint"] <= 1.5
     assert motion["min_normal_force_n"] >= 1.0
     by_id = {c["id"]: c for c in validation["criteria"]}
     assert by_id["motion.eom_residual_max"]["value"] == motion["eom_residual_max"]
-    assert by_id["motion.periodicity_error"]["value"] == motion["periodicity_error"]
+    assert by_id["motion.periodicity"]["value"] == motion["periodicity_error"]
     # N intervals and the two duplicated pre-impact knots
     assert validation["figures"]["knots"] == PARAMS["import"].samples_per_cycle + 2
     assert validation["figures"]["optimiser"]["converged"] is True
@@ -162,25 +165,22 @@ def test_the_optimised_motion_solves_the_equations_of_motion_and_is_periodic(val
 
 def test_the_tracking_yardstick_holds_the_motion_in_pybullet_and_does_not_gate(validation):
     by_id = {c["id"]: c for c in validation["criteria"]}
-    yardstick = by_id["pybullet.tracking.cycles"]
+    yardstick = by_id["pybullet.yardstick.cycles"]
     assert yardstick["gating"] is False and yardstick["group"] == "pybullet"
     # feed-forward + PD on the phase clock: 12 phase-clock cycles in 12 periods, no fall (measured)
     assert yardstick["value"] >= PARAMS["track"].cycles and yardstick["passed"]
     assert "no fall" in yardstick["description"]
 
 
-def test_the_optimised_controller_keeps_stepping_in_pybullet_and_the_baseline_does_not(validation):
-    py = validation["figures"]["pybullet"]
-    n = PARAMS["simulate"].perturbations
-    logged = min(5, PARAMS["simulate"].pybullet_starts)   # the first random starts are logged
-    assert sorted(py["optimised"]) == sorted(["reference"] + [f"random-{i}" for i in range(1, logged + 1)])
-    assert sorted(py["baseline"]) == sorted(["reference"] + [f"perturbed-{i}" for i in range(1, n + 1)])
-    min_cycles = PARAMS["report"].min_cycles
-    ref = py["optimised"]["reference"]
-    assert not ref["fell"] and ref["cycles"] >= min_cycles, ref
-    assert py["optimised"]["reference"]["orbit_rms_fraction"] <= 0.15
-    # the unoptimised human data is the documented counter-example: it falls within two cycles
-    assert all(r["fell"] and r["cycles"] <= 2 for r in py["baseline"].values()), py["baseline"]
+def test_the_clock_free_field_keeps_rocking_in_pybullet_and_its_pieces_on_a_clock_do_not(validation):
+    field = validation["figures"]["field"]
+    assert field["cycles_asked"] == CYCLES and field["seed"] == PARAMS["validate_field"].perturbation_seed
+    ref = field["field"]
+    assert not ref["reference_fell"] and ref["reference_cycles"] >= PARAMS["report"].field_min_cycles, ref
+    assert len(ref["perturbed_cycles"]) == PARAMS["validate_field"].perturbed_starts
+    # the same pieces on a clock: the documented counter-example (measured: 1 cycle, then a fall)
+    clocked = field["clocked"]
+    assert clocked["reference_fell"] and clocked["reference_cycles"] < ref["reference_cycles"], clocked
 
 
 def test_the_junit_file_has_one_testcase_per_criterion(report_dir, validation):
@@ -222,24 +222,24 @@ def test_status_then_reports_every_stage_fresh(runs):
     assert states == {s: "fresh" for s in STAGES}, status.stdout
 
 
-def test_forcing_simulate_reruns_only_it_and_an_identical_result_keeps_the_report_cached(runs):
+def test_forcing_validate_field_reruns_only_it_and_an_identical_result_keeps_the_rest_cached(runs):
     forced = runs["forced"]
     assert forced.returncode == 0
-    assert forced.running() == {"simulate": "forced"}
-    assert forced.cached() == set(UPSTREAM_OF_SIMULATE) | {"track", "report"}
-    assert "recomputed 1 of 8 stages" in forced.stdout
+    assert forced.running() == {"validate_field": "forced"}
+    assert forced.cached() == set(UPSTREAM_OF_VALIDATE) | {"hybrid_basin", "track", "report"}
+    assert f"recomputed 1 of {len(STAGES)} stages" in forced.stdout
     # PyBullet runs are deterministic: the same artefact, no new index entry
     assert runs["index_after_force"] == runs["index_before_force"]
 
 
-def test_changing_a_simulate_parameter_reruns_simulate_and_report_only(runs, report_dir):
+def test_changing_a_validate_field_parameter_reruns_it_and_what_reads_it(runs, report_dir):
     changed = runs["changed"]
     assert changed.returncode == 0, changed.stderr[-2000:]
-    assert changed.cached() == set(UPSTREAM_OF_SIMULATE) | {"track"}
-    assert changed.running() == {"simulate": f"params changed (cycles {CYCLES}→{CYCLES + 1})",
-                                 "report": "input simulate changed"}
+    assert changed.cached() == set(UPSTREAM_OF_VALIDATE) | {"track"}
+    assert changed.running() == {"validate_field": f"params changed (cycles {CYCLES}→{CYCLES + 1})",
+                                 "hybrid_basin": "input validate_field changed",
+                                 "report": "input validate_field changed"}
     states = dict(re.findall(r"│\s*(\w+)\s*│\s*(fresh|stale)\s*│", runs["status_changed"].stdout))
     assert states == {s: "fresh" for s in STAGES}
     doc = json.loads((report_dir / "validation.json").read_text())
-    longer = doc["figures"]["pybullet"]["optimised"]["reference"]
-    assert longer["duration_s"] > CYCLES * doc["figures"]["reference_period_s"]
+    assert doc["figures"]["field"]["cycles_asked"] == CYCLES + 1

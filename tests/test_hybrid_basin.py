@@ -101,7 +101,7 @@ def test_a_sticking_point_slips_against_the_floors_mu_not_the_motions(tap, tmp_p
 
 
 def test_the_core_chains_run_it_after_the_pybullet_validation_and_report_it():
-    for chain in (BIPED, PIPELINES["tapdance-core"]):
+    for chain in (BIPED, PIPELINES["tapdance"]):
         names = [s.name for s in chain]
         assert names.index("validate_field") < names.index("hybrid_basin") < names.index("report")
         assert "hybrid_basin" in chain[-1].inputs

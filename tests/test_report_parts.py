@@ -24,7 +24,7 @@ from stages.report import part_of, report_stage
 from stage_context import Context
 
 SHIPPED = {"tapdance": ("report", 2), "linear-map": ("report_linear_map", 1),
-           "tapdance-map": ("report_structure_map", 3), "biped": ("report", 2), "tapdance-core": ("report", 2)}
+           "tapdance-map": ("report_structure_map", 3), "biped": ("report", 2)}
 """Each chain's report stage: the name (its experiment table) and version it has always had."""
 
 
@@ -56,10 +56,10 @@ def test_a_part_s_inputs_are_its_stage_s_inputs_and_stages_of_its_chain(chain):
     assert set(part.inputs) <= set(upstream), sorted(set(part.inputs) - set(upstream))
 
 
-def test_the_four_reports_are_four_parts_and_a_clip_s_core_chain_shares_the_recorded_walk_s():
+def test_the_four_chains_have_four_parts_and_the_clip_s_shares_the_recorded_walk_s_params():
     parts = {chain: part_of(PIPELINES[chain][-1]) for chain in sorted(SHIPPED)}
-    assert len({id(p) for p in parts.values()}) == 5 and len({p.params for p in parts.values()}) == 4
-    clip, walk = parts["tapdance-core"], parts["biped"]
+    assert len({id(p) for p in parts.values()}) == 4 and len({p.params for p in parts.values()}) == 3
+    clip, walk = parts["tapdance"], parts["biped"]
     assert clip.params is walk.params and clip.criteria is walk.criteria and clip.figures is walk.figures
     assert set(walk.inputs) - set(clip.inputs) == {"import_markers", "gait_schedule"}
 

@@ -1,8 +1,8 @@
 """Claim: a robot is added by dropping two files — its URDF and its description — into a robot
 folder; no Python changes. The test writes a tap-dance body on 0.06 m feet (URDF text from the
 generator, as a user would write by hand) and its description into a temporary folder named by
-``PIPELINE_ROBOTS_DIR``, and runs it through import → contact_schedule → optimise → fit_field →
-simulate with the command line."""
+``PIPELINE_ROBOTS_DIR``, and runs it through import → contact_schedule → optimise → fit_core_field →
+validate_field with the command line."""
 from __future__ import annotations
 
 import os
@@ -26,7 +26,7 @@ def _write_robot(folder: Path, name: str) -> None:
     (folder / f"{name}.toml").write_text(tapdance_urdf.description_text(body), encoding="utf-8")
 
 
-def test_a_robot_dropped_in_as_two_files_runs_through_optimise_and_simulate(tmp_path):
+def test_a_robot_dropped_in_as_two_files_runs_through_optimise_and_the_pybullet_validation(tmp_path):
     robots = tmp_path / "robots"
     robots.mkdir()
     _write_robot(robots, "tapdance_wide")
@@ -37,13 +37,11 @@ def test_a_robot_dropped_in_as_two_files_runs_through_optimise_and_simulate(tmp_
     experiment.write_text(
         'extends = "tapdance-small-quick"\n'
         '[optimise]\nrobot = "tapdance_wide"\n'
-        '[simulate]\ncycles = 4\nperturbations = 1\nhybrid_starts = 2\npybullet_starts = 1\n'
-        'push_phases = [0.25]\npush_iterations = 1\nmap_points = 2\nmap_cycles = 2\n'
-        '[report]\nmin_cycles = 3\n', encoding="utf-8")
+        '[validate_field]\ncycles = 4\nperturbed_starts = 1\n', encoding="utf-8")
     env = {**os.environ, "PIPELINE_ROBOTS_DIR": str(robots), "PIPELINE_CACHE_DIR": str(tmp_path / "cache"),
            "PIPELINE_REPORTS_DIR": str(tmp_path / "reports")}
     cli = [sys.executable, "-m", "pipeline.cli"]
-    proc = subprocess.run(cli + ["run", str(experiment), "--until", "simulate"], env=env, cwd=ROOT,
+    proc = subprocess.run(cli + ["run", str(experiment), "--until", "validate_field"], env=env, cwd=ROOT,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     log = proc.stdout + proc.stderr

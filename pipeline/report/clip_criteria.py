@@ -1,4 +1,4 @@
-"""The rows of a core report that compare with a clip (the ``tapdance-core`` chain's ``import``):
+"""The rows of a core report that compare with a clip (the ``tapdance`` chain's ``import``):
 how the motion follows the clip's angles, whether the clip's stance rule held, and whether the
 field keeps the clip's period.
 
@@ -50,34 +50,41 @@ def clip_tracking_rms_rad(robot: Multibody, trajectory: RobotTrajectory, schedul
             for i, j in enumerate(joints)}
 
 
-def clip_criteria(params: Any, robot: Multibody, trajectory: RobotTrajectory, schedule: ContactSchedule,
-                  clip: HumanMotion, validation: Any = None) -> list[Criterion]:
-    """The clip's rows (module docstring); ``params``: a ``RecordedReportParams``."""
+def clip_motion_criteria(params: Any, robot: Multibody, trajectory: RobotTrajectory,
+                         schedule: ContactSchedule, clip: HumanMotion) -> list[Criterion]:
+    """The stance agreement and the tracking rows (module docstring), in that order (the group of
+    the motion's rows, then "tracking"); ``params``: a ``RecordedReportParams``."""
     rms = clip_tracking_rms_rad(robot, trajectory, schedule, clip)
     bounds = tuple(params.clip_tracking_rms_deg)
     if len(bounds) != len(rms):
         raise ParamError(f"[report] clip_tracking_rms_deg: {len(bounds)} bounds for the {len(rms)} motion "
                          f"joints of robot {robot.name} ({', '.join(rms)})")
-    out = [criterion(f"tracking.rms.{joint}",
-                     f"RMS over the knots of robot {joint} − the clip's θ{i + 1} ({clip.source}; how "
-                     f"closely the motion follows the human's)",
-                     math.degrees(value), float(bound), "<=", "deg", GROUP_TRACKING, True)
-           for i, ((joint, value), bound) in enumerate(zip(rms.items(), bounds))]
-    out.append(criterion("human.stance_agreement",
-                         "fraction of the clip's frames where θ1's sign names the foot that bears the "
-                         "weight (the stance rule the contact schedule came from)",
-                         float(clip.stance_agreement), float(params.min_stance_agreement), ">=", "",
-                         GROUP_HUMAN, True))
-    if validation is not None:
-        ref = validation.runs["field"][0]
-        pace = float(ref.speed_ratio)
-        period = float(trajectory.period_s) / pace if pace > 0 and math.isfinite(pace) else float("nan")
-        tol = float(params.period_tolerance_fraction)
-        band = (clip.period_s * (1.0 - tol), clip.period_s * (1.0 + tol))
-        out.append(criterion(
-            "pybullet.field.step_period",
-            f"PyBullet, the clock-free field from the reference start: its cycle period (the motion's "
-            f"{float(trajectory.period_s):.4f} s over its pace {pace:.3f}) within ±{100 * tol:g} % of the "
-            f"clip's {clip.period_s:.4f} s" + ("" if params.pace_gating else " (informational)"),
-            period, band, "in", "s", GROUP_PYBULLET, bool(params.pace_gating)))
+    out = [criterion("human.stance_agreement",
+                     "fraction of the clip's frames where θ1's sign names the foot that bears the "
+                     "weight (the stance rule the contact schedule came from)",
+                     float(clip.stance_agreement), float(params.min_stance_agreement), ">=", "",
+                     GROUP_HUMAN, True)]
+    out += [criterion(f"tracking.rms.{joint}",
+                      f"RMS over the knots of robot {joint} − the clip's θ{i + 1} ({clip.source}; how "
+                      f"closely the motion follows the human's)",
+                      math.degrees(value), float(bound), "<=", "deg", GROUP_TRACKING, True)
+            for i, ((joint, value), bound) in enumerate(zip(rms.items(), bounds))]
     return out
+
+
+def clip_field_criteria(params: Any, trajectory: RobotTrajectory, clip: HumanMotion,
+                        validation: Any = None) -> list[Criterion]:
+    """The field's period against the clip's (module docstring); [] without PyBullet runs."""
+    if validation is None:
+        return []
+    ref = validation.runs["field"][0]
+    pace = float(ref.speed_ratio)
+    period = float(trajectory.period_s) / pace if pace > 0 and math.isfinite(pace) else float("nan")
+    tol = float(params.period_tolerance_fraction)
+    band = (clip.period_s * (1.0 - tol), clip.period_s * (1.0 + tol))
+    return [criterion(
+        "pybullet.field.step_period",
+        f"PyBullet, the clock-free field from the reference start: its cycle period (the motion's "
+        f"{float(trajectory.period_s):.4f} s over its pace {pace:.3f}) within ±{100 * tol:g} % of the "
+        f"clip's {clip.period_s:.4f} s" + ("" if params.pace_gating else " (informational)"),
+        period, band, "in", "s", GROUP_PYBULLET, bool(params.pace_gating))]

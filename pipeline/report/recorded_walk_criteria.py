@@ -42,7 +42,7 @@ from pipeline.mocap.motion import HumanMotion
 from pipeline.mocap.walk_cycle import RecordedCycle
 from pipeline.optimise.motion_checks import impact_map
 from pipeline.optimise.trajectory import RobotTrajectory
-from pipeline.report.clip_criteria import clip_criteria
+from pipeline.report.clip_criteria import clip_field_criteria, clip_motion_criteria
 from pipeline.report.knot_clock import knot_phases, reference_clock
 from pipeline.report.criteria import Criterion, criterion
 from pipeline.report.recorded_walk_robustness import hybrid_criteria, robustness_criteria
@@ -403,6 +403,8 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
                 f"{tracking_output.perturbation_requested} asked could be drawn (the stance contacts "
                 f"of {tracking_output.perturbation_unprojected} draws could not be put back; {role})")
         value = 0
+    elif not params.yardstick_gating:   # asked for none, and the yardstick decides nothing: no row
+        return out
     else:
         text = f"perturbed starts of the yardstick completing ≥ {n_min} cycles: the track stage ran none ({role})"
         value = float("nan")
@@ -461,7 +463,8 @@ def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
                 f"on the stance contacts; {validation.perturbation_discarded} draws discarded inside the "
                 f"floor{missing}), those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]})",
                 int(validation.survivors(controller, n_min)),
-                int(min(params.min_perturbed_survivors, asked)), ">=", "runs", GROUP_PYBULLET, gating))
+                int(min(params.min_perturbed_survivors, asked)), ">=", "runs", GROUP_PYBULLET,
+                gating and bool(getattr(params, "robustness_gating", True))))
     return out
 
 
@@ -476,11 +479,13 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
     out = motion_criteria(params, robot, trajectory, schedule, human)
+    if clip is not None:
+        out += clip_motion_criteria(params, robot, trajectory, schedule, clip)
     out += yardstick_criteria(params, tracking_output)
     x = robot.base_index[0] if robot.base_index else None
     out += field_criteria(params, validation, schedule.travel, x, float(trajectory.period_s))
     if clip is not None:
-        out += clip_criteria(params, robot, trajectory, schedule, clip, validation)
+        out += clip_field_criteria(params, trajectory, clip, validation)
     out += robustness_criteria(params, validation)
     out += hybrid_criteria(params, hybrid)
     return out

@@ -7,7 +7,7 @@ It reads ``import_markers``, ``reduce``, ``gait_schedule``, ``optimise``, ``vali
 the gait schedule, the clock-free field's PyBullet runs (``validate_field``) and its random starts
 on the hybrid model (``hybrid_basin``), and the tracking yardstick (``track``).
 
-``CLIP_PART`` is the same report for a core motion retargeted from a clip (the ``tapdance-core``
+``CLIP_PART`` is the same report for a core motion retargeted from a clip (the ``tapdance``
 chain: ``import``, ``contact_schedule`` in place of ``import_markers``, ``gait_schedule``). The
 schedule is then the one the motion was optimised under (``OptimiseOutput.schedule``), and the
 rows and figures that compare with a recorded stride's retargeting (tracking RMS per motion joint,
@@ -25,6 +25,7 @@ from pydantic import Field
 from pipeline.params import Count, Fraction, PositiveFinite, stage_params
 from pipeline.report.claims import single_robot_claims
 from pipeline.report.criteria import Criterion
+from pipeline.report.figures import fig_convergence, fig_svd
 from pipeline.report.part import FigureList, Inputs, ReportPart
 from pipeline.report.recorded_walk_criteria import evaluate_recorded_walk
 from pipeline.report.recorded_walk_figures import recorded_walk_figures
@@ -61,6 +62,9 @@ class RecordedReportParams:
         period_tolerance_fraction: for a clip, how far the field's PyBullet period from the
             reference start may be from the clip's, as a fraction of it.
         pace_gating: whether that period row decides the run (the tap dance's report gates it).
+        robustness_gating: whether the random starts' survivor rows (PyBullet and the hybrid
+            model), the pushes and the model errors decide the run (false only where the counts are
+            too small to judge a basin, as in the quick test experiment).
         claim_switch_tolerance_s: for a clip, how close the robot's own θ1 zero crossings must come
             to the clip's switch instants for the thesis' fig. 5.1 claim to count as confirmed [s]
             (``claims``; the report's "Thesis claims" section).
@@ -96,6 +100,7 @@ class RecordedReportParams:
     min_stance_agreement: Fraction = 0.7
     period_tolerance_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.05
     pace_gating: bool = False
+    robustness_gating: bool = True
     claim_switch_tolerance_s: PositiveFinite = 1e-3
     yardstick_min_cycles: Annotated[int, Field(ge=1)] = 10
     min_perturbed_survivors: Count = 4
@@ -125,10 +130,14 @@ def _criteria(params: RecordedReportParams, inputs: Inputs) -> list[Criterion]:
 
 
 def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> FigureList:
-    return recorded_walk_figures(_stride(inputs), _schedule(inputs), inputs["optimise"],
-                                 inputs.get("track"), fig_dir, validation=inputs.get("validate_field"),
-                                 min_cycles=params.field_min_cycles, min_push_ns=params.min_push_ns,
-                                 clip=inputs.get("import"))
+    out = recorded_walk_figures(_stride(inputs), _schedule(inputs), inputs["optimise"],
+                                inputs.get("track"), fig_dir, validation=inputs.get("validate_field"),
+                                min_cycles=params.field_min_cycles, min_push_ns=params.min_push_ns,
+                                clip=inputs.get("import"))
+    out += fig_convergence(inputs["optimise"], fig_dir)     # the optimiser's iterations (fig. 4.6)
+    if inputs.get("reduce") is not None:
+        out += fig_svd(inputs["reduce"], fig_dir)           # the motion's SVD (§4.2.2)
+    return out
 
 
 def _key_figures(params: RecordedReportParams, inputs: Inputs, criteria: Sequence[Criterion],

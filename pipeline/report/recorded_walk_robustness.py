@@ -53,9 +53,10 @@ def _smallest(values: list[float]) -> float:
 
 def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
     """The push and model-error rows (module docstring); [] when the trials did not run.
-    ``params``: ``min_push_ns`` [N·s], ``field_min_cycles``."""
+    ``params``: ``min_push_ns`` [N·s], ``field_min_cycles``, ``robustness_gating`` (absent: true)."""
     if validation is None:
         return []
+    gating = bool(getattr(params, "robustness_gating", True))
     out = []
     pushes = tuple(getattr(validation, "pushes", ()) or ())
     if pushes:
@@ -73,7 +74,7 @@ def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
                 f"walked in {validation.push_after_cycles + 1 + validation.recovery_cycles} periods), "
                 f"bisected on [0, {validation.push_max_ns:g}] N·s to {step:.3g} N·s ({per} N·s)",
                 _smallest([float(s.largest_recovered_ns) for s in rows]), float(params.min_push_ns), ">=",
-                "N·s", GROUP_PYBULLET, True))
+                "N·s", GROUP_PYBULLET, gating))
     errors = tuple(getattr(validation, "model_errors", ()) or ())
     if errors:
         n_min = int(params.field_min_cycles)
@@ -84,13 +85,14 @@ def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
             f"±{validation.mass_fraction:g} all together and the base link's alone, friction "
             f"±{validation.friction_fraction:g}): cases walking ≥ {n_min} cycles in {validation.cycles_asked} "
             f"periods, of {len(errors)} (cycles: {each})",
-            sum(int(r.cycles >= n_min) for r in errors), len(errors), ">=", "cases", GROUP_PYBULLET, True))
+            sum(int(r.cycles >= n_min) for r in errors), len(errors), ">=", "cases", GROUP_PYBULLET, gating))
     return out
 
 
 def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
     """The hybrid model's rows (module docstring); [] when no starts ran. ``params``:
-    ``min_hybrid_fraction``."""
+    ``min_hybrid_fraction``, ``robustness_gating`` (absent: true; false leaves the survivors' row
+    informational, not the first knot's)."""
     if basin is None or not basin.requested or basin.reference is None:
         return []
     n, ref = int(basin.cycles_asked), basin.reference
@@ -115,7 +117,7 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
         + f"), those completing {n} cycles (falls by kind: {falls or 'none'}; {stalled} ran {2 * n} periods "
         f"without a fall and without completing them)",
         int(basin.survivors(n)), int(math.ceil(float(params.min_hybrid_fraction) * basin.requested - 1e-9)),
-        ">=", "runs", GROUP_HYBRID, True))
+        ">=", "runs", GROUP_HYBRID, bool(getattr(params, "robustness_gating", True))))
     return out
 
 

@@ -19,7 +19,7 @@ recovered, the answer is ``max_ns`` (not bracketed above); else ``iterations`` h
 ``max_ns``], so the largest recovered impulse found is within ``max_ns / 2^iterations`` below the
 smallest failed one. Directions: +1 (world +x, the walk's forward) and −1.
 
-Measured on ``tapdance-small-core`` (the core's field, σ 0.1, ε 0.3, k = 3, R = 10, [0, 0.5] N·s in
+Measured on the tap dancer's core field (``tapdance-small`` with σ 0.1, ε 0.3, k = 3, R = 10, [0, 0.5] N·s in
 6 halvings; the unpushed run walks 12 of its 14 periods, pace 0.85): largest recovered +x / −x
 0.297 / 0.258 N·s at φ 0.1, 0.164 / ≥ 0.5 at 0.25, **0.031** / 0.438 at 0.4, 0.477 / 0.227 at
 0.75 — every failure a fall (the leg touching the floor) but −x at 0.4, which stayed up but rocked only
