@@ -178,6 +178,53 @@ def _below_floor(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray,
                  if not on and data.oMf[mb.contact_frame[n]].translation[Z] < -tolerance_m)
 
 
+def amplitudes(trajectory: RobotTrajectory) -> np.ndarray:
+    """(nq + nv,) half the peak-to-peak of each coordinate of (q, v) over the motion's knots
+    [m, rad, m/s, rad/s]: what ``fraction`` scales."""
+    q_ref, v_ref = np.asarray(trajectory.q, float), np.asarray(trajectory.v, float)
+    return 0.5 * np.concatenate([q_ref.max(0) - q_ref.min(0), v_ref.max(0) - v_ref.min(0)])
+
+
+def floor_contacts(mb: Multibody, trajectory: RobotTrajectory) -> frozenset[str]:
+    """The contact points within ``FLOOR_TOLERANCE_M`` of the floor at the first knot (those a
+    start may rest on the floor)."""
+    data = mb.new_data()
+    pin.framesForwardKinematics(mb.model, data, np.asarray(trajectory.q[0], float))
+    return frozenset(n for n in trajectory.contact_names
+                     if abs(data.oMf[mb.contact_frame[n]].translation[Z]) <= FLOOR_TOLERANCE_M)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A state put back on the stance contacts (``place_on_contacts``): ``status`` "" (placed),
+    "unprojected" (the projection did not converge) or "in floor" (an inactive point left more
+    than ``FLOOR_TOLERANCE_M`` below the floor); q0 [m, rad], v0 [m/s, rad/s] (None unless
+    placed or in floor) and the points held resting on the floor."""
+
+    status: str
+    q0: np.ndarray | None = None
+    v0: np.ndarray | None = None
+    resting: tuple[str, ...] = ()
+
+
+def place_on_contacts(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray, v: np.ndarray,
+                      on_floor: frozenset[str] | None = None) -> Placement:
+    """(q, v) put back on the first phase's active contacts, with the points of ``on_floor``
+    (default ``floor_contacts``) that it takes below the floor held resting there (module
+    docstring); what every perturbed start goes through."""
+    on_floor = floor_contacts(mb, trajectory) if on_floor is None else on_floor
+    try:
+        q0, v0 = project_on_contacts(mb, trajectory, q, v)
+        resting = tuple(n for n in _below_floor(mb, trajectory, q0, 0.0) if n in on_floor)
+        if resting:
+            q0, v0 = project_on_contacts(mb, trajectory, q, v, resting=resting)
+    except ValueError:
+        return Placement("unprojected")
+    if _below_floor(mb, trajectory, q0, FLOOR_TOLERANCE_M):
+        return Placement("in floor", q0, v0, resting)
+    return Placement("", q0, v0, resting)
+
+
 def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int, fraction: float,
                           seed: int, max_draws: int | None = None) -> PerturbedStarts:
     """``count`` starts around the motion's first knot (module docstring), labelled
@@ -190,29 +237,23 @@ def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int
     if trajectory.robot != mb.name:
         raise ValueError(f"trajectory is for {trajectory.robot!r}, the model is {mb.name!r}")
     q_ref, v_ref = np.asarray(trajectory.q, float), np.asarray(trajectory.v, float)
-    amp = 0.5 * np.concatenate([q_ref.max(0) - q_ref.min(0), v_ref.max(0) - v_ref.min(0)])
+    amp = amplitudes(trajectory)
     rng = np.random.default_rng(seed)
-    data = mb.new_data()
-    pin.framesForwardKinematics(mb.model, data, q_ref[0])
-    on_floor = {n for n in trajectory.contact_names
-                if abs(data.oMf[mb.contact_frame[n]].translation[Z]) <= FLOOR_TOLERANCE_M}
+    on_floor = floor_contacts(mb, trajectory)
     limit = 20 * count if max_draws is None else max_draws
     starts, discarded, unprojected = [], 0, 0
     while len(starts) < count and len(starts) + discarded + unprojected < limit:
         draw = rng.uniform(-1.0, 1.0, 2 * mb.nv)
         x = np.concatenate([q_ref[0], v_ref[0]]) + fraction * amp * draw
-        try:
-            q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:])
-            resting = tuple(n for n in _below_floor(mb, trajectory, q0, 0.0) if n in on_floor)
-            if resting:
-                q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], resting=resting)
-        except ValueError:
+        placed = place_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], on_floor)
+        if placed.status == "unprojected":
             unprojected += 1
             continue
-        if _below_floor(mb, trajectory, q0, FLOOR_TOLERANCE_M):
+        if placed.status == "in floor":
             discarded += 1
             continue
+        q0, v0 = placed.q0, placed.v0
         starts.append(PerturbedStart(label=f"perturbed-{len(starts) + 1}", q0=q0, v0=v0, draw=draw,
-                                     dq=q0 - q_ref[0], dv=v0 - v_ref[0], resting=resting))
+                                     dq=q0 - q_ref[0], dv=v0 - v_ref[0], resting=placed.resting))
     return PerturbedStarts(starts=tuple(starts), seed=int(seed), fraction=float(fraction),
                            discarded=discarded, unprojected=unprojected, requested=int(count))
