@@ -16,8 +16,9 @@ at the first knot, so that the run starts on the floor rather than in it or abov
   same rows (J v = 0).
 
 A contact point not active at the first knot may rest on the floor there (a walk's trailing heel
-at the leading heel's strike): when a draw takes such a point below the floor, it is held at the
-floor's height as well (a resting contact, z = 0) and the projection repeated. A draw after which
+at the leading heel's strike): when a draw takes such a point below the floor (by more than
+``RESTING_TOLERANCE_M``, the motion's own accuracy), it is held at the floor's height as well (a
+resting contact, z = 0) and the projection repeated. A draw after which
 an inactive point would still be more than ``FLOOR_TOLERANCE_M`` below the floor (a start inside
 the floor, which no controller could be blamed for) is discarded and the next draw taken; so is
 a draw whose contacts the projection cannot put back (a motion that does not itself hold its
@@ -42,6 +43,13 @@ X, Z = 0, 2
 FLOOR_TOLERANCE_M = 1e-4
 """How far an inactive contact point may start below the floor [m]: PyBullet's contact slop in
 ``pipeline.sim.multibody_bullet`` (0.1 mm)."""
+
+RESTING_TOLERANCE_M = 1e-9
+"""How far below the floor an inactive point may be left without being held resting on it [m]:
+the motion's own contact accuracy (``[report] hold_tolerance_m``'s default). The tap dancer's
+first knot leaves its lifting foot 8e-15 m below the floor; without it, a start that does not move
+that foot (the first knot itself, or only the head moved) would have the foot's upward velocity
+removed as a resting point's."""
 
 
 @dataclass(frozen=True)
@@ -215,7 +223,7 @@ def place_on_contacts(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray,
     on_floor = floor_contacts(mb, trajectory) if on_floor is None else on_floor
     try:
         q0, v0 = project_on_contacts(mb, trajectory, q, v)
-        resting = tuple(n for n in _below_floor(mb, trajectory, q0, 0.0) if n in on_floor)
+        resting = tuple(n for n in _below_floor(mb, trajectory, q0, RESTING_TOLERANCE_M) if n in on_floor)
         if resting:
             q0, v0 = project_on_contacts(mb, trajectory, q, v, resting=resting)
     except ValueError:
