@@ -18,7 +18,19 @@ Cost, measured: 0.6–0.9 s of one core per simulated second at a 1 ms RK4 step 
 so 100 starts of 10 cycles take about 10 min on two cores; the two-link model's sweep
 (``pipeline.sim.batch_hybrid``) is vectorised over starts and much cheaper.
 
-``starts = 0`` (the default) runs nothing: the report then has no hybrid rows.
+Basin-map slices (``slices``; ``pipeline.sim.core_basin_slices``): for each pair of state
+coordinates (``"q:<joint>"`` a joint's position, ``"v:<joint>"`` its velocity, joints of the robot's
+description), a ``slice_points`` × ``slice_points`` grid over ± ``slice_fraction`` of their
+amplitudes around the first knot, every other coordinate at the first knot's value, each start put
+back on the stance contacts as the random starts are; a grid point whose contacts cannot be put
+back, or that starts inside the floor, is recorded as such and not run. The grid points run
+``cycles`` cycles with the random starts' settings, in the same sweep (one task list). A name that
+is not a coordinate of the robot is a ``ParamError`` before anything runs. Estimated cost (from the
+0.6–0.9 s of a core per simulated second above, and a 3 × 3 slice of the tap dancer's quick motion
+timed at one core: FILL): two 7 × 7 slices of 10 cycles add 98 runs, about as many as the 100
+random starts, so about 10 min more on two cores.
+
+``starts = 0`` and no ``slices`` (the defaults) run nothing: the report then has no hybrid rows.
 """
 from __future__ import annotations
 
@@ -26,26 +38,38 @@ from dataclasses import dataclass
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.optimise.trajectory import OptimiseOutput
-from pipeline.params import Count, stage_params
+from pipeline.params import Check, Count, Refusal, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
 from pipeline.sim.core_hybrid import (CoreHybridOutcome, CoreHybridSettings, CoreHybridTask, FallLimits,
                                       run_core_hybrid_starts, run_task)
+from pipeline.sim.core_basin_slices import KINDS, CoreBasinSlice, plan_slices, slice_results
 from pipeline.sim.perturbed_starts import draw_perturbed_starts
 from pipeline.sim.sweep import backend_from_environment
 from stages.fit_core_field import CoreFieldOutput
 from stages.validate_field import FieldValidation
 
 
+SliceName = Annotated[str, Check('"q:<joint>" or "v:<joint>"',
+                                lambda s: s.partition(":")[0] in KINDS and bool(s.partition(":")[2]))]
+"""A state coordinate of a slice: a joint's position ("q:tilt" [m or rad]) or velocity ("v:tilt"
+[m/s or rad/s]); the joint is checked against the robot's description when the stage runs."""
+
+
 @stage_params("hybrid_basin")
 class HybridBasinParams:
-    """starts: random starts (0: none run); cycles: cycles a run must complete [cycles];
-    perturbation_fraction, perturbation_seed: the draws (as ``[validate_field]``'s); step_s: the
-    integration step [s]; method: "rk4" or "euler" (``core_hybrid``)."""
+    """starts: random starts (0: none run); cycles: cycles a run must complete [cycles], the
+    random starts' and the slices' grid points'; perturbation_fraction, perturbation_seed: the
+    draws (as ``[validate_field]``'s); step_s: the integration step [s]; method: "rk4" or "euler"
+    (``core_hybrid``); slices: pairs of state coordinates, each ``"q:<joint>"`` (position [m or
+    rad]) or ``"v:<joint>"`` (velocity [m/s or rad/s]), one basin-map slice per pair (empty: none);
+    slice_points: grid points per axis of a slice (odd: the first knot is the grid's middle);
+    slice_fraction: the grid's half-width, a fraction of each coordinate's amplitude (0: the
+    ``perturbation_fraction``)."""
 
     starts: Count = 0
     cycles: Annotated[int, Field(ge=1, le=1000)] = 10
@@ -53,6 +77,22 @@ class HybridBasinParams:
     perturbation_seed: int = 0
     step_s: Annotated[float, Field(gt=0, le=0.01)] = 0.001
     method: Literal["rk4", "euler"] = "rk4"
+    slices: tuple[tuple[SliceName, SliceName], ...] = ()
+    slice_points: Annotated[int, Check("an odd integer from 3 to 51", lambda n: 3 <= n <= 51 and n % 2 == 1)] = 7
+    slice_fraction: Annotated[float, Field(ge=0, le=1)] = 0.0
+
+    @model_validator(mode="after")
+    def _two_coordinates(self):
+        for k, (a, b) in enumerate(self.slices):
+            if a == b:
+                raise Refusal(f"slices[{k}]", "must name two different coordinates", [a, b])
+        return self
+
+    @property
+    def grid_fraction(self) -> float:
+        """The slices' half-width as a fraction of the amplitudes (``slice_fraction``, or the
+        ``perturbation_fraction`` when it is 0)."""
+        return float(self.slice_fraction or self.perturbation_fraction)
 
 
 @dataclass(frozen=True)
@@ -61,7 +101,7 @@ class HybridBasin:
     random starts in draw order; the draws asked for, their seed and fraction, those discarded
     inside the floor and those whose contacts could not be put back (missing ones count as fallen
     in the report); the cycles asked for, the field's σ, ε and pull-back horizon j (0: not
-    recorded)."""
+    recorded); ``slices``: the basin-map slices (``CoreBasinSlice``; empty: none asked for)."""
 
     robot: str
     reference: CoreHybridOutcome | None
@@ -75,6 +115,7 @@ class HybridBasin:
     blend_width: float
     input_ridge: float
     horizon: int = 0
+    slices: tuple[CoreBasinSlice, ...] = ()
 
     def survivors(self, min_cycles: int) -> int:
         """Random starts that completed ``min_cycles`` cycles."""
@@ -90,25 +131,29 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
                fraction=params.perturbation_fraction, cycles_asked=params.cycles,
                blend_width=float(field.blend_width), input_ridge=float(field.settings.input_ridge),
                horizon=int(field.settings.j))
-    if params.starts == 0:
+    if params.starts == 0 and not params.slices:
         return HybridBasin(reference=None, outcomes=(), discarded=0, unprojected=0, **ask)
     mb = load_multibody(motion.robot)
+    plans = plan_slices(mb, motion, params.slices, params.slice_points, params.grid_fraction)
     names = tuple(motion.contact_names)
     settings = CoreHybridSettings(duration_s=2.0 * params.cycles * float(motion.period_s), step_s=params.step_s,
                                   control_period_s=float(np.mean(np.diff(motion.t_s))), log_every=1000,
                                   limits=FallLimits(friction_mu=float(mb.description.friction_mu)),
                                   max_cycles=params.cycles, method=params.method)
     drawn = draw_perturbed_starts(mb, motion, params.starts, params.perturbation_fraction, params.perturbation_seed)
+    grid = [s for plan in plans for s in plan.runs]
     backend = backend_from_environment()
-    with ctx.progress(f"hybrid model, {motion.robot}: the field from the first knot and {len(drawn.starts)} "
-                      f"random starts, up to {params.cycles} cycles each", total=None):
+    with ctx.progress(f"hybrid model, {motion.robot}: the field from the first knot, {len(drawn.starts)} "
+                      f"random starts and {len(grid)} grid points of {len(plans)} slices, up to {params.cycles} "
+                      f"cycles each", total=None):
         reference = run_task(CoreHybridTask(motion.robot, names, optimise.schedule, field,
                                             (("first knot", np.asarray(motion.q[0], float),
                                               np.asarray(motion.v[0], float)),), settings))[0]
-        outcomes = tuple(run_core_hybrid_starts(motion.robot, names, optimise.schedule, field, drawn.starts,
-                                                settings, backend))
+        runs = tuple(run_core_hybrid_starts(motion.robot, names, optimise.schedule, field,
+                                            list(drawn.starts) + grid, settings, backend))
+    outcomes, slices = runs[:len(drawn.starts)], slice_results(plans, runs[len(drawn.starts):], params.cycles)
     out = HybridBasin(reference=reference, outcomes=outcomes, discarded=drawn.discarded,
-                      unprojected=drawn.unprojected, **ask)
+                      unprojected=drawn.unprojected, slices=slices, **ask)
     falls: dict[str, int] = {}
     for o in outcomes:
         if o.fell:
@@ -118,6 +163,10 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
             + f"; {out.survivors(params.cycles)} of {params.starts} random starts (seed {params.perturbation_seed}, "
             f"±{params.perturbation_fraction:g}) completed {params.cycles} cycles; falls by kind {falls}; "
             f"cycles {[o.cycles for o in outcomes]}")
+    for sl in slices:
+        ctx.log(f"hybrid_basin: slice {sl.title} (±{sl.fraction:g} of the amplitudes, "
+                f"{len(sl.values_a)} × {len(sl.values_b)}): {sl.survivors} of {sl.points} grid points completed "
+                f"{params.cycles} cycles; by kind {sl.kind_counts() or 'none'}")
     return out
 
 
@@ -127,5 +176,5 @@ def data_files(params: HybridBasinParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="hybrid_basin", version=2, params=HybridBasinParams, output=HybridBasin,
+STAGE = Stage.from_function(run, name="hybrid_basin", version=3, params=HybridBasinParams, output=HybridBasin,
                             files=data_files)
