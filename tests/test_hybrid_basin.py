@@ -107,3 +107,110 @@ def test_the_core_chains_run_it_after_the_pybullet_validation_and_report_it():
         assert "hybrid_basin" in chain[-1].inputs
     off = hybrid_basin.HybridBasinParams()
     assert off.starts == 0
+
+
+# --- basin-map slices at the first knot -------------------------------------------------------
+
+def _run_stage(tap, tmp_path, params, ctx=None):
+    fitted = SimpleNamespace(candidates=(tap.field,), field=tap.field)
+    return hybrid_basin.run(params, ctx or Context(tmp_path), optimise=SimpleNamespace(optimised=tap.motion,
+                                                                                     schedule=tap.schedule),
+                            fit_core_field=fitted, validate_field=SimpleNamespace(chosen=0))
+
+
+@pytest.fixture(scope="module")
+def sliced(tap, tmp_path_factory):
+    """A 3 × 3 slice tilt × tilt velocity of the tap dancer at ±0.1 of the amplitudes, 1 cycle."""
+    ctx = Context(tmp_path_factory.mktemp("sliced"))
+    params = hybrid_basin.HybridBasinParams(cycles=1, slices=(("q:tilt", "v:tilt"),), slice_points=3,
+                                            slice_fraction=0.1)
+    return _run_stage(tap, None, params, ctx), ctx
+
+
+def test_a_slice_names_state_coordinates_of_the_robots_joints(tap, tmp_path, monkeypatch):
+    from pipeline.errors import InvalidParams, ParamError
+    with pytest.raises(InvalidParams, match=r"\[hybrid_basin\] slices\[0\]\[0\] = 'tilt': must be \"q:<joint>\""):
+        hybrid_basin.HybridBasinParams(slices=(("tilt", "v:tilt"),))
+    with pytest.raises(InvalidParams, match=r"slices\[0\] = \['q:tilt', 'q:tilt'\]: must name two different"):
+        hybrid_basin.HybridBasinParams(slices=(("q:tilt", "q:tilt"),))
+    with pytest.raises(InvalidParams, match=r"slice_points = 4: must be an odd integer"):
+        hybrid_basin.HybridBasinParams(slices=(("q:tilt", "v:tilt"),), slice_points=4)
+    # the joint is the robot's: refused before anything runs, the joints listed
+    monkeypatch.setattr(hybrid_basin, "run_task", lambda task: pytest.fail("ran with a bad coordinate"))
+    params = hybrid_basin.HybridBasinParams(slices=(("q:tilt", "v:tilt"), ("q:head_joint", "v:knee")))
+    with pytest.raises(ParamError, match=r"\[hybrid_basin\] slices\[1\]\[1\] names 'v:knee', not a coordinate of "
+                                         r"tapdance_small.*its joints: slide_x, slide_z, tilt, head_joint"):
+        _run_stage(tap, tmp_path, params)
+
+
+def test_a_3x3_slice_is_the_first_knot_with_two_coordinates_moved_by_the_fraction_of_their_amplitudes(tap, sliced):
+    out, ctx = sliced
+    assert out.reference.cycles == 1 and out.outcomes == () and out.requested == 0
+    (sl,) = out.slices
+    tilt = tap.mb.joint_names.index("tilt")
+    q, v = np.asarray(tap.motion.q), np.asarray(tap.motion.v)
+    amp = 0.5 * np.array([np.ptp(q[:, tilt]), np.ptp(v[:, tilt])])
+    assert sl.coordinates == ("q:tilt", "v:tilt") and sl.units == ("rad", "rad/s")
+    assert sl.labels == ("tilt position [rad]", "tilt velocity [rad/s]")
+    assert sl.points == 9 and sl.cycles.shape == sl.survived.shape == sl.kinds.shape == (3, 3)
+    assert np.array_equal(sl.center, [q[0, tilt], v[0, tilt]])
+    assert np.allclose(sl.amplitude, amp, rtol=0, atol=1e-15) and amp.min() > 0
+    assert np.allclose(sl.values_a, q[0, tilt] + 0.1 * amp[0] * np.array([-1, 0, 1]), rtol=0, atol=1e-15)
+    assert np.allclose(sl.values_b, v[0, tilt] + 0.1 * amp[1] * np.array([-1, 0, 1]), rtol=0, atol=1e-15)
+    # the middle of the grid is the first knot itself, already on its contacts (its lifting foot, 8e-15 m
+    # below the floor, keeps its upward velocity): run as the reference is
+    assert np.allclose(sl.realised[1, 1], sl.center, rtol=0, atol=1e-9)
+    assert sl.cycles[1, 1] == out.reference.cycles == 1 and sl.survived[1, 1] and sl.kinds[1, 1] == ""
+    # a point survived iff it completed the cycle; one that did not either fell (its kind kept) or ran out
+    assert sl.survivors == int(np.sum(sl.cycles >= 1))
+    assert all(k == "" or k in ("unloaded", "slip", "tilt", "joint", "floor", "not finite", "chatter",
+                                "unprojected", "in floor") for k in sl.kinds.ravel())
+    assert any(f"slice q:tilt × v:tilt (±0.1 of the amplitudes, 3 × 3): {sl.survivors} of 9 grid points completed"
+               in line for line in ctx.lines)
+
+
+def test_the_grid_runs_in_the_random_starts_sweep_and_unplaced_points_are_kept_as_such(tap, tmp_path, monkeypatch):
+    import pipeline.sim.core_basin_slices as cbs
+    from pipeline.sim.perturbed_starts import Placement, place_on_contacts
+    calls = []
+
+    def fake_starts(robot, names, schedule, field, starts, settings, backend):
+        calls.append([s.label for s in starts])
+        return [_outcome(s.label, 2 if s.label.startswith("slice-1") else 0, fell=not s.label.startswith("slice-1"),
+                         kind="tilt") for s in starts]
+
+    def place(mb, trajectory, q, v, on_floor=None):
+        if q[mb.joint_names.index("head_joint")] > trajectory.q[0][mb.joint_names.index("head_joint")] + 1e-12:
+            return Placement("unprojected")
+        return place_on_contacts(mb, trajectory, q, v, on_floor)
+
+    monkeypatch.setattr(hybrid_basin, "run_task", lambda task: [_outcome("first knot", 2)])
+    monkeypatch.setattr(hybrid_basin, "run_core_hybrid_starts", fake_starts)
+    monkeypatch.setattr(cbs, "place_on_contacts", place)
+    params = hybrid_basin.HybridBasinParams(starts=2, cycles=2, perturbation_seed=3, perturbation_fraction=0.05,
+                                            slices=(("q:tilt", "v:tilt"), ("q:head_joint", "v:head_joint")),
+                                            slice_points=3)
+    out = _run_stage(tap, tmp_path, params)
+    # one sweep: the 2 random starts, then the 9 points of slice 1 and the 6 placed of slice 2
+    assert len(calls) == 1 and calls[0][:2] == ["perturbed-1", "perturbed-2"] and len(calls[0]) == 2 + 9 + 6
+    assert [o.label for o in out.outcomes] == ["perturbed-1", "perturbed-2"]
+    first, second = out.slices
+    assert first.survivors == 9 and first.fraction == second.fraction == 0.05        # the random starts' fraction
+    assert list(second.kinds[2]) == ["unprojected"] * 3 and not second.survived[2].any()     # q:head_joint above
+    assert (second.cycles[2] == 0).all() and np.isnan(second.realised[2]).all()
+    assert second.kind_counts() == {"unprojected": 3, "tilt": 6} and second.survivors == 0
+
+
+def test_the_report_has_a_survivor_row_per_slice_and_the_basin_figure(sliced, tmp_path):
+    from pipeline.report.core_basin_figure import FIG_CORE_BASIN, fig_core_basin
+    from pipeline.report.recorded_walk_robustness import hybrid_slice_criteria
+    out, _ = sliced
+    (row,) = hybrid_slice_criteria(out)
+    assert row.id == "hybrid.field.slice.q_tilt.v_tilt" and not row.gating
+    assert row.value == out.slices[0].survivors and row.threshold == 9
+    assert "survivors / grid points" in row.description
+    assert hybrid_slice_criteria(_basin([10])) == [] and fig_core_basin(_basin([10]), "r", tmp_path) == []
+    ((name, caption),) = fig_core_basin(out, "tapdance_small", tmp_path)
+    assert name == FIG_CORE_BASIN and (tmp_path / name).stat().st_size > 10_000
+    assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert caption.lower().startswith("basin-map slices at the first knot on the pinocchio hybrid model")

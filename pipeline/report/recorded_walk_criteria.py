@@ -42,7 +42,7 @@ from pipeline.mocap.walk_cycle import RecordedCycle
 from pipeline.optimise.motion_checks import impact_map
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.report.criteria import Criterion, criterion
-from pipeline.report.recorded_walk_robustness import hybrid_criteria, robustness_criteria
+from pipeline.report.recorded_walk_robustness import hybrid_criteria, hybrid_slice_criteria, robustness_criteria
 from pipeline.robots.multibody import Multibody, load_multibody
 from pipeline.sim.field_runs import IN_PLACE_M, period_travels
 
@@ -498,6 +498,7 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
     out += field_criteria(params, validation, schedule.travel, x, float(trajectory.period_s))
     out += robustness_criteria(params, validation)
     out += hybrid_criteria(params, hybrid)
+    out += hybrid_slice_criteria(hybrid)
     return out
 
 

@@ -10,7 +10,9 @@ name); each ``fig_*`` writes one PNG and returns ``[(filename, caption)]``:
 - the stick figure over one cycle from Pinocchio's forward kinematics (after figs. 5.18 / 6.3);
 - the PyBullet tracking yardstick's joint angles against the reference;
 - the clock-free field's pushes per phase and direction, when they were run
-  (``recorded_walk_robustness.fig_pushes``).
+  (``recorded_walk_robustness.fig_pushes``);
+- the basin-map slices at the first knot on the Pinocchio hybrid model, when ``hybrid_basin`` ran
+  them (``core_basin_figure.fig_core_basin``).
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ import pinocchio as pin  # noqa: E402
 from pipeline.contact.schedule import ContactSchedule  # noqa: E402
 from pipeline.mocap.walk_cycle import RecordedCycle  # noqa: E402
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory  # noqa: E402
+from pipeline.report.core_basin_figure import fig_core_basin  # noqa: E402
 from pipeline.report.figures import caption_title, save_figure  # noqa: E402
 from pipeline.report.recorded_walk_criteria import knot_phases, reference_clock  # noqa: E402
 from pipeline.report.recorded_walk_robustness import fig_pushes  # noqa: E402
@@ -288,9 +291,9 @@ def fig_starts(validation: Any, tracking_output: Any, robot: Multibody, out_dir:
 def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule,
                           optimise_output: OptimiseOutput, tracking_output: Any,
                           out_dir: Path, validation: Any = None, min_cycles: int = 10,
-                          min_push_ns: float = 0.2) -> list[tuple[str, str]]:
+                          min_push_ns: float = 0.2, hybrid: Any = None) -> list[tuple[str, str]]:
     """Every figure of a recorded walk's report, in report order (``validation``: the
-    ``validate_field`` artefact, or None)."""
+    ``validate_field`` artefact, or None; ``hybrid``: the ``hybrid_basin`` one, or None)."""
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
     out = fig_joint_angles(cycle, schedule, trajectory, robot, Path(out_dir))
@@ -299,5 +302,6 @@ def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule
     out += fig_stick(trajectory, robot, Path(out_dir))
     out += fig_starts(validation, tracking_output, robot, Path(out_dir), min_cycles)
     out += fig_pushes(validation, robot.name, Path(out_dir), min_push_ns)
+    out += fig_core_basin(hybrid, robot.name, Path(out_dir))
     out += fig_yardstick(tracking_output, trajectory, robot, Path(out_dir))
     return out

@@ -109,7 +109,8 @@ def _criteria(params: RecordedReportParams, inputs: Inputs) -> list[Criterion]:
 def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> FigureList:
     return recorded_walk_figures(_stride(inputs), _schedule(inputs), inputs["optimise"],
                                  inputs.get("track"), fig_dir, validation=inputs.get("validate_field"),
-                                 min_cycles=params.field_min_cycles, min_push_ns=params.min_push_ns)
+                                 min_cycles=params.field_min_cycles, min_push_ns=params.min_push_ns,
+                                 hybrid=inputs.get("hybrid_basin"))
 
 
 def _key_figures(params: RecordedReportParams, inputs: Inputs, criteria: Sequence[Criterion],

@@ -20,6 +20,10 @@ starts ran):
 - ``hybrid.field.survivors``: random starts completing them, against ⌈``min_hybrid_fraction`` ×
   the starts asked for⌉ (starts that could not be drawn count as fallen).
 
+And one informational row per basin-map slice (``hybrid_slice_criteria``; gating False, only when
+the stage ran slices): ``hybrid.field.slice.<a>.<b>`` (the coordinates, ":" as "_"), the grid
+points completing the cycles against the grid points (survivors / grid points).
+
 The figure (``fig_pushes``): the largest recovered and smallest failed impulse per phase and
 direction, with the threshold.
 """
@@ -116,6 +120,22 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
         f"without a fall and without completing them)",
         int(basin.survivors(n)), int(math.ceil(float(params.min_hybrid_fraction) * basin.requested - 1e-9)),
         ">=", "runs", GROUP_HYBRID, True))
+    return out
+
+
+def hybrid_slice_criteria(basin: Any = None) -> list[Criterion]:
+    """One informational row per basin-map slice of ``basin`` (module docstring); [] when none."""
+    out = []
+    for sl in tuple(getattr(basin, "slices", ()) or ()) if basin is not None else ():
+        a, b = (c.replace(":", "_") for c in sl.coordinates)
+        kinds = sl.kind_counts()
+        out.append(criterion(
+            f"hybrid.field.slice.{a}.{b}",
+            f"Pinocchio hybrid model, the clock-free field: basin-map slice {sl.title} at the first knot "
+            f"({len(sl.values_a)} × {len(sl.values_b)} grid over ±{sl.fraction:g} of the amplitudes, kept on "
+            f"the stance contacts): survivors / grid points, completing {sl.cycles_asked} cycles (by kind: "
+            f"{kinds or 'none'})",
+            int(sl.survivors), int(sl.points), ">=", "grid points", GROUP_HYBRID, False))
     return out
 
 
