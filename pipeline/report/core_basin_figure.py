@@ -50,7 +50,8 @@ def fig_core_basin(basin: Any, robot_name: str, out_dir: Path) -> list[tuple[str
     slices = tuple(getattr(basin, "slices", ()) or ()) if basin is not None else ()
     if not slices:
         return []
-    fig, axes = plt.subplots(1, len(slices), figsize=(4.6 * len(slices), 4.4), squeeze=False)
+    width = max(8.0, 4.6 * len(slices))
+    fig, axes = plt.subplots(1, len(slices), figsize=(width, 5.0), squeeze=False)
     cmap = ListedColormap(COLORS)
     details = []
     for ax, sl in zip(axes[0], slices):
@@ -63,10 +64,9 @@ def fig_core_basin(basin: Any, robot_name: str, out_dir: Path) -> list[tuple[str
         for i in range(n):
             for j in range(len(vb)):
                 kind = str(sl.kinds[i, j])
-                text = f"{int(sl.cycles[i, j])}" + (f"\n{SHORT.get(kind, kind)}" if kind else "")
-                ax.text(va[i], vb[j], text, ha="center", va="center", fontsize=size, color="k")
-        ax.plot(sl.center[0], sl.center[1], "*", ms=13, mfc="none", mec="k", mew=1.2,
-                label="the orbit's first knot")
+                text = f"{int(sl.cycles[i, j])}" + (f" {SHORT.get(kind, kind)}" if kind else "")
+                ax.text(va[i], vb[j] + 0.28 * _step(vb), text, ha="center", va="center", fontsize=size, color="k")
+        ax.plot(sl.center[0], sl.center[1], "*", ms=9, color="k")
         ax.set_xlim(va[0] - _step(va) / 2, va[-1] + _step(va) / 2)
         ax.set_ylim(vb[0] - _step(vb) / 2, vb[-1] + _step(vb) / 2)
         ax.set_xlabel(sl.labels[0], fontsize=8)
@@ -74,16 +74,16 @@ def fig_core_basin(basin: Any, robot_name: str, out_dir: Path) -> list[tuple[str
         ax.tick_params(labelsize=7)
         ax.set_title(f"{sl.title}: {sl.survivors} of {sl.points} complete {sl.cycles_asked} cycles",
                      fontsize=8.5)
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), frameon=False)
         details.append(f"{sl.title} ±{sl.fraction:g} of the amplitudes, {sl.survivors} of {sl.points}")
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in COLORS[::-1]]
+    handles.append(plt.Line2D([], [], ls="", marker="*", ms=9, color="k"))
     fig.legend(handles, ["survived", "no fall, short of the cycles", "fell (kind in the cell)",
-                         "not run (unprojected, in floor)"], fontsize=7, loc="lower center", ncol=4,
-               frameon=False)
+                         "not run (unprojected, in floor)", "the orbit's first knot"], fontsize=7,
+               loc="lower center", ncol=5, frameon=False)
     caption = (f"{CAPTION}, {robot_name}: the clock-free field from a grid of starts, two coordinates of "
                f"the first knot moved and put back on the stance contacts, each cell coloured by whether it "
                f"completed {slices[0].cycles_asked} cycles (the cycles completed written in it); "
                + "; ".join(details))
-    caption_title(fig, caption)
-    fig.tight_layout(rect=(0, 0.06, 1, 0.86))
+    caption_title(fig, caption, width=int(11 * width))
+    fig.tight_layout(rect=(0, 0.05, 1, 0.88))
     return save_figure(fig, out_dir, FIG_CORE_BASIN, caption)
