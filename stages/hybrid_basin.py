@@ -25,10 +25,14 @@ amplitudes around the first knot, every other coordinate at the first knot's val
 back on the stance contacts as the random starts are; a grid point whose contacts cannot be put
 back, or that starts inside the floor, is recorded as such and not run. The grid points run
 ``cycles`` cycles with the random starts' settings, in the same sweep (one task list). A name that
-is not a coordinate of the robot is a ``ParamError`` before anything runs. Estimated cost (from the
-0.6–0.9 s of a core per simulated second above, and a 3 × 3 slice of the tap dancer's quick motion
-timed at one core: FILL): two 7 × 7 slices of 10 cycles add 98 runs, about as many as the 100
-random starts, so about 10 min more on two cores.
+is not a coordinate of the robot is a ``ParamError`` before anything runs. Cost, estimated: a grid
+point costs what a random start does — a 3 × 3 tilt × tilt-velocity slice of 10 cycles on the tap
+dancer's quick motion (``tapdance-small-quick``, a test field of j = 20 that lets every point fall
+within 2 cycles) ran 13.0 simulated seconds in 13.7 s of one core, on a machine shared with other
+jobs (1.06 s per simulated second, against the 0.6–0.9 s above) — so ``tapdance-small-core``'s two
+7 × 7 slices of 10 cycles (98 runs of at most 10 periods of 1.267 s, 1240 simulated seconds if
+all survive) add at most 12–22 min of one core, 6–11 min on two: about as much again as its 100
+random starts. Runs that fall early cost less.
 
 ``starts = 0`` and no ``slices`` (the defaults) run nothing: the report then has no hybrid rows.
 """
