@@ -30,9 +30,10 @@ point costs what a random start does — a 3 × 3 tilt × tilt-velocity slice of
 dancer's quick motion (``tapdance-small-quick``, a test field of j = 20 that lets every point fall
 within 2 cycles) ran 13.0 simulated seconds in 13.7 s of one core, on a machine shared with other
 jobs (1.06 s per simulated second, against the 0.6–0.9 s above) — so ``tapdance-small-core``'s two
-7 × 7 slices of 10 cycles (98 runs of at most 10 periods of 1.267 s, 1240 simulated seconds if
-all survive) add at most 12–22 min of one core, 6–11 min on two: about as much again as its 100
-random starts. Runs that fall early cost less.
+7 × 7 slices of 10 cycles (98 runs; one that survives stops at its 10th cycle, about 10 periods
+of 1.267 s: 1240 simulated seconds if all survive) add about 12–22 min of one core, 6–11 min on
+two: about as much again as its 100 random starts. Runs that fall early cost less; one that
+neither falls nor completes its cycles runs 20 periods, twice a survivor's.
 
 ``starts = 0`` and no ``slices`` (the defaults) run nothing: the report then has no hybrid rows.
 """
