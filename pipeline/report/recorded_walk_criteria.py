@@ -45,7 +45,7 @@ from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.report.clip_criteria import clip_field_criteria, clip_motion_criteria
 from pipeline.report.knot_clock import knot_phases, reference_clock
 from pipeline.report.criteria import Criterion, criterion
-from pipeline.report.recorded_walk_robustness import hybrid_criteria, robustness_criteria
+from pipeline.report.recorded_walk_robustness import hybrid_criteria, hybrid_slice_criteria, robustness_criteria
 from pipeline.robots.multibody import Multibody, load_multibody
 from pipeline.sim.field_runs import IN_PLACE_M, period_travels
 
@@ -488,6 +488,7 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
         out += clip_field_criteria(params, trajectory, clip, validation)
     out += robustness_criteria(params, validation)
     out += hybrid_criteria(params, hybrid)
+    out += hybrid_slice_criteria(hybrid)
     return out
 
 

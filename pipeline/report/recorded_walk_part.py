@@ -133,7 +133,7 @@ def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> Fig
     out = recorded_walk_figures(_stride(inputs), _schedule(inputs), inputs["optimise"],
                                 inputs.get("track"), fig_dir, validation=inputs.get("validate_field"),
                                 min_cycles=params.field_min_cycles, min_push_ns=params.min_push_ns,
-                                clip=inputs.get("import"))
+                                clip=inputs.get("import"), hybrid=inputs.get("hybrid_basin"))
     out += fig_convergence(inputs["optimise"], fig_dir)     # the optimiser's iterations (fig. 4.6)
     if inputs.get("reduce") is not None:
         out += fig_svd(inputs["reduce"], fig_dir)           # the motion's SVD (§4.2.2)

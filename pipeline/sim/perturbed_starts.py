@@ -16,8 +16,9 @@ at the first knot, so that the run starts on the floor rather than in it or abov
   same rows (J v = 0).
 
 A contact point not active at the first knot may rest on the floor there (a walk's trailing heel
-at the leading heel's strike): when a draw takes such a point below the floor, it is held at the
-floor's height as well (a resting contact, z = 0) and the projection repeated. A draw after which
+at the leading heel's strike): when a draw takes such a point below the floor (by more than
+``RESTING_TOLERANCE_M``, the motion's own accuracy), it is held at the floor's height as well (a
+resting contact, z = 0) and the projection repeated. A draw after which
 an inactive point would still be more than ``FLOOR_TOLERANCE_M`` below the floor (a start inside
 the floor, which no controller could be blamed for) is discarded and the next draw taken; so is
 a draw whose contacts the projection cannot put back (a motion that does not itself hold its
@@ -42,6 +43,13 @@ X, Z = 0, 2
 FLOOR_TOLERANCE_M = 1e-4
 """How far an inactive contact point may start below the floor [m]: PyBullet's contact slop in
 ``pipeline.sim.multibody_bullet`` (0.1 mm)."""
+
+RESTING_TOLERANCE_M = 1e-9
+"""How far below the floor an inactive point may be left without being held resting on it [m]:
+the motion's own contact accuracy (``[report] hold_tolerance_m``'s default). The tap dancer's
+first knot leaves its lifting foot 8e-15 m below the floor; without it, a start that does not move
+that foot (the first knot itself, or only the head moved) would have the foot's upward velocity
+removed as a resting point's."""
 
 
 @dataclass(frozen=True)
@@ -178,6 +186,53 @@ def _below_floor(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray,
                  if not on and data.oMf[mb.contact_frame[n]].translation[Z] < -tolerance_m)
 
 
+def amplitudes(trajectory: RobotTrajectory) -> np.ndarray:
+    """(nq + nv,) half the peak-to-peak of each coordinate of (q, v) over the motion's knots
+    [m, rad, m/s, rad/s]: what ``fraction`` scales."""
+    q_ref, v_ref = np.asarray(trajectory.q, float), np.asarray(trajectory.v, float)
+    return 0.5 * np.concatenate([q_ref.max(0) - q_ref.min(0), v_ref.max(0) - v_ref.min(0)])
+
+
+def floor_contacts(mb: Multibody, trajectory: RobotTrajectory) -> frozenset[str]:
+    """The contact points within ``FLOOR_TOLERANCE_M`` of the floor at the first knot (those a
+    start may rest on the floor)."""
+    data = mb.new_data()
+    pin.framesForwardKinematics(mb.model, data, np.asarray(trajectory.q[0], float))
+    return frozenset(n for n in trajectory.contact_names
+                     if abs(data.oMf[mb.contact_frame[n]].translation[Z]) <= FLOOR_TOLERANCE_M)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A state put back on the stance contacts (``place_on_contacts``): ``status`` "" (placed),
+    "unprojected" (the projection did not converge) or "in floor" (an inactive point left more
+    than ``FLOOR_TOLERANCE_M`` below the floor); q0 [m, rad], v0 [m/s, rad/s] (None unless
+    placed or in floor) and the points held resting on the floor."""
+
+    status: str
+    q0: np.ndarray | None = None
+    v0: np.ndarray | None = None
+    resting: tuple[str, ...] = ()
+
+
+def place_on_contacts(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray, v: np.ndarray,
+                      on_floor: frozenset[str] | None = None) -> Placement:
+    """(q, v) put back on the first phase's active contacts, with the points of ``on_floor``
+    (default ``floor_contacts``) that it takes below the floor held resting there (module
+    docstring); what every perturbed start goes through."""
+    on_floor = floor_contacts(mb, trajectory) if on_floor is None else on_floor
+    try:
+        q0, v0 = project_on_contacts(mb, trajectory, q, v)
+        resting = tuple(n for n in _below_floor(mb, trajectory, q0, RESTING_TOLERANCE_M) if n in on_floor)
+        if resting:
+            q0, v0 = project_on_contacts(mb, trajectory, q, v, resting=resting)
+    except ValueError:
+        return Placement("unprojected")
+    if _below_floor(mb, trajectory, q0, FLOOR_TOLERANCE_M):
+        return Placement("in floor", q0, v0, resting)
+    return Placement("", q0, v0, resting)
+
+
 def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int, fraction: float,
                           seed: int, max_draws: int | None = None) -> PerturbedStarts:
     """``count`` starts around the motion's first knot (module docstring), labelled
@@ -190,29 +245,23 @@ def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int
     if trajectory.robot != mb.name:
         raise ValueError(f"trajectory is for {trajectory.robot!r}, the model is {mb.name!r}")
     q_ref, v_ref = np.asarray(trajectory.q, float), np.asarray(trajectory.v, float)
-    amp = 0.5 * np.concatenate([q_ref.max(0) - q_ref.min(0), v_ref.max(0) - v_ref.min(0)])
+    amp = amplitudes(trajectory)
     rng = np.random.default_rng(seed)
-    data = mb.new_data()
-    pin.framesForwardKinematics(mb.model, data, q_ref[0])
-    on_floor = {n for n in trajectory.contact_names
-                if abs(data.oMf[mb.contact_frame[n]].translation[Z]) <= FLOOR_TOLERANCE_M}
+    on_floor = floor_contacts(mb, trajectory)
     limit = 20 * count if max_draws is None else max_draws
     starts, discarded, unprojected = [], 0, 0
     while len(starts) < count and len(starts) + discarded + unprojected < limit:
         draw = rng.uniform(-1.0, 1.0, 2 * mb.nv)
         x = np.concatenate([q_ref[0], v_ref[0]]) + fraction * amp * draw
-        try:
-            q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:])
-            resting = tuple(n for n in _below_floor(mb, trajectory, q0, 0.0) if n in on_floor)
-            if resting:
-                q0, v0 = project_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], resting=resting)
-        except ValueError:
+        placed = place_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], on_floor)
+        if placed.status == "unprojected":
             unprojected += 1
             continue
-        if _below_floor(mb, trajectory, q0, FLOOR_TOLERANCE_M):
+        if placed.status == "in floor":
             discarded += 1
             continue
+        q0, v0 = placed.q0, placed.v0
         starts.append(PerturbedStart(label=f"perturbed-{len(starts) + 1}", q0=q0, v0=v0, draw=draw,
-                                     dq=q0 - q_ref[0], dv=v0 - v_ref[0], resting=resting))
+                                     dq=q0 - q_ref[0], dv=v0 - v_ref[0], resting=placed.resting))
     return PerturbedStarts(starts=tuple(starts), seed=int(seed), fraction=float(fraction),
                            discarded=discarded, unprojected=unprojected, requested=int(count))
