@@ -7,7 +7,7 @@ when it has only that one, otherwise one built here
 the way that stage builds it: the event-timed linearisation in tangent coordinates at j = 100
 (the tap dancer's attracting law, ``stages/fit_core_field.py``). Starts are
 ``draw_perturbed_starts``' (±``--fraction`` of each coordinate's amplitude, from ``--seed``;
-defaults: the experiment's ``[validate_field]`` or ``[simulate]`` seed and fraction). Each run
+defaults: the experiment's ``[validate_field]`` seed and fraction). Each run
 lasts up to 2 × ``--cycles`` periods and stops once it has completed ``--cycles`` cycles
 (clock-free: passes through the schedule's modes); the field is sampled at the motion's mean
 interval. Runs go to the sweep backend (``PIPELINE_SWEEP_BACKEND``, ``PIPELINE_SWEEP_WORKERS``).
@@ -57,8 +57,8 @@ def main() -> None:
     args = ap.parse_args()
     experiment = load_experiment(args.experiment)
     names = [s.name for s in experiment.stages]
-    table = experiment.params.get("validate_field") or experiment.params.get("simulate")
-    seed = args.seed if args.seed is not None else int(getattr(table, "perturbation_seed", getattr(table, "seed", 0)))
+    table = experiment.params["validate_field"]
+    seed = args.seed if args.seed is not None else int(table.perturbation_seed)
     fraction = args.fraction if args.fraction is not None else float(table.perturbation_fraction)
     has_field, chosen = "fit_core_field" in names, "validate_field" in names
     t0 = time.perf_counter()

@@ -1,7 +1,7 @@
 """Bit-identical reruns, every stage: runs an experiment's chain (default `tapdance-small-quick`)
 up to the stage before its report, twice, each from an empty cache, and compares each stage's
 `.npz` bytes. `tests/test_determinism.py` does the same for the stages up to `optimise` on every
-test run; this script adds the long ones (`fit_field`, `simulate`).
+test run; this script adds the long ones (`fit_core_field`, `validate_field`, `hybrid_basin`, `track`).
 
     .venv/bin/python benchmarks/determinism.py [--experiment tapdance-small-quick]
 """

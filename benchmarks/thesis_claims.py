@@ -33,12 +33,15 @@ def experiment(robot: str, method: str) -> str:
 
 
 def pybullet_summary(result) -> str:
-    sim = result.output("simulate")
-    runs = sim.optimised
+    """The clock-free field's PyBullet runs (``validate_field``): from the first knot and from the
+    experiment's random starts."""
+    v = result.output("validate_field")
+    runs = v.runs["field"]
     ref = runs[0]
-    survived = sum(1 for r in runs[1:] if not r.fell and r.cycles >= 30)
-    return (f"{ref.cycles} cycles from the reference start{' (fell)' if ref.fell else ''}, "
-            f"{survived}/{len(runs) - 1} perturbed starts ≥ 30 cycles, period {ref.period_s:.3f} s")
+    survived = sum(1 for r in runs[1:] if not r.run.fell and r.cycles >= 30)
+    return (f"{ref.cycles} cycles from the first knot{' (fell)' if ref.run.fell else ''}, "
+            f"{survived}/{max(len(runs) - 1, v.perturbation_requested)} perturbed starts ≥ 30 cycles, "
+            f"pace {ref.speed_ratio:.2f} of the motion's")
 
 
 def biped_rows(with_simulation: bool) -> list[str]:
@@ -69,7 +72,7 @@ def biped_rows(with_simulation: bool) -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--with-simulation", action="store_true",
-                    help="run every experiment end to end (fit_field, simulate, report) too")
+                    help="run every experiment end to end (the field, its PyBullet validation, report) too")
     args = ap.parse_args()
     until = None if args.with_simulation else "optimise"
     lines = ["# Thesis claims against our numbers", "",
