@@ -119,3 +119,18 @@ def test_the_clips_core_report_carries_the_clip_rows_and_names_the_clip(clip_run
     assert "## Thesis claims" in text and "| 5.1 | the robot switches stance at the human's instants |" in text
     assert "| 5.8 | tapdance_small needs head angular accelerations above 80 rad/s²" in text
     assert "Fig. 5.1 (after fig. 5.14 for every joint)" in text and (tmp_path / "figures" / "fig5_14_joint_angles.png").exists()
+
+
+def test_fig_5_2_draws_the_motion_joints_accelerations_and_states_both_residuals(clip_run, tmp_path):
+    """The clip's Fig. 5.2: one panel per motion joint and the residual panel; its caption's two
+    maxima are the optimised motion's EoM residual (≈ 1e-11) and the baseline's (≈ 2 N·m)."""
+    from pipeline.report.recorded_walk_figures import fig_clip_accelerations
+    opt = clip_run.optimise
+    robot = load_multibody(opt.optimised.robot)
+    [(name, caption)] = fig_clip_accelerations(clip_run.clip, clip_run.schedule, opt, robot, tmp_path)
+    assert name == "fig5_2_accelerations.png" and (tmp_path / name).stat().st_size > 10_000
+    assert caption.startswith("Fig. 5.2 — accelerations of tapdance_small's motion joints (tilt, head_joint)")
+    optimised = float(opt.optimised.checks["eom_residual_max"])
+    baseline = float(opt.baseline.checks["eom_residual_max"])
+    assert optimised < 1e-9 and baseline > 1.0
+    assert f"max {optimised:.3g} optimised against {baseline:.3g} unoptimised" in caption

@@ -4,6 +4,8 @@ Every panel is laid out from the robot's description (joints, contact points and
 name); each ``fig_*`` writes one PNG and returns ``[(filename, caption)]``:
 
 - joint angles, robot vs human, per joint over the cycle (after fig. 5.14);
+- for a clip, its motion joints' accelerations against the clip's θ̈ and the equation-of-motion
+  residual per knot, optimised against the unoptimised baseline (fig. 5.2);
 - floor forces per contact point, normal and tangential, with f_min and the friction cone
   (after figs. 5.16 / 6.5);
 - torque per motor with its limits (after figs. 5.17 / 6.6);
@@ -39,6 +41,7 @@ from pipeline.robots.multibody import Multibody, load_multibody  # noqa: E402
 from pipeline.sim.tracking import PhaseReference  # noqa: E402
 
 FIG_ANGLES = "fig5_14_joint_angles.png"
+FIG_ACCELERATIONS = "fig5_2_accelerations.png"
 FIG_FORCES = "fig5_16_6_5_contact_forces.png"
 FIG_TORQUES = "fig5_17_6_6_torques.png"
 FIG_STICK = "fig5_18_6_3_stick_figure.png"
@@ -137,6 +140,45 @@ def fig_joint_angles(cycle: RecordedCycle | None, schedule: ContactSchedule, tra
                       if cycle is not None else "")
                    + "the contact modes shaded")
     return _finish(fig, axes, trajectory, out_dir, FIG_ANGLES, caption, "time in the stride [s]", 3)
+
+
+def _knot_residual(trajectory: RobotTrajectory) -> np.ndarray:
+    """Max |equation-of-motion residual| per knot [N·m or N]."""
+    r = np.asarray(trajectory.eom_residual, dtype=float).reshape(len(trajectory.t_s), -1)
+    return np.max(np.abs(r), axis=1)
+
+
+def fig_clip_accelerations(clip: HumanMotion, schedule: ContactSchedule, optimise_output: OptimiseOutput,
+                           robot: Multibody, out_dir: Path) -> list[tuple[str, str]]:
+    """Fig. 5.2 for a clip: each motion joint's acceleration in the optimised motion (which satisfies
+    the equations of motion to its residual) against the clip's θ̈ on the same clock, and below the
+    residual per knot of the optimised motion and of the unoptimised baseline (the human angles)."""
+    trajectory, baseline = optimise_output.optimised, optimise_output.baseline
+    joints = tuple(robot.description.motion_joints)
+    t = reference_clock(trajectory, schedule)
+    tt = np.linspace(0.0, clip.period_s, 400)
+    a_clip = clip.evaluate(tt, derivative=2)
+    a = np.asarray(trajectory.a, dtype=float)
+    fig, axes = plt.subplots(len(joints) + 1, 1, figsize=(7.5, 2.3 * (len(joints) + 1) + 0.9), sharex=True)
+    for k, (ax, name) in enumerate(zip(axes, joints)):
+        _mode_bands(ax, trajectory, t)
+        ax.plot(tt, a_clip[:, k], "--", color="k", lw=1.2, label=f"clip θ̈{k + 1} (Fourier series)")
+        ax.plot(t, a[:, robot.index(name)], "-", color="tab:red", lw=1.5, label="optimised (= the model's)")
+        _label(ax, name, "rad/s²")
+    ax = axes[-1]
+    floor = 1e-16
+    r_opt = _knot_residual(trajectory)
+    ax.semilogy(t, np.maximum(r_opt, floor), "-", color="tab:red", lw=1.3, label="optimised")
+    r_base = _knot_residual(baseline) if len(baseline.t_s) == len(t) else None
+    if r_base is not None:
+        ax.semilogy(t, np.maximum(r_base, floor), "--", color="k", lw=1.2, label="unoptimised (human angles)")
+    _label(ax, "equation-of-motion residual per knot", "max |r| [N·m or N]")
+    ax.legend(fontsize=6.5, loc="best")
+    base_text = f"{np.max(r_base):.3g}" if r_base is not None else "not drawn (another grid)"
+    caption = (f"Fig. 5.2 — accelerations of {robot.name}'s motion joints ({', '.join(joints)}): the "
+               f"optimised motion against the clip's θ̈1, θ̈2 ({clip.source}); below, the equation-of-motion "
+               f"residual per knot, max {np.max(r_opt):.3g} optimised against {base_text} unoptimised")
+    return _finish(fig, list(axes), trajectory, out_dir, FIG_ACCELERATIONS, caption, "time in the cycle [s]", 1)
 
 
 def fig_contact_forces(trajectory: RobotTrajectory, robot: Multibody, out_dir: Path) -> list[tuple[str, str]]:
@@ -314,6 +356,8 @@ def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
     out = fig_joint_angles(cycle, schedule, trajectory, robot, Path(out_dir), clip=clip)
+    if clip is not None:
+        out += fig_clip_accelerations(clip, schedule, optimise_output, robot, Path(out_dir))
     out += fig_contact_forces(trajectory, robot, Path(out_dir))
     out += fig_torques(trajectory, robot, Path(out_dir))
     out += fig_stick(trajectory, robot, Path(out_dir))
