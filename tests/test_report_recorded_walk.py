@@ -270,10 +270,11 @@ def test_the_yardstick_reads_the_track_stage_with_or_without_perturbed_starts(wa
     # two periods of the N = 12 walk: too few for the 10 cycles the row asks (1 or 2 walked)
     assert c["pybullet.yardstick.cycles"].value == tracking.result.cycles <= 2
     assert not c["pybullet.yardstick.cycles"].passed and not c["pybullet.yardstick.cycles"].gating
-    assert math.isnan(c["pybullet.yardstick.perturbed_survivors"].value)       # none run
+    assert "pybullet.yardstick.perturbed_survivors" not in c     # none asked, and the yardstick decides nothing
+    gating = RecordedReportParams(yardstick_gating=True)
+    assert math.isnan(_evaluate(gating, walk)["pybullet.yardstick.perturbed_survivors"].value)  # none run
     longer = replace(tracking, result=replace(tracking.result, cycles=12))
     assert _evaluate(params, walk, tracking=longer)["pybullet.yardstick.cycles"].passed
-    gating = RecordedReportParams(yardstick_gating=True)
     assert _evaluate(gating, walk, tracking=tracking)["pybullet.yardstick.cycles"].gating
     runs = tuple(SimpleNamespace(result=SimpleNamespace(cycles=n)) for n in (12, 30, 10, 9, 11))
     with_perturbed = replace(longer, perturbed=runs, perturbation_seed=7, perturbation_fraction=0.1)
@@ -282,6 +283,9 @@ def test_the_yardstick_reads_the_track_stage_with_or_without_perturbed_starts(wa
     row = _evaluate(RecordedReportParams(min_perturbed_survivors=5), walk,
                     tracking=with_perturbed)["pybullet.yardstick.perturbed_survivors"]
     assert not row.passed
+    row = _evaluate(RecordedReportParams(min_perturbed_survivors=19), walk,
+                    tracking=with_perturbed)["pybullet.yardstick.perturbed_survivors"]
+    assert row.threshold == 5 and not row.passed      # 19 of 5 asked cannot be met: all 5 are asked
 
 
 def _validation(field_cycles, clocked_cycles):
@@ -340,9 +344,10 @@ def test_the_report_stage_writes_its_files(walk, params, tmp_path):
     names = set(manifest.files)
     assert {"report.md", "validation.json", "validation.xml", "run.rrd"} <= names
     figures = sorted(n for n in names if n.startswith("figures/"))
-    assert figures == ["figures/fig5_14_joint_angles.png", "figures/fig5_16_6_5_contact_forces.png",
-                       "figures/fig5_17_6_6_torques.png", "figures/fig5_18_6_3_stick_figure.png",
-                       "figures/pybullet_starts.png", "figures/yardstick_joint_angles.png"]
+    assert figures == ["figures/fig4_6_convergence.png", "figures/fig5_14_joint_angles.png",
+                       "figures/fig5_16_6_5_contact_forces.png", "figures/fig5_17_6_6_torques.png",
+                       "figures/fig5_18_6_3_stick_figure.png", "figures/pybullet_starts.png",
+                       "figures/sec4_2_2_svd.png", "figures/yardstick_joint_angles.png"]
     for name in names:
         assert (tmp_path / name).stat().st_size > 0
     doc = json.loads((tmp_path / "validation.json").read_text())

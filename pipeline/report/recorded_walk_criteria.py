@@ -408,9 +408,10 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
     else:
         text = f"perturbed starts of the yardstick completing ≥ {n_min} cycles: the track stage ran none ({role})"
         value = float("nan")
-    out.append(criterion("pybullet.yardstick.perturbed_survivors", text, value,
-                         int(params.min_perturbed_survivors), ">=", "runs", GROUP_PYBULLET,
-                         bool(params.yardstick_gating)))
+    asked = int(getattr(tracking_output, "perturbation_requested", 0) or len(perturbed))
+    needed = int(min(params.min_perturbed_survivors, asked)) if asked else int(params.min_perturbed_survivors)
+    out.append(criterion("pybullet.yardstick.perturbed_survivors", text, value, needed, ">=", "runs",
+                         GROUP_PYBULLET, bool(params.yardstick_gating)))
     return out
 
 
