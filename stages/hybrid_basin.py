@@ -23,7 +23,8 @@ coordinates (``"q:<joint>"`` a joint's position, ``"v:<joint>"`` its velocity, j
 description), a ``slice_points`` × ``slice_points`` grid over ± ``slice_fraction`` of their
 amplitudes around the first knot, every other coordinate at the first knot's value, each start put
 back on the stance contacts as the random starts are; a grid point whose contacts cannot be put
-back, or that starts inside the floor, is recorded as such and not run. The grid points run
+back, that starts inside the floor, or that the placement moves off its grid point, is recorded
+as such and not run (``pipeline.sim.core_basin_slices``). The grid points run
 ``cycles`` cycles with the random starts' settings, in the same sweep (one task list). A name that
 is not a coordinate of the robot is a ``ParamError`` before anything runs. Cost, estimated: a grid
 point costs what a random start does — a 3 × 3 tilt × tilt-velocity slice of 10 cycles on the tap
@@ -106,7 +107,10 @@ class HybridBasin:
     random starts in draw order; the draws asked for, their seed and fraction, those discarded
     inside the floor and those whose contacts could not be put back (missing ones count as fallen
     in the report); the cycles asked for, the field's σ, ε and pull-back horizon j (0: not
-    recorded); ``slices``: the basin-map slices (``CoreBasinSlice``; empty: none asked for)."""
+    recorded); ``slices``: the basin-map slices (``CoreBasinSlice``; empty: none asked for);
+    ``resting``: the labels of the random starts put back resting on a point the first phase leaves
+    inactive (``perturbed_starts.place_on_contacts``: a draw that took it below the floor; its
+    velocity is zeroed, which on the tap dancer holds the base still on both feet)."""
 
     robot: str
     reference: CoreHybridOutcome | None
@@ -121,6 +125,7 @@ class HybridBasin:
     input_ridge: float
     horizon: int = 0
     slices: tuple[CoreBasinSlice, ...] = ()
+    resting: tuple[str, ...] = ()
 
     def survivors(self, min_cycles: int) -> int:
         """Random starts that completed ``min_cycles`` cycles."""
@@ -158,7 +163,8 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
                                             list(drawn.starts) + grid, settings, backend))
     outcomes, slices = runs[:len(drawn.starts)], slice_results(plans, runs[len(drawn.starts):], params.cycles)
     out = HybridBasin(reference=reference, outcomes=outcomes, discarded=drawn.discarded,
-                      unprojected=drawn.unprojected, slices=slices, **ask)
+                      unprojected=drawn.unprojected, slices=slices,
+                      resting=tuple(s.label for s in drawn.starts if s.resting), **ask)
     falls: dict[str, int] = {}
     for o in outcomes:
         if o.fell:
@@ -181,5 +187,5 @@ def data_files(params: HybridBasinParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="hybrid_basin", version=3, params=HybridBasinParams, output=HybridBasin,
+STAGE = Stage.from_function(run, name="hybrid_basin", version=4, params=HybridBasinParams, output=HybridBasin,
                             files=data_files)

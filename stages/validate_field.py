@@ -101,7 +101,9 @@ class FieldValidation:
     its own contacts: fewer starts than asked, the missing ones count as not survived). The
     robustness trials, when run (module docstring): ``pushes`` one ``CorePushSearch`` per phase and
     direction (phases in order, +x then −x) with the bisection's settings, and ``model_errors`` one
-    ``WalkRun`` per model error (its label the error's) with the fractions; empty when not run."""
+    ``WalkRun`` per model error (its label the error's) with the fractions; empty when not run.
+    ``perturbation_resting``: the labels of the perturbed starts put back resting on a point the
+    first phase leaves inactive (``perturbed_starts.place_on_contacts``)."""
 
     robot: str
     runs: dict
@@ -124,6 +126,7 @@ class FieldValidation:
     model_errors: tuple = ()
     mass_fraction: float = float("nan")
     friction_fraction: float = float("nan")
+    perturbation_resting: tuple = ()
 
     def survivors(self, controller: str, min_cycles: int) -> int:
         """Perturbed starts of ``controller`` that walked ``min_cycles`` cycles."""
@@ -261,6 +264,7 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
                            travel_m=float(motion.travel_m), selection=selection, chosen=chosen,
                            perturbation_requested=params.perturbed_starts,
                            perturbation_unprojected=drawn.unprojected,
+                           perturbation_resting=tuple(s.label for s in drawn.starts if s.resting),
                            **_robustness(params, motion, field, dt_s, ctx))
 
 
@@ -270,5 +274,5 @@ def data_files(params: ValidateFieldParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="validate_field", version=3, params=ValidateFieldParams,
+STAGE = Stage.from_function(run, name="validate_field", version=4, params=ValidateFieldParams,
                             output=FieldValidation, files=data_files)

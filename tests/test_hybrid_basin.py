@@ -70,6 +70,19 @@ def test_the_stage_runs_the_chosen_candidate_from_the_first_knot_and_the_seeded_
     assert [o.cycles for o in again.outcomes] == [o.cycles for o in out.outcomes]
     assert np.array_equal(again.outcomes[0].q_end, out.outcomes[0].q_end)      # seeded: the same draws
     assert any("hybrid_basin: first knot 1 cycles" in line for line in ctx.lines)
+    from pipeline.robots.multibody import load_multibody
+    from pipeline.sim.perturbed_starts import draw_perturbed_starts
+    drawn = draw_perturbed_starts(load_multibody(tap.motion.robot), tap.motion, 2, 0.1, 3)
+    assert out.resting == tuple(s.label for s in drawn.starts if s.resting)   # recorded as the draws rest
+
+
+def test_the_survivor_rows_split_the_starts_put_back_resting_from_the_others():
+    from pipeline.report.recorded_walk_robustness import resting_split
+    runs = [SimpleNamespace(label=f"perturbed-{i}", cycles=c) for i, c in enumerate((10, 3, 10, 10, 0), start=1)]
+    assert resting_split(runs, (), 10, "walk") == ""
+    text = resting_split(runs, ("perturbed-1", "perturbed-4"), 10, "walk")
+    assert text == ("; 2 of them put back resting on a point the first phase leaves inactive (its velocity "
+                    "zeroed), 2 of those walk, 1 of the other 3")
 
 
 def test_a_sticking_point_slips_against_the_floors_mu_not_the_motions(tap, tmp_path, monkeypatch):
@@ -164,7 +177,13 @@ def test_a_3x3_slice_is_the_first_knot_with_two_coordinates_moved_by_the_fractio
     # a point survived iff it completed the cycle; one that did not either fell (its kind kept) or ran out
     assert sl.survivors == int(np.sum(sl.cycles >= 1))
     assert all(k == "" or k in ("unloaded", "slip", "tilt", "joint", "floor", "not finite", "chatter",
-                                "unprojected", "in floor") for k in sl.kinds.ravel())
+                                "unprojected", "in floor", "moved") for k in sl.kinds.ravel())
+    # a negative tilt would take the lifting foot below the floor: put back, it rests there, the tilt
+    # returns to the first knot's and, both feet held, the tilt velocity to zero — those grid points
+    # are not run as if they were theirs
+    assert list(sl.kinds[0]) == ["moved"] * 3 and not sl.survived[0].any() and (sl.cycles[0] == 0).all()
+    assert np.allclose(sl.realised[0], [sl.center[0], 0.0], rtol=0, atol=1e-9)
+    assert np.allclose(sl.realised[2, :, 0], sl.values_a[2], rtol=0, atol=0.25 * (sl.values_a[2] - sl.values_a[1]))
     assert any(f"slice q:tilt × v:tilt (±0.1 of the amplitudes, 3 × 3): {sl.survivors} of 9 grid points completed"
                in line for line in ctx.lines)
 
@@ -191,11 +210,13 @@ def test_the_grid_runs_in_the_random_starts_sweep_and_unplaced_points_are_kept_a
                                             slices=(("q:tilt", "v:tilt"), ("q:head_joint", "v:head_joint")),
                                             slice_points=3)
     out = _run_stage(tap, tmp_path, params)
-    # one sweep: the 2 random starts, then the 9 points of slice 1 and the 6 placed of slice 2
-    assert len(calls) == 1 and calls[0][:2] == ["perturbed-1", "perturbed-2"] and len(calls[0]) == 2 + 9 + 6
+    # one sweep: the 2 random starts, then the 6 points of slice 1 left on their grid points (the
+    # negative tilts are moved back to the first knot's) and the 6 placed of slice 2
+    assert len(calls) == 1 and calls[0][:2] == ["perturbed-1", "perturbed-2"] and len(calls[0]) == 2 + 6 + 6
     assert [o.label for o in out.outcomes] == ["perturbed-1", "perturbed-2"]
     first, second = out.slices
-    assert first.survivors == 9 and first.fraction == second.fraction == 0.05        # the random starts' fraction
+    assert first.survivors == 6 and first.fraction == second.fraction == 0.05        # the random starts' fraction
+    assert first.kind_counts() == {"moved": 3}
     assert list(second.kinds[2]) == ["unprojected"] * 3 and not second.survived[2].any()     # q:head_joint above
     assert (second.cycles[2] == 0).all() and np.isnan(second.realised[2]).all()
     assert second.kind_counts() == {"unprojected": 3, "tilt": 6} and second.survivors == 0

@@ -4,7 +4,7 @@ Pinocchio hybrid model (``pipeline.sim.core_basin_slices``), one panel per slice
 Each grid start is a cell coloured by its outcome — green: completed the cycles asked for; red:
 fell (the fall's kind written in the cell); amber: ran them out without a fall but without
 completing the cycles; grey: not run ("unprojected": its contacts could not be put back; "in
-floor") — with the cycles it completed written in it, and the orbit's own state (the first knot)
+floor"; "moved": putting it back on the contacts moved it off its grid point) — with the cycles it completed written in it, and the orbit's own state (the first knot)
 marked by a star. Axes: the two coordinates in their units.
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ COLORS = ("#9e9e9e", "#d9534f", "#f0ad4e", "#5cb85c")
 """Not run, fell, no fall but short of the cycles, survived."""
 
 SHORT = {"unloaded": "unl", "slip": "slip", "tilt": "tilt", "joint": "jnt", "floor": "flr",
-         "not finite": "nan", "chatter": "chat", "unprojected": "unpr", "in floor": "in fl"}
+         "not finite": "nan", "chatter": "chat", "unprojected": "unpr", "in floor": "in fl", "moved": "mvd"}
 """Each kind as written in a cell."""
 
 

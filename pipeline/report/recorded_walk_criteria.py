@@ -45,7 +45,8 @@ from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.report.clip_criteria import clip_field_criteria, clip_motion_criteria
 from pipeline.report.knot_clock import knot_phases, reference_clock
 from pipeline.report.criteria import Criterion, criterion
-from pipeline.report.recorded_walk_robustness import hybrid_criteria, hybrid_slice_criteria, robustness_criteria
+from pipeline.report.recorded_walk_robustness import (hybrid_criteria, hybrid_slice_criteria, resting_split,
+                                                      robustness_criteria)
 from pipeline.robots.multibody import Multibody, load_multibody
 from pipeline.sim.field_runs import IN_PLACE_M, period_travels
 
@@ -462,7 +463,8 @@ def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
                 f"PyBullet, {role}: of {asked} random starts (seed {validation.perturbation_seed}, "
                 f"every coordinate within ±{validation.perturbation_fraction:g} of its amplitude, kept "
                 f"on the stance contacts; {validation.perturbation_discarded} draws discarded inside the "
-                f"floor{missing}), those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]})",
+                f"floor{missing}), those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]}"
+                + resting_split(rest, getattr(validation, "perturbation_resting", ()), n_min, "walk") + ")",
                 int(validation.survivors(controller, n_min)),
                 int(min(params.min_perturbed_survivors, asked)), ">=", "runs", GROUP_PYBULLET,
                 gating and bool(getattr(params, "robustness_gating", True))))

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import matplotlib
 
@@ -93,6 +93,21 @@ def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
     return out
 
 
+def resting_split(runs: Sequence[Any], resting: Sequence[str], n_min: int, verb: str) -> str:
+    """The survivors of ``runs`` (objects with ``label`` and ``cycles``) split by whether their start
+    was put back resting on a point the first phase leaves inactive (``resting``: their labels); ""
+    when none was. A resting start has that point's velocity zeroed: on the tap dancer at its first
+    knot, both feet down and the base still, so it is not a perturbation of the orbit's state."""
+    held = set(resting)
+    on = [r for r in runs if r.label in held]
+    if not on:
+        return ""
+    off = [r for r in runs if r.label not in held]
+    return (f"; {len(on)} of them put back resting on a point the first phase leaves inactive (its "
+            f"velocity zeroed), {sum(int(r.cycles >= n_min) for r in on)} of those {verb}, "
+            f"{sum(int(r.cycles >= n_min) for r in off)} of the other {len(off)}")
+
+
 def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
     """The hybrid model's rows (module docstring); [] when no starts ran. ``params``:
     ``min_hybrid_fraction``, ``robustness_gating`` (absent: true; false leaves the survivors' row
@@ -119,7 +134,8 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
         + (f", {missing} not drawn ({basin.unprojected} whose contacts could not be put back): they count as "
            f"fallen" if missing else "")
         + f"), those completing {n} cycles (falls by kind: {falls or 'none'}; {stalled} ran {2 * n} periods "
-        f"without a fall and without completing them)",
+        f"without a fall and without completing them"
+        + resting_split(basin.outcomes, getattr(basin, "resting", ()), n, f"complete {n} cycles") + ")",
         int(basin.survivors(n)), int(math.ceil(float(params.min_hybrid_fraction) * basin.requested - 1e-9)),
         ">=", "runs", GROUP_HYBRID, bool(getattr(params, "robustness_gating", True))))
     return out

@@ -12,10 +12,14 @@ scales); with ``points`` odd, the middle of the grid is the orbit's own state. E
 coordinate stays at the first knot's value, and the state is then put back on the stance contacts
 exactly as a random start is (``perturbed_starts.place_on_contacts``: the nearest configuration
 and velocity keeping the first phase's active points where the motion holds them). The placement
-may move the two coordinates too (a base coordinate is cheap to move): the values realised are kept
-beside the grid's (``CoreBasinSlice.realised``). A grid point whose contacts cannot be put back
-(``"unprojected"``) or that leaves an inactive point inside the floor (``"in floor"``) is not run
-and is recorded as such: it counts as not survived.
+may move the two coordinates too (a base coordinate is cheap to move; a point the start takes below
+the floor is held resting there, which can undo the grid's move altogether — on the tap dancer, a
+negative tilt at the first knot puts the lifting foot back down: the tilt returns to the first
+knot's and, both feet held, the tilt velocity to zero): the values realised are kept beside the grid's (``CoreBasinSlice.realised``).
+A grid point whose contacts cannot be put back (``"unprojected"``), that leaves an inactive point
+inside the floor (``"in floor"``), or whose placement moves either of its two coordinates by more
+than ``MOVED_FRACTION`` of the grid's step (``"moved"``: the start would not be that grid point) is
+not run and is recorded as such: it counts as not survived.
 
 ``plan_slices`` gives the grid starts, to run with the random starts in one sweep
 (``core_hybrid.run_core_hybrid_starts``); ``slice_results`` puts the outcomes back on the grids.
@@ -36,8 +40,12 @@ from pipeline.sim.perturbed_starts import amplitudes, floor_contacts, place_on_c
 KINDS = {"q": "position", "v": "velocity"}
 """A coordinate name's prefix → what of the joint it is."""
 
-NOT_RUN = ("unprojected", "in floor")
+NOT_RUN = ("unprojected", "in floor", "moved")
 """The ``kinds`` of grid points that were not run (module docstring)."""
+
+MOVED_FRACTION = 0.25
+"""A placed grid point whose two coordinates moved by more than this fraction of the grid's step
+(of the grid's half-width for a one-point grid) is ``"moved"``, not run."""
 
 
 @dataclass(frozen=True)
@@ -123,6 +131,7 @@ def plan_slices(mb: Multibody, trajectory: RobotTrajectory, pairs, points: int, 
     amp = amplitudes(trajectory)
     on_floor = floor_contacts(mb, trajectory)
     grid = np.linspace(-1.0, 1.0, points) if points > 1 else np.zeros(1)
+    step = 2.0 / (points - 1) if points > 1 else 1.0       # in units of fraction × amplitude
     plans = []
     for k, (ca, cb) in enumerate(coords):
         center = x_ref[[ca.index, cb.index]]
@@ -134,7 +143,13 @@ def plan_slices(mb: Multibody, trajectory: RobotTrajectory, pairs, points: int, 
                 x = x_ref.copy()
                 x[ca.index], x[cb.index] = va[i], vb[j]
                 placed = place_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], on_floor)
-                starts.append(SliceStart(slice=k, i=i, j=j, label=f"slice-{k + 1}-{i}-{j}", status=placed.status,
+                status = placed.status
+                if not status:
+                    got = np.concatenate([placed.q0, placed.v0])[[ca.index, cb.index]]
+                    tolerance = np.maximum(MOVED_FRACTION * step * fraction * amplitude, 1e-12)
+                    if np.any(np.abs(got - np.array([va[i], vb[j]])) > tolerance):
+                        status = "moved"
+                starts.append(SliceStart(slice=k, i=i, j=j, label=f"slice-{k + 1}-{i}-{j}", status=status,
                                          q0=placed.q0, v0=placed.v0))
         plans.append(SlicePlan(coordinates=(ca, cb), values_a=va, values_b=vb, center=center, amplitude=amplitude,
                                fraction=float(fraction), starts=tuple(starts)))
@@ -157,10 +172,10 @@ class CoreBasinSlice:
         cycles_asked: the cycles a run had to complete.
         cycles: (n, n) int, [i, j] for (values_a[i], values_b[j]): cycles completed (0: not run).
         survived: (n, n) bool: completed ``cycles_asked``.
-        kinds: (n, n) str: the fall's kind (``core_hybrid.FALL_KINDS``), "unprojected" or "in
-            floor" (not run), or "" (no fall).
-        realised: (n, n, 2) the two coordinates of the start actually run, after the placement on
-            the contacts [their units] (NaN: unprojected).
+        kinds: (n, n) str: the fall's kind (``core_hybrid.FALL_KINDS``), "unprojected", "in
+            floor" or "moved" (not run), or "" (no fall).
+        realised: (n, n, 2) the two coordinates of the start after the placement on the contacts
+            [their units] (NaN: unprojected); for a "moved" point, where the placement took it.
     """
 
     coordinates: tuple[str, str]
