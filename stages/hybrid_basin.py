@@ -69,8 +69,8 @@ SliceName = Annotated[str, Check('"q:<joint>" or "v:<joint>"',
 @stage_params("hybrid_basin")
 class HybridBasinParams:
     """starts: random starts (0: none run); cycles: cycles a run must complete [cycles], the
-    random starts' and the slices' grid points'; perturbation_fraction, perturbation_seed: the
-    draws (as ``[validate_field]``'s); step_s: the integration step [s]; method: "rk4" or "euler"
+    random starts' and the slices' grid points'; perturbation_fraction, perturbation_seed,
+    discard_resting: the draws (as ``[validate_field]``'s); step_s: the integration step [s]; method: "rk4" or "euler"
     (``core_hybrid``); slices: pairs of state coordinates, each ``"q:<joint>"`` (position [m or
     rad]) or ``"v:<joint>"`` (velocity [m/s or rad/s]), one basin-map slice per pair (empty: none);
     slice_points: grid points per axis of a slice (odd: the first knot is the grid's middle);
@@ -81,6 +81,7 @@ class HybridBasinParams:
     cycles: Annotated[int, Field(ge=1, le=1000)] = 10
     perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     perturbation_seed: int = 0
+    discard_resting: bool = False
     step_s: Annotated[float, Field(gt=0, le=0.01)] = 0.001
     method: Literal["rk4", "euler"] = "rk4"
     slices: tuple[tuple[SliceName, SliceName], ...] = ()
@@ -110,7 +111,8 @@ class HybridBasin:
     recorded); ``slices``: the basin-map slices (``CoreBasinSlice``; empty: none asked for);
     ``resting``: the labels of the random starts put back resting on a point the first phase leaves
     inactive (``perturbed_starts.place_on_contacts``: a draw that took it below the floor; its
-    velocity is zeroed, which on the tap dancer holds the base still on both feet)."""
+    velocity is zeroed, which on the tap dancer holds the base still on both feet);
+    ``resting_discarded``: the draws redrawn for that (``discard_resting``)."""
 
     robot: str
     reference: CoreHybridOutcome | None
@@ -126,6 +128,7 @@ class HybridBasin:
     horizon: int = 0
     slices: tuple[CoreBasinSlice, ...] = ()
     resting: tuple[str, ...] = ()
+    resting_discarded: int = 0
 
     def survivors(self, min_cycles: int) -> int:
         """Random starts that completed ``min_cycles`` cycles."""
@@ -150,7 +153,8 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
                                   control_period_s=float(np.mean(np.diff(motion.t_s))), log_every=1000,
                                   limits=FallLimits(friction_mu=float(mb.description.friction_mu)),
                                   max_cycles=params.cycles, method=params.method)
-    drawn = draw_perturbed_starts(mb, motion, params.starts, params.perturbation_fraction, params.perturbation_seed)
+    drawn = draw_perturbed_starts(mb, motion, params.starts, params.perturbation_fraction, params.perturbation_seed,
+                                  discard_resting=params.discard_resting)
     grid = [s for plan in plans for s in plan.runs]
     backend = backend_from_environment()
     with ctx.progress(f"hybrid model, {motion.robot}: the field from the first knot, {len(drawn.starts)} "
@@ -164,7 +168,8 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
     outcomes, slices = runs[:len(drawn.starts)], slice_results(plans, runs[len(drawn.starts):], params.cycles)
     out = HybridBasin(reference=reference, outcomes=outcomes, discarded=drawn.discarded,
                       unprojected=drawn.unprojected, slices=slices,
-                      resting=tuple(s.label for s in drawn.starts if s.resting), **ask)
+                      resting=tuple(s.label for s in drawn.starts if s.resting),
+                      resting_discarded=drawn.resting_discarded, **ask)
     falls: dict[str, int] = {}
     for o in outcomes:
         if o.fell:
@@ -173,7 +178,8 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
             + (f" (fell at {reference.fall_time_s:.2f} s: {reference.fall_reason})" if reference.fell else "")
             + f"; {out.survivors(params.cycles)} of {params.starts} random starts (seed {params.perturbation_seed}, "
             f"±{params.perturbation_fraction:g}) completed {params.cycles} cycles; falls by kind {falls}; "
-            f"cycles {[o.cycles for o in outcomes]}")
+            f"{len(out.resting)} put back resting on a point the first phase leaves inactive, "
+            f"{drawn.resting_discarded} draws redrawn for it; cycles {[o.cycles for o in outcomes]}")
     for sl in slices:
         ctx.log(f"hybrid_basin: slice {sl.title} (±{sl.fraction:g} of the amplitudes, "
                 f"{len(sl.values_a)} × {len(sl.values_b)}): {sl.survivors} of {sl.points} grid points completed "

@@ -51,6 +51,8 @@ class TrackParams:
         perturbed_starts: random perturbed starts run besides the first knot (0: none).
         perturbation_fraction: each coordinate's draw bound, as a fraction of its amplitude.
         perturbation_seed: the seed of the draws (``numpy.random.default_rng``).
+        discard_resting: redraw a draw that comes to rest on a point the first phase leaves
+            inactive (``pipeline.sim.perturbed_starts``).
     """
 
     kp_nm_per_rad: PositiveFinite = 5.0
@@ -62,6 +64,7 @@ class TrackParams:
     perturbed_starts: Count = 0
     perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     perturbation_seed: int = 0
+    discard_resting: bool = False
 
 
 @dataclass(frozen=True)
@@ -135,7 +138,8 @@ def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> Tr
             result = track(world, motion, gains, float(params.cycles),
                            resync_at_touchdown=params.resync_at_touchdown, log_every=params.log_every)
     drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.perturbed_starts,
-                                  params.perturbation_fraction, params.perturbation_seed)
+                                  params.perturbation_fraction, params.perturbation_seed,
+                                  discard_resting=params.discard_resting)
     tasks = [_Task(motion.robot, motion, gains, float(params.cycles), params.resync_at_touchdown,
                    params.log_every, start) for start in drawn.starts]
     perturbed: tuple = ()

@@ -61,7 +61,9 @@ CONTROLLERS = ("field", "clocked")
 @stage_params("validate_field")
 class ValidateFieldParams:
     """cycles: periods of run time per run; perturbed_starts, perturbation_fraction,
-    perturbation_seed: the random starts (as ``[track]``'s); log_every: physics steps per logged
+    perturbation_seed, discard_resting: the random starts (as ``[track]``'s; ``discard_resting``:
+    a draw that comes to rest on a point the first phase leaves inactive is redrawn,
+    ``pipeline.sim.perturbed_starts``, the selection's starts as well); log_every: physics steps per logged
     sample; selection_starts, selection_seed, selection_cycles: the choice among the candidates
     (module docstring; 0 starts: the first candidate). Robustness trials (module docstring):
     push_phases (empty: no pushes), push_max_ns [N·s], push_iterations, push_after_cycles,
@@ -71,6 +73,7 @@ class ValidateFieldParams:
     perturbed_starts: Count = 5
     perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     perturbation_seed: int = 0
+    discard_resting: bool = False
     log_every: Annotated[int, Field(ge=1)] = 20
     selection_starts: Count = 0
     selection_seed: int = 1
@@ -103,7 +106,8 @@ class FieldValidation:
     direction (phases in order, +x then −x) with the bisection's settings, and ``model_errors`` one
     ``WalkRun`` per model error (its label the error's) with the fractions; empty when not run.
     ``perturbation_resting``: the labels of the perturbed starts put back resting on a point the
-    first phase leaves inactive (``perturbed_starts.place_on_contacts``)."""
+    first phase leaves inactive (``perturbed_starts.place_on_contacts``);
+    ``perturbation_resting_discarded``: the draws redrawn for that (``discard_resting``)."""
 
     robot: str
     runs: dict
@@ -127,6 +131,7 @@ class FieldValidation:
     mass_fraction: float = float("nan")
     friction_fraction: float = float("nan")
     perturbation_resting: tuple = ()
+    perturbation_resting_discarded: int = 0
 
     def survivors(self, controller: str, min_cycles: int) -> int:
         """Perturbed starts of ``controller`` that walked ``min_cycles`` cycles."""
@@ -165,7 +170,8 @@ def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: S
     if params.selection_starts == 0 or len(candidates) < 2:
         return 0, ()
     drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.selection_starts,
-                                  params.perturbation_fraction, params.selection_seed)
+                                  params.perturbation_fraction, params.selection_seed,
+                                  discard_resting=params.discard_resting)
     starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
     tasks = [_Task(motion.robot, f, dt_s, "field", label, q0, v0, float(params.selection_cycles),
                    float(motion.period_s), float(motion.travel_m), 1000, np.asarray(motion.q))
@@ -237,7 +243,8 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
         ctx.log(f"validate_field: chose j {field.settings.j}, σ {field.blend_width:g}, ε "
                 f"{field.settings.input_ridge:g}")
     drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.perturbed_starts,
-                                  params.perturbation_fraction, params.perturbation_seed)
+                                  params.perturbation_fraction, params.perturbation_seed,
+                                  discard_resting=params.discard_resting)
     starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
     tasks = [_Task(motion.robot, field, dt_s, c, label, q0, v0,
                    float(params.cycles), float(motion.period_s), float(motion.travel_m), params.log_every,
@@ -252,8 +259,9 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
         ctx.log(f"validate_field {c}: reference start {ref.cycles} cycles"
                 + (f" (fell at {ref.run.fall_time_s:.2f} s: {ref.run.fall_reason})" if ref.run.fell else
                    ", no fall") + f", speed {ref.speed_ratio:.2f} of the motion's; perturbed starts (seed "
-                f"{params.perturbation_seed}, ±{params.perturbation_fraction:g}): cycles "
-                f"{[r.cycles for r in rest]}"
+                f"{params.perturbation_seed}, ±{params.perturbation_fraction:g}; "
+                f"{sum(int(bool(s.resting)) for s in drawn.starts)} resting on an inactive point, "
+                f"{drawn.resting_discarded} redrawn for it): cycles {[r.cycles for r in rest]}"
                 + (f"; {drawn.unprojected} draws whose contacts could not be put back, "
                    f"{params.perturbed_starts - len(rest)} of {params.perturbed_starts} starts missing"
                    if len(rest) < params.perturbed_starts else ""))
@@ -265,6 +273,7 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
                            perturbation_requested=params.perturbed_starts,
                            perturbation_unprojected=drawn.unprojected,
                            perturbation_resting=tuple(s.label for s in drawn.starts if s.resting),
+                           perturbation_resting_discarded=drawn.resting_discarded,
                            **_robustness(params, motion, field, dt_s, ctx))
 
 

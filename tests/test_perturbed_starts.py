@@ -174,3 +174,18 @@ def test_the_track_stage_runs_every_start_and_counts_its_survivors(walk):
     survivors = out.perturbed_survivors(1)
     assert survivors == sum(p.result.cycles >= 1 for p in out.perturbed)
     assert any("perturbed starts (seed 20261221" in m for m in ctx.logs)
+
+
+def test_discard_resting_redraws_the_starts_that_come_to_rest_and_counts_them(walk):
+    """With ``discard_resting`` the starts are the same seed's draws that rest on no inactive point,
+    in draw order, and the draws skipped for resting are counted."""
+    motion, mb = walk
+    every = draw_perturbed_starts(mb, motion, 20, 0.1, SEED)
+    kept = [s for s in every.starts if not s.resting]
+    assert 0 < len(kept) < 20                          # the walk's left heel rests on some draws
+    last = every.starts.index(kept[-1])
+    only = draw_perturbed_starts(mb, motion, len(kept), 0.1, SEED, discard_resting=True)
+    assert all(s.resting == () for s in only.starts)
+    assert all(np.array_equal(a.q0, b.q0) and np.array_equal(a.v0, b.v0) for a, b in zip(only.starts, kept))
+    assert only.resting_discarded == sum(1 for s in every.starts[:last + 1] if s.resting)
+    assert every.resting_discarded == 0

@@ -131,6 +131,8 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
         f"Pinocchio hybrid model, the clock-free field ({field}): of {basin.requested} random starts (seed "
         f"{basin.seed}, every coordinate within ±{basin.fraction:g} of its amplitude, kept on the stance "
         f"contacts; {basin.discarded} draws discarded inside the floor"
+        + (f", {basin.resting_discarded} redrawn as coming to rest on a point the first phase leaves "
+           f"inactive" if getattr(basin, "resting_discarded", 0) else "")
         + (f", {missing} not drawn ({basin.unprojected} whose contacts could not be put back): they count as "
            f"fallen" if missing else "")
         + f"), those completing {n} cycles (falls by kind: {falls or 'none'}; {stalled} ran {2 * n} periods "

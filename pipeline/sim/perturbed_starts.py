@@ -23,8 +23,11 @@ an inactive point would still be more than ``FLOOR_TOLERANCE_M`` below the floor
 the floor, which no controller could be blamed for) is discarded and the next draw taken; so is
 a draw whose contacts the projection cannot put back (a motion that does not itself hold its
 contacts, such as a thesis method's, can leave its stance points where no nearby configuration
-reaches them). Both counts are reported beside the starts, so nothing is chosen by how the runs
-turn out; after ``max_draws`` draws the starts found so far are returned, and a run that asked
+reaches them). With ``discard_resting`` a draw that comes to rest on a point the first phase leaves
+inactive is discarded too: that point's velocity is zeroed, which can take the start far from the
+orbit's state (on the tap dancer at its touchdown knot, both feet down and the base still: the tilt
+velocity from its orbit value to zero, not within ± ``fraction``). Every count is reported beside
+the starts, so nothing is chosen by how the runs turn out; after ``max_draws`` draws the starts found so far are returned, and a run that asked
 for more counts the missing ones as not survived.
 """
 from __future__ import annotations
@@ -72,7 +75,8 @@ class PerturbedStart:
 class PerturbedStarts:
     """The starts drawn, the settings that drew them, the draws discarded as starting inside
     the floor, the draws whose contacts could not be put back (``unprojected``), and how many
-    starts were asked for (module docstring)."""
+    starts were asked for (module docstring); with ``discard_resting``, the draws discarded as
+    coming to rest on a point the first phase leaves inactive (``resting_discarded``)."""
 
     starts: tuple[PerturbedStart, ...]
     seed: int
@@ -80,6 +84,7 @@ class PerturbedStarts:
     discarded: int
     unprojected: int = 0
     requested: int = 0
+    resting_discarded: int = 0
 
 
 def active_at_start(trajectory: RobotTrajectory) -> np.ndarray:
@@ -234,10 +239,12 @@ def place_on_contacts(mb: Multibody, trajectory: RobotTrajectory, q: np.ndarray,
 
 
 def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int, fraction: float,
-                          seed: int, max_draws: int | None = None) -> PerturbedStarts:
+                          seed: int, max_draws: int | None = None,
+                          discard_resting: bool = False) -> PerturbedStarts:
     """``count`` starts around the motion's first knot (module docstring), labelled
     ``perturbed-1`` …; fewer when ``max_draws`` (default 20 × count) draws do not give ``count``
-    starts outside the floor whose contacts can be put back (the counts say why)."""
+    starts outside the floor whose contacts can be put back (and, with ``discard_resting``, that
+    rest on no inactive point; the counts say why)."""
     if count < 0:
         raise ValueError(f"{count} perturbed starts asked; must be ≥ 0")
     if not 0.0 < fraction <= 1.0:
@@ -249,8 +256,8 @@ def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int
     rng = np.random.default_rng(seed)
     on_floor = floor_contacts(mb, trajectory)
     limit = 20 * count if max_draws is None else max_draws
-    starts, discarded, unprojected = [], 0, 0
-    while len(starts) < count and len(starts) + discarded + unprojected < limit:
+    starts, discarded, unprojected, resting = [], 0, 0, 0
+    while len(starts) < count and len(starts) + discarded + unprojected + resting < limit:
         draw = rng.uniform(-1.0, 1.0, 2 * mb.nv)
         x = np.concatenate([q_ref[0], v_ref[0]]) + fraction * amp * draw
         placed = place_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], on_floor)
@@ -260,8 +267,12 @@ def draw_perturbed_starts(mb: Multibody, trajectory: RobotTrajectory, count: int
         if placed.status == "in floor":
             discarded += 1
             continue
+        if discard_resting and placed.resting:
+            resting += 1
+            continue
         q0, v0 = placed.q0, placed.v0
         starts.append(PerturbedStart(label=f"perturbed-{len(starts) + 1}", q0=q0, v0=v0, draw=draw,
                                      dq=q0 - q_ref[0], dv=v0 - v_ref[0], resting=placed.resting))
     return PerturbedStarts(starts=tuple(starts), seed=int(seed), fraction=float(fraction),
-                           discarded=discarded, unprojected=unprojected, requested=int(count))
+                           discarded=discarded, unprojected=unprojected, requested=int(count),
+                           resting_discarded=resting)
