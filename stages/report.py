@@ -4,8 +4,6 @@ Every chain ends with one, made by ``report_stage`` from that chain's ``ReportPa
 (``pipeline.report.part``), which names the params, the inputs and the functions that make the
 report's pieces; the stage's run (``ReportRun``) is the same for all:
 
-- ``STAGE``: ``report`` of the tap dance (``tapdance`` chain: the field, the closed loops, the
-  baseline; ``pipeline.report.tapdance_part``);
 - ``RECORDED_STAGE``: ``report`` of a recorded walk on any legged robot (``biped`` chain: the
   optimised motion against its robot's description and its gait schedule, the field's PyBullet
   runs, the tracking yardstick; ``pipeline.report.recorded_walk_part``);
@@ -16,7 +14,8 @@ report's pieces; the stage's run (``ReportRun``) is the same for all:
 - ``STRUCTURE_MAP_STAGE``: ``report_structure_map`` (``tapdance-map`` chain, thesis 3.3;
   ``pipeline.report.structure_map_part``).
 
-``STAGE`` and ``RECORDED_STAGE`` share the name and the ``[report]`` table, each with its own params.
+``RECORDED_STAGE`` and ``CLIP_CORE_STAGE`` share the name, the ``[report]`` table and its params
+(``recorded_walk_part.RecordedReportParams``).
 Each writes into ``ctx.report_dir``: ``report.md``, ``figures/*.png``, ``validation.json``,
 ``validation.xml`` and ``run.rrd``, and returns their sha256 digests as a ``FileManifest``.
 A failed criterion does not fail the stage: the report records it.
@@ -29,7 +28,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from pipeline.engine.stage import FileManifest, Stage, StageContext
-from pipeline.report import linear_map_part, recorded_walk_part, structure_map_part, tapdance_part
+from pipeline.report import linear_map_part, recorded_walk_part, structure_map_part
 from pipeline.report.markdown import FIGURES_DIR
 from pipeline.report.part import ReportPart
 from pipeline.report.publish import log_verdict, publish
@@ -83,7 +82,6 @@ def part_of(stage: Stage) -> ReportPart | None:
     return stage.run.part if isinstance(stage.run, ReportRun) else None
 
 
-STAGE = report_stage(tapdance_part.PART, name="report", version=2)
 RECORDED_STAGE = report_stage(recorded_walk_part.PART, name="report", version=2)
 CLIP_CORE_STAGE = report_stage(recorded_walk_part.CLIP_PART, name="report", version=2)
 LINEAR_MAP_STAGE = report_stage(linear_map_part.PART, name="report_linear_map", version=1)

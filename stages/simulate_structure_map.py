@@ -12,27 +12,62 @@ start, each state the target's controller sees — by the map of that state's st
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Annotated, Any, Mapping
 
 import numpy as np
 from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
+from pipeline.field.attractor import AttractorField
 from pipeline.mapping.structure_runs import StructureMapSimulation, mapped_field
-from pipeline.params import stage_params
-from pipeline.robots.registry import robot_names, urdf_path
-from pipeline.sim.bullet import simulate_pybullet
+from pipeline.optimise.trajectory import RobotTrajectory
+from pipeline.params import Count, PositiveFinite, stage_params
+from pipeline.robots.registry import description, robot_names, urdf_path
+from pipeline.sim.bullet import BulletSettings, simulate_pybullet
 from pipeline.sim.starts import CORNERS, initial_states
-from stages.simulate import SimulateParams, bullet_settings
 
 
 @stage_params("simulate_structure_map")
-class SimulateStructureMapParams(SimulateParams):
-    """``[simulate_structure_map]``: the ``[simulate]`` scenario (``stages.simulate.SimulateParams``:
-    cycles, perturbations — here mapped through T for the target —, perturbation_fraction, seed,
-    substeps, solver_iterations, tilt_limit_rad, log_rate_hz), with 3 perturbed starts by default."""
+class SimulateStructureMapParams:
+    """Parameters of the ``[simulate_structure_map]`` table: the PyBullet scenario of every run.
 
+    Attributes:
+        cycles: simulated duration in reference periods.
+        perturbations: perturbed starts (box corners chosen by ``seed``, 0 … 16) of the source,
+            mapped through T for the target.
+        perturbation_fraction: half-width of the box of perturbed starts, as a fraction of each
+            coordinate's amplitude (corners on it).
+        seed: the corner choice's seed.
+        substeps: physics steps per control period (6 → about 1 ms steps).
+        solver_iterations: PyBullet constraint-solver iterations per step.
+        tilt_limit_rad: |θ1| beyond which the body counts as fallen [rad].
+        log_rate_hz: largest logging rate [Hz]; samples are every ⌈1 / (rate · step)⌉ physics steps.
+    """
+
+    cycles: Annotated[int, Field(ge=2)] = 34
     perturbations: Annotated[int, Field(ge=0, le=CORNERS)] = 3
+    perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.10
+    seed: Count = 0
+    substeps: Annotated[int, Field(ge=1)] = 6
+    solver_iterations: Annotated[int, Field(ge=1)] = 100
+    tilt_limit_rad: Annotated[float, Field(gt=0, lt=math.pi / 2)] = 0.35
+    log_rate_hz: PositiveFinite = 200.0
+
+
+def bullet_settings(params: SimulateStructureMapParams, trajectory: RobotTrajectory,
+                    field: AttractorField) -> BulletSettings:
+    """The PyBullet scenario of one controller: its control period is the field's step; the floor's
+    friction is the robot description's (the world's), not the μ the motion was optimised
+    against (``[optimise] friction_mu``, which may keep a margin below it)."""
+    control_period = float(trajectory.period_s) / field.reference_x.shape[0]
+    step = control_period / params.substeps
+    return BulletSettings(duration_s=params.cycles * float(trajectory.period_s),
+                          control_period_s=control_period, substeps=params.substeps,
+                          solver_iterations=params.solver_iterations,
+                          friction_mu=float(description(trajectory.robot).friction_mu),
+                          tilt_limit_rad=params.tilt_limit_rad,
+                          log_every=max(1, math.ceil(1.0 / (params.log_rate_hz * step) - 1e-9)))
 
 
 def run(params: SimulateStructureMapParams, inputs: Mapping[str, Any], ctx: StageContext) -> StructureMapSimulation:

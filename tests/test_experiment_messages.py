@@ -11,7 +11,7 @@ import pytest
 
 from pipeline.errors import ParamError
 from pipeline.experiment import TOP_LEVEL_KEYS, load_experiment, registry
-from stages.simulate import SimulateParams
+from stages.validate_field import ValidateFieldParams
 
 
 def _write(d: Path, name: str, text: str) -> Path:
@@ -27,24 +27,25 @@ def _message(path: Path) -> str:
 
 
 def test_a_value_of_the_wrong_type(tmp_path):
-    path = _write(tmp_path, "bad", '[simulate]\ncycles = "many"\n')
-    assert _message(path) == f"{path}: table [simulate]: key 'cycles' must be an integer ≥ 2, got 'many' (str)"
+    path = _write(tmp_path, "bad", '[validate_field]\ncycles = "many"\n')
+    assert _message(path) == (f"{path}: table [validate_field]: key 'cycles' must be an integer in [1, 1000], "
+                              f"got 'many' (str)")
 
 
 def test_a_number_where_a_bool_is_declared_is_refused_not_converted(tmp_path):
-    path = _write(tmp_path, "bad", "[simulate]\ncorners = 1\n")
-    assert _message(path) == f"{path}: table [simulate]: key 'corners' must be true or false, got 1 (int)"
+    path = _write(tmp_path, "bad", "[validate_field]\nmodel_errors = 1\n")
+    assert _message(path) == f"{path}: table [validate_field]: key 'model_errors' must be true or false, got 1 (int)"
 
 
 def test_a_value_out_of_range(tmp_path):
-    path = _write(tmp_path, "bad", "[simulate]\nperturbation_fraction = 1.5\n")
-    assert _message(path) == (f"{path}: table [simulate]: key 'perturbation_fraction' must be a number in "
+    path = _write(tmp_path, "bad", "[validate_field]\nperturbation_fraction = 1.5\n")
+    assert _message(path) == (f"{path}: table [validate_field]: key 'perturbation_fraction' must be a number in "
                               f"(0, 1], got 1.5 (float)")
 
 
 def test_an_item_of_an_array_out_of_range_names_its_index(tmp_path):
-    path = _write(tmp_path, "bad", "[simulate]\npush_phases = [0.25, 1.0]\n")
-    assert _message(path) == (f"{path}: table [simulate]: key 'push_phases[1]' must be a number in [0, 1), "
+    path = _write(tmp_path, "bad", "[validate_field]\npush_phases = [0.25, 1.0]\n")
+    assert _message(path) == (f"{path}: table [validate_field]: key 'push_phases[1]' must be a number in [0, 1), "
                               f"got 1.0 (float)")
 
 
@@ -67,9 +68,9 @@ def test_a_rule_across_keys_names_the_key_it_blames(tmp_path):
 
 
 def test_a_misspelt_key_suggests_the_nearest(tmp_path):
-    path = _write(tmp_path, "typo", "[simulate]\ncycle = 12\n")
-    keys = ", ".join(f.name for f in dataclasses.fields(SimulateParams))
-    assert _message(path) == (f"{path}: table [simulate]: unknown key 'cycle'; valid keys: {keys} "
+    path = _write(tmp_path, "typo", "[validate_field]\ncycle = 12\n")
+    keys = ", ".join(f.name for f in dataclasses.fields(ValidateFieldParams))
+    assert _message(path) == (f"{path}: table [validate_field]: unknown key 'cycle'; valid keys: {keys} "
                               f"(did you mean 'cycles'?)")
 
 
@@ -92,19 +93,20 @@ def test_a_key_of_several_tables_at_the_top_level_names_them_all(tmp_path):
     path = _write(tmp_path, "flat", "cutoff_rad_s = 100.0\nseed = 3\n")
     assert _message(path).endswith("('cutoff_rad_s' is a key of table [optimise.thesis_ch5]: it belongs in "
                                    "[optimise.thesis_ch5])")
-    path = _write(tmp_path, "flat", "seed = 3\n")
-    assert _message(path).endswith("('seed' is a key of table [fit_field] or [simulate]: it belongs in "
-                                   "[fit_field] or [simulate])")
+    path = _write(tmp_path, "flat", "perturbation_seed = 3\n")
+    assert _message(path).endswith("('perturbation_seed' is a key of table [validate_field] or [hybrid_basin] or "
+                                   "[track]: it belongs in [validate_field] or [hybrid_basin] or [track])")
 
 
 def test_a_bad_value_in_an_extended_file_names_the_file_that_set_it(tmp_path):
-    base = _write(tmp_path, "base", "[simulate]\nseed = -1\n")
-    child = _write(tmp_path, "child", 'extends = "base"\n[simulate]\ncycles = 3\n')
-    assert _message(child) == f"{base}: table [simulate]: key 'seed' must be an integer ≥ 0, got -1 (int)"
+    base = _write(tmp_path, "base", "[validate_field]\nperturbed_starts = -1\n")
+    child = _write(tmp_path, "child", 'extends = "base"\n[validate_field]\ncycles = 3\n')
+    assert _message(child) == (f"{base}: table [validate_field]: key 'perturbed_starts' must be an integer ≥ 0, "
+                               f"got -1 (int)")
 
 
 def test_every_bad_key_of_a_table_is_named_one_per_line(tmp_path):
-    path = _write(tmp_path, "bad", "[simulate]\ncycles = 1\nseed = -1\n")
+    path = _write(tmp_path, "bad", "[validate_field]\ncycles = 0\nperturbed_starts = -1\n")
     assert _message(path).splitlines() == [
-        f"{path}: table [simulate]: key 'cycles' must be an integer ≥ 2, got 1 (int)",
-        f"{path}: table [simulate]: key 'seed' must be an integer ≥ 0, got -1 (int)"]
+        f"{path}: table [validate_field]: key 'cycles' must be an integer in [1, 1000], got 0 (int)",
+        f"{path}: table [validate_field]: key 'perturbed_starts' must be an integer ≥ 0, got -1 (int)"]

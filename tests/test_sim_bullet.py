@@ -1,11 +1,11 @@
-"""The PyBullet closed loop: physics against the Pinocchio model, falls, sampling, starts, stage.
+"""The PyBullet closed loop: physics against the Pinocchio model, falls, sampling, starts, and the
+scenario the structure-map stage builds from its params.
 
 Controllers here are simple laws written for the test (zero torque, a PD law on the head), so the
 claims do not depend on any fitted field.
 """
 from __future__ import annotations
 
-import contextlib
 from types import SimpleNamespace
 
 import numpy as np
@@ -17,7 +17,7 @@ from pipeline.sim import flow
 from pipeline.sim.bullet import BulletSettings, simulate_pybullet, stance_switches
 from pipeline.sim.hybrid import HybridSimSettings, simulate_hybrid
 from pipeline.sim.starts import initial_states
-from stages import simulate
+from stages.simulate_structure_map import SimulateStructureMapParams, bullet_settings
 
 ROBOT = "tapdance_small"
 CONTROL_PERIOD_S = 1.2666 / 200   # the default experiment's field step (period / N)
@@ -215,74 +215,8 @@ def test_initial_states_are_deterministic_for_a_seed():
     ("substeps", 0), ("solver_iterations", 0), ("tilt_limit_rad", 0.0), ("tilt_limit_rad", 2.0),
     ("log_rate_hz", 0.0), ("log_rate_hz", float("inf"))])
 def test_simulate_params_reject_bad_values(key, value):
-    with pytest.raises(ParamError, match=rf"\[simulate\] {key} = "):
-        simulate.SimulateParams(**{key: value})
-
-
-class _Field:
-    """A stand-in for an AttractorField: a PD law on the head around a synthetic cycle."""
-
-    def __init__(self, x_ref):
-        self.reference_x = x_ref
-
-    def __call__(self, x):
-        x = np.asarray(x)
-        return -2.0 * x[..., 1] - 0.1 * x[..., 3]   # head_pd, for one state or many
-
-
-class _Ctx:
-    experiment, report_dir = "test", None
-
-    def __init__(self):
-        self.lines, self.bars, self.advances = [], [], 0
-
-    @contextlib.contextmanager
-    def progress(self, description, total):
-        self.bars.append((description, total))
-        yield SimpleNamespace(advance=self._advance)
-
-    def _advance(self, steps=1, **fields):
-        self.advances += steps
-
-    def log(self, message):
-        self.lines.append(message)
-
-
-def test_the_stage_runs_every_start_for_both_controllers():
-    period = 1.2666
-    trajectory = SimpleNamespace(robot=ROBOT, period_s=period, friction_mu=0.8)
-    inputs = {"optimise": SimpleNamespace(optimised=trajectory, baseline=trajectory),
-              "fit_field": SimpleNamespace(optimised=_Field(synthetic_cycle()),
-                                           baseline=_Field(synthetic_cycle()))}
-    ctx = _Ctx()
-    params = simulate.SimulateParams(cycles=2, perturbations=1, hybrid_starts=3, pybullet_starts=2,
-                                     corners=False, push_phases=(0.25,), push_iterations=0,
-                                     push_after_switch=1, push_recovery_cycles=1, map_points=2,
-                                     map_cycles=2)
-    out = simulate.run(params, inputs, ctx)
-    assert [r.label for r in out.optimised] == ["reference", "random-1", "random-2"]
-    assert [r.label for r in out.baseline] == ["reference", "perturbed-1"]
-    assert {r.controller for r in out.optimised} == {"optimised"}
-    assert {r.controller for r in out.baseline} == {"human-unoptimised"}
-    assert {r.engine for r in out.optimised + out.baseline} == {"pybullet"}
-    rb = out.robustness
-    assert [o.label for o in rb.hybrid_random] == ["random-1", "random-2", "random-3"]
-    assert {o.engine for o in rb.hybrid_random} == {"pinocchio-hybrid"}
-    # the first PyBullet random starts are the hybrid sweep's first ones: the same states
-    assert np.array_equal(rb.pybullet_random[1].x0, rb.hybrid_random[1].x0)
-    assert np.array_equal(rb.pybullet_random[0].x0, out.optimised[1].x0)
-    assert rb.hybrid_corners == () and rb.pybullet_corners == ()
-    assert [(p.direction, p.phase) for p in rb.pushes] == [(1, 0.25), (-1, 0.25)]
-    assert len(rb.model_errors) == 6 and [m.survived.shape for m in rb.basin_maps] == [(2, 2), (2, 2)]
-    assert rb.plan["seed"] == params.seed and rb.plan["hybrid_starts"] == 3
-    assert out.reference_period_s == period
-    assert out.settings["optimised"]["control_period_s"] == period / 200
-    assert out.settings["optimised"]["duration_s"] == 2 * period
-    assert out.settings["optimised"]["log_every"] == 5          # 1.06 ms steps → 189 Hz ≤ 200 Hz
-    assert [total for _, total in ctx.bars] == [None, 2] and ctx.advances == 2
-    assert sum("cycles" in line for line in ctx.lines) == 5    # one line per logged run
-    assert np.all(np.diff(out.optimised[0].t_s) > 0.0)
-    assert out.optimised[0].t_s[-1] == pytest.approx(2 * period, abs=2 * period / 200)
+    with pytest.raises(ParamError, match=rf"\[simulate_structure_map\] {key} = "):
+        SimulateStructureMapParams(**{key: value})
 
 
 @pytest.mark.parametrize("friction_scale", [0.7, 1.0, 1.3])
@@ -308,11 +242,8 @@ def test_pybullet_meets_the_floor_at_the_settings_friction_times_the_scale(frict
 def test_the_pybullet_floor_has_the_robot_descriptions_friction_not_the_optimisers():
     """A motion optimised with a friction margin (``[optimise] friction_mu`` 0.6) still meets the
     world's floor (tapdance_small's description: μ 0.8) in PyBullet."""
-    from types import SimpleNamespace
-
-    from stages.simulate import SimulateParams, bullet_settings
     trajectory = SimpleNamespace(robot="tapdance_small", period_s=1.2, friction_mu=0.6)
     field = SimpleNamespace(reference_x=np.zeros((200, 4)))
-    settings = bullet_settings(SimulateParams(), trajectory, field)
+    settings = bullet_settings(SimulateStructureMapParams(), trajectory, field)
     assert settings.friction_mu == 0.8
     assert settings.control_period_s == pytest.approx(1.2 / 200)

@@ -1,5 +1,5 @@
 """The sweep machinery: the batched stance flow and hybrid closed loop against the per-state
-reference, seeded starts, backends that agree, pushes, model errors and basin slices.
+reference, seeded starts, backends that agree, pushes and scaled masses and friction in PyBullet.
 
 Controllers here are simple laws written for the test (zero torque, a PD law on the head), so the
 claims do not depend on a fitted field.
@@ -10,22 +10,18 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from pipeline.errors import ParamError
 from pipeline.field.attractor import AttractorField
 from pipeline.polynomials import monomial_exponents
 from pipeline.robots.model import LEFT, RIGHT, load_robot
-from pipeline.sim import flow, pushes
-from pipeline.sim.basin_map import basin_map
+from pipeline.sim import flow
 from pipeline.sim.batch_flow import BatchFlow
 from pipeline.sim.batch_hybrid import simulate_batch
 from pipeline.sim.bullet import HEAD_LINK, LEG_LINK, BulletSettings, _build_world
 from pipeline.sim.disturbances import ModelScale, Push
 from pipeline.sim.hybrid import HybridSimSettings, simulate_hybrid
-from pipeline.sim.model_errors import model_errors
 from pipeline.sim.starts import amplitude, corner_starts, random_starts
 from pipeline.sim.sweep import SweepBackend, chunks, run_tasks
 from pipeline.sim.trials import hybrid_sweep
-from stages.simulate import SimulateParams
 
 ROBOT = "tapdance_small"
 CONTROL_PERIOD_S = 1.2666 / 200
@@ -210,9 +206,6 @@ def test_model_scales_change_pybullet_masses_inertias_and_friction():
     assert np.allclose(leg[2], 1.1 * np.array(i_leg))
     # PyBullet multiplies the two coefficients: the plane holds 1, the links μ × the scale
     assert floor[1] == 1.0 and leg[1] == pytest.approx(0.7 * settings.friction_mu)
-    cases = model_errors(0.1, 0.3)
-    assert {c.label for c in cases} == {"masses ×0.9", "masses ×1.1", "masses ×1.1/×0.9 (leg/head)",
-                                        "masses ×0.9/×1.1 (leg/head)", "friction ×0.7", "friction ×1.3"}
 
 
 def test_a_push_comes_at_its_phase_after_the_switch_and_changes_only_what_follows():
@@ -234,47 +227,3 @@ def test_a_push_comes_at_its_phase_after_the_switch_and_changes_only_what_follow
     assert np.array_equal(ref.x[:k + 1], pushed.x[:k + 1])
     # 0.05 N·s on 3.3 kg: a body Δv of about 0.015 m/s, seen in the tilt rate at once
     assert np.abs(ref.x[k + 2:k + 4, 2] - pushed.x[k + 2:k + 4, 2]).max() > 0.05
-
-
-def test_the_push_bisection_brackets_the_threshold_to_its_resolution(monkeypatch):
-    threshold = 0.137
-    monkeypatch.setattr(pushes, "_recovered", lambda task, j: (j <= threshold, "" if j <= threshold else "fell"))
-    task = pushes.PushTask(robot=ROBOT, controller=zero_torque, x0=np.zeros(4), settings=None,
-                           x_ref=cycle(), period_s=1.2666, direction=-1, phase=0.75, max_ns=0.5,
-                           iterations=6, after_switch=3, recovery_cycles=10)
-    r = pushes.run_push_search(task)
-    assert r.largest_recovered_ns <= threshold < r.smallest_failed_ns
-    assert r.smallest_failed_ns - r.largest_recovered_ns == pytest.approx(0.5 / 2 ** 6)
-    assert r.outward and r.trials.shape == (7, 2)   # −x in left stance points at the stance foot
-    assert pushes.run_push_search(pushes.PushTask(**{**task.__dict__, "max_ns": 0.1})).largest_recovered_ns == 0.1
-
-
-def test_a_basin_slice_marks_each_grid_start_by_its_own_hybrid_run():
-    x_ref = cycle()
-    x_ref[0] = [0.0, 0.0, 0.9, 0.0]
-    m = basin_map(ROBOT, head_pd, x_ref, (0, 2), fraction=0.5, points=3, cycles=2, period_s=0.6,
-                  step_s=CONTROL_PERIOD_S / 2, control_period_s=CONTROL_PERIOD_S,
-                  backend=SweepBackend("serial"))
-    robot = load_robot(ROBOT)
-    amp = amplitude(x_ref)
-    settings = HybridSimSettings(duration_s=1.2, step_s=CONTROL_PERIOD_S / 2,
-                                 control_period_s=CONTROL_PERIOD_S)
-    for i in (0, 2):
-        for j in (0, 2):
-            x = x_ref[0].copy()
-            x[0] += 0.5 * amp[0] * (i - 1)
-            x[2] += 0.5 * amp[2] * (j - 1)
-            o = simulate_batch(robot, head_pd, x[None], settings, x_ref)[0]
-            assert m.survived[i, j] == (not o.fell)
-            assert m.cycles_done[i, j] == o.cycles
-
-
-@pytest.mark.parametrize("key, value, message", [
-    ("push_phases", (0.25, 1.0), r"\[simulate\] push_phases"),
-    ("hybrid_starts", -1, r"\[simulate\] hybrid_starts"),
-    ("map_points", 1, r"\[simulate\] map_points"),
-    ("corners", "yes", r"\[simulate\] corners"),
-])
-def test_bad_robustness_parameters_are_errors_naming_the_key(key, value, message):
-    with pytest.raises(ParamError, match=message):
-        SimulateParams(**{key: value})

@@ -2,22 +2,20 @@
 
 Modules, and the names a user imports from them:
 
-- ``criteria``                 validation criteria as data: ``Criterion``, ``evaluate``, ``all_gating_passed``
-- ``robustness_criteria``      the criteria on the controller's robustness: ``robustness_criteria``
+- ``criteria``                 validation criteria as data: ``Criterion``, ``criterion``, ``all_gating_passed``
 - ``claims``                   the thesis' claims judged from a run's numbers: ``single_robot_claims``,
   ``compare_small_and_large``
-- ``figures``                  the report's figures, captioned with their thesis figures: ``all_figures``
-- ``basin_figure``             the basin-map figure: ``fig_basin_map``
-- ``recording``                the Rerun recording ``run.rrd``: ``write_recording``
-- ``markdown``                 ``report.md``: ``write_report``
-- ``robustness_markdown``      its robustness section: ``robustness_section``
+- ``figures``                  how every report saves its figures, and the optimiser's and the SVD's figures:
+  ``save_figure``, ``caption_title``, ``fig_convergence``, ``fig_svd``
+- ``recording``                what the Rerun recordings ``run.rrd`` share, and the two-link bodies' drawing:
+  ``decimate``, ``periodic_schedule``, ``log_scalars``, ``log_strips``, ``RobotGeometry``, ``link_strips``
+- ``markdown``                 the sections every ``report.md`` is built from: ``report_head``, ``failed_section``,
+  ``claims_section``
 - ``validation_files``         ``validation.json`` and JUnit ``validation.xml``: ``write_validation_json``,
   ``write_validation_xml``
 - ``publish``                  what every report stage writes, and its manifest: ``publish``, ``log_verdict``
 - ``part``                     one pipeline's report as a value: its params, inputs and the functions making
   its pieces: ``ReportPart``, ``Inputs``, ``FigureList``
-- ``tapdance_part``            the tap dance's report: its ``[report]`` params and part: ``ReportParams``,
-  ``PART``
 - ``linear_map_criteria``      a linear-map experiment's criteria: ``evaluate_linear_map``
 - ``linear_map_figures``       its figures: ``linear_map_figures``
 - ``linear_map_recording``     its recording: ``write_linear_map_recording``
@@ -35,12 +33,16 @@ Modules, and the names a user imports from them:
 - ``recorded_walk_markdown``   its report and key figures: ``write_recorded_walk_report``,
   ``recorded_walk_key_figures``
 - ``recorded_walk_robustness`` the field's pushes and model errors: ``robustness_criteria``, ``fig_pushes``
-- ``recorded_walk_part``       its ``[report]`` params and part: ``RecordedReportParams``, ``PART``
+- ``recorded_walk_part``       its ``[report]`` params and part: ``RecordedReportParams``, ``PART``; the same
+  report of a core motion retargeted from a clip: ``CLIP_PART``
+- ``clip_criteria``            that report's rows on the clip: ``clip_motion_criteria``, ``clip_field_criteria``
+- ``knot_clock``               a core motion's phase at each knot: ``knot_phases``, ``reference_clock``
+- ``core_basin_figure``        the basin-map slices on the hybrid model: ``fig_core_basin``
 - ``robot_drawing``            a robot as line segments from Pinocchio's forward kinematics: ``segments``
 """
-__all__ = ["basin_figure", "claims", "criteria", "figures", "linear_map_criteria", "linear_map_figures",
+__all__ = ["claims", "clip_criteria", "core_basin_figure", "criteria", "figures", "knot_clock", "linear_map_criteria", "linear_map_figures",
            "linear_map_markdown", "linear_map_part", "linear_map_recording", "markdown", "part", "publish",
            "recorded_walk_criteria", "recorded_walk_figures", "recorded_walk_markdown", "recorded_walk_part",
-           "recorded_walk_recording", "recorded_walk_robustness", "recording", "robot_drawing", "robustness_criteria", "robustness_markdown",
+           "recorded_walk_recording", "recorded_walk_robustness", "recording", "robot_drawing",
            "structure_map_criteria", "structure_map_figures", "structure_map_markdown", "structure_map_part",
-           "structure_map_recording", "tapdance_part", "validation_files"]
+           "structure_map_recording", "validation_files"]

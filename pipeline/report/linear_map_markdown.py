@@ -124,7 +124,7 @@ def render_linear_map_report(experiment: str, created: str, criteria: Sequence[C
                          "smaller): the diagonal of T is " + ", ".join(f"{r:.3f}" for r in ratio)
                          + ("; the motion is smaller in every coordinate" if max(ratio) < 1 else "") + ".")
     lines += ["", "## What did not reach its number", ""]
-    lines += failed_section(criteria, {n for n, _ in figure_list})
+    lines += failed_section(criteria)
     return "\n".join(lines) + "\n"
 
 

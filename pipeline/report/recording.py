@@ -1,9 +1,7 @@
-"""The run's Rerun recording (``run.rrd``): human markers, the reference motion and the simulations
-on one timeline ``"t"`` (duration, seconds).
-
-The reference cycle (and the human's) is repeated periodically over the simulated duration so the
-PyBullet runs can be compared with it frame by frame. Every series is decimated to at most
-``max_rate_hz`` samples per second to keep the file small.
+"""What the reports' Rerun recordings (``run.rrd``) share: the application id, the timeline ``"t"``
+(duration, seconds), decimation to at most ``max_rate_hz`` samples per second, a cycle repeated
+over a duration (``periodic_schedule``), scalar and line-strip columns, and the two-link bodies'
+drawing.
 
 Drawing needs only three lengths of the robot (``RobotGeometry``) and its configuration
 q = (x, z, θ1, θ2): (x, z) is the leg link's origin, midway between the feet, in the world's
@@ -13,54 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
-from pipeline.mocap.motion import MARKERS, HumanMotion
-from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
-from pipeline.robots.multibody import load_multibody
-from pipeline.sim.rollout import Rollout, SimulationOutput
-
 APP_ID = "motion-convert"
 TIMELINE = "t"
-
-ENTITY_PATHS = {
-    "/": "world frame, right-handed, z up (static view coordinates)",
-    "human/markers": "Points3D: the virtual markers head_top, belly, right_toe, left_toe per source "
-                     "frame, repeated each cycle [m]",
-    "human/stick": "LineStrips3D: the human two-link stick figure, each toe → belly → head_top [m]",
-    "robot/reference/links": "LineStrips3D: the optimised reference robot from RobotTrajectory.q — "
-                             "stance foot pivot → other foot, feet midpoint → head joint (leg), "
-                             "head joint → head CoM [m]",
-    "robot/reference/torque": "Scalars: reference head motor torque τ [N·m]",
-    "robot/reference/floor_force/normal": "Scalars: reference stance-foot floor normal force [N]",
-    "robot/reference/floor_force/tangential": "Scalars: reference stance-foot floor tangential force [N]",
-    "robot/reference/eom_residual": "Scalars: max |M a + h − Sᵀτ − Jᵀλ| over the coordinates at each "
-                                    "knot of the reference [N·m or N]",
-    "robot/reference/theta1": "Scalars: reference leg tilt θ1 [rad]",
-    "robot/reference/theta2": "Scalars: reference head angle θ2 [rad]",
-    "robot/reference/joint/<joint>": "Scalars: every coordinate q of the reference, by its joint's "
-                                     "name in the robot's description [m or rad] (core motions)",
-    "robot/reference/contact/<contact>/normal": "Scalars: the floor's normal force on each contact point "
-                                                "of the robot's description, 0 while inactive [N] (core)",
-    "robot/reference/contact/<contact>/tangential": "Scalars: its tangential (world x) force [N] (core)",
-    "robot/reference/motor/<motor>": "Scalars: each motor's torque, by its joint's name [N·m] (core)",
-    "sim/pybullet/reference_start/links": "LineStrips3D: the PyBullet run of the optimised controller "
-                                          "from the reference start, from Rollout.q [m]",
-    "sim/pybullet/reference_start/theta1": "Scalars: simulated θ1, optimised controller, reference start [rad]",
-    "sim/pybullet/reference_start/theta2": "Scalars: simulated θ2, optimised controller, reference start [rad]",
-    "sim/pybullet/reference_start/torque": "Scalars: applied (clipped) torque, optimised controller, "
-                                           "reference start [N·m]",
-    "sim/pybullet/<label>/theta1": "Scalars: simulated θ1 of each perturbed start of the optimised "
-                                   "controller, <label> = Rollout.label (e.g. perturbed-0) [rad]",
-    "sim/baseline/reference_start/theta1": "Scalars: simulated θ1 of the unoptimised-human-data "
-                                           "controller from the reference start [rad]",
-    "sim/baseline/<label>/theta1": "Scalars: simulated θ1 of each perturbed start of the "
-                                   "unoptimised-human-data controller [rad]",
-}
-"""Entity path → what is logged there (units in brackets)."""
 
 
 @dataclass(frozen=True)
@@ -191,140 +147,4 @@ def log_strips(rec: rr.RecordingStream, path: str, t_s: np.ndarray, strips: np.n
     rec.log(path, rr.LineStrips3D.from_fields(colors=colors, radii=np.full(per, radius)), static=True)
 
 
-def _rollout_q(rollout: Rollout, geometry: RobotGeometry) -> np.ndarray:
-    q = np.asarray(rollout.q, dtype=float)
-    if q.ndim == 2 and q.shape[1] >= 4 and q.shape[0] == len(rollout.t_s):
-        return q
-    return configuration_from_theta(np.asarray(rollout.x)[:, :2], geometry)
-
-
-def _trajectory_q(trajectory: RobotTrajectory, geometry: RobotGeometry) -> np.ndarray:
-    q = np.asarray(trajectory.q, dtype=float)
-    if q.ndim == 2 and q.shape[1] >= 4 and q.shape[0] == len(trajectory.t_s):
-        return q
-    return configuration_from_theta(trajectory.theta_rad, geometry)
-
-
-def _sim_path(rollout: Rollout) -> str:
-    return "reference_start" if rollout.label == "reference" else rollout.label
-
-
 LINK_COLORS = np.array([[200, 120, 40], [60, 110, 200], [200, 60, 60]], dtype=np.uint8)
-SIM_COLORS = np.array([[120, 120, 120], [30, 160, 90], [30, 160, 90]], dtype=np.uint8)
-HUMAN_COLORS = np.array([[180, 180, 60], [180, 180, 60]], dtype=np.uint8)
-
-
-def write_recording(path: Path, human: HumanMotion | None, optimise_output: OptimiseOutput,
-                    simulation_output: SimulationOutput | None, geometry: RobotGeometry,
-                    max_rate_hz: float = 200.0) -> Path:
-    """Write ``run.rrd`` at ``path`` with the entities of ``ENTITY_PATHS``; returns the path."""
-    path = Path(path)
-    rec = rr.RecordingStream(APP_ID)
-    rec.save(path)
-    rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-
-    ref = optimise_output.optimised
-    period = float(ref.period_s)
-    rollouts_opt = tuple(simulation_output.optimised) if simulation_output is not None else ()
-    rollouts_base = tuple(simulation_output.baseline) if simulation_output is not None else ()
-    ends = [float(r.t_s[-1]) for r in rollouts_opt + rollouts_base if len(r.t_s)]
-    duration = max(ends + [period])
-
-    # The reference, repeated over the simulated duration.
-    k_idx, k_t = periodic_schedule(ref.t_s, period, duration, max_rate_hz)
-    q_ref = _trajectory_q(ref, geometry)
-    log_strips(rec, "robot/reference/links", k_t, link_strips(q_ref[k_idx], geometry), LINK_COLORS, 0.004)
-    theta = np.asarray(ref.theta_rad, dtype=float)
-    force = np.asarray(ref.contact_force_n, dtype=float)
-    residual = np.max(np.abs(np.asarray(ref.eom_residual, dtype=float).reshape(len(ref.t_s), -1)), axis=1)
-    log_scalars(rec, "robot/reference/theta1", k_t, theta[k_idx, 0])
-    log_scalars(rec, "robot/reference/theta2", k_t, theta[k_idx, 1])
-    log_scalars(rec, "robot/reference/torque", k_t, np.asarray(ref.tau_nm, dtype=float)[k_idx])
-    log_scalars(rec, "robot/reference/floor_force/tangential", k_t, force[k_idx, 0])
-    log_scalars(rec, "robot/reference/floor_force/normal", k_t, force[k_idx, 1])
-    log_scalars(rec, "robot/reference/eom_residual", k_t, residual[k_idx])
-    for name, series in _core_series(ref).items():
-        log_scalars(rec, f"robot/reference/{name}", k_t, series[k_idx])
-
-    # The human's source frames, repeated the same way.
-    if human is not None and len(human.frame_t_s):
-        frame_t = np.asarray(human.frame_t_s, dtype=float) - float(human.frame_t_s[0])
-        f_idx, f_t = periodic_schedule(frame_t, float(human.period_s), duration, max_rate_hz)
-        markers = np.asarray(human.frame_markers_m, dtype=float)
-        i_head, i_belly = MARKERS.index("head_top"), MARKERS.index("belly")
-        i_rt, i_lt = MARKERS.index("right_toe"), MARKERS.index("left_toe")
-        if f_idx.size:
-            m = markers[f_idx]  # (T, 4, 3)
-            rec.send_columns("human/markers", indexes=[rr.TimeColumn(TIMELINE, duration=f_t)],
-                             columns=rr.Points3D.columns(positions=m.reshape(-1, 3))
-                             .partition(np.full(f_idx.size, len(MARKERS))))
-            rec.log("human/markers", rr.Points3D.from_fields(labels=list(MARKERS), radii=0.01), static=True)
-            # Each toe → belly → head_top; the left one stops at the belly (shared segment).
-            right = m[:, [i_rt, i_belly, i_head]]
-            left = np.concatenate([m[:, [i_lt, i_belly]], m[:, [i_belly]]], axis=1)  # pad to 3 points
-            log_strips(rec, "human/stick", f_t, np.stack([right, left], axis=1), HUMAN_COLORS, 0.008)
-
-    # The simulations.
-    for rollout in rollouts_opt:
-        t = np.asarray(rollout.t_s, dtype=float)
-        sel = decimate(t, max_rate_hz)
-        x = np.asarray(rollout.x, dtype=float)
-        base = f"sim/pybullet/{_sim_path(rollout)}"
-        log_scalars(rec, f"{base}/theta1", t[sel], x[sel, 0])
-        if rollout.label == "reference":
-            q = _rollout_q(rollout, geometry)
-            log_strips(rec, f"{base}/links", t[sel], link_strips(q[sel], geometry), SIM_COLORS, 0.004)
-            log_scalars(rec, f"{base}/theta2", t[sel], x[sel, 1])
-            log_scalars(rec, f"{base}/torque", t[sel], np.asarray(rollout.u_nm, dtype=float)[sel])
-    for rollout in rollouts_base:
-        t = np.asarray(rollout.t_s, dtype=float)
-        sel = decimate(t, max_rate_hz)
-        x = np.asarray(rollout.x, dtype=float)
-        log_scalars(rec, f"sim/baseline/{_sim_path(rollout)}/theta1", t[sel], x[sel, 0])
-
-    rec.flush()
-    rec.disconnect()
-    return path
-
-
-def _core_series(trajectory: RobotTrajectory) -> dict[str, np.ndarray]:
-    """Per joint, per contact and per motor series of a motion made on the core (its description
-    names them); empty for the thesis methods' two-link motions."""
-    if not trajectory.contact_names:
-        return {}
-    robot = load_multibody(trajectory.robot)
-    desc, joints = robot.description, robot.joint_names
-    out = {f"joint/{j}": np.asarray(trajectory.q, dtype=float)[:, i] for i, j in enumerate(joints)}
-    forces = np.asarray(trajectory.contact_forces_n, dtype=float)
-    for c, name in enumerate(trajectory.contact_names):
-        out[f"contact/{name}/tangential"] = forces[:, c, 0]
-        out[f"contact/{name}/normal"] = forces[:, c, 1]
-    torques = np.asarray(trajectory.motor_torque_nm, dtype=float)
-    for m, motor in enumerate(desc.motor_joints):
-        out[f"motor/{motor}"] = torques[:, m]
-    return out
-
-
-def expected_entity_paths(simulation_output: SimulationOutput | None,
-                          optimise_output: OptimiseOutput | None = None) -> list[str]:
-    """The concrete entity paths ``write_recording`` logs for these runs (``<label>`` expanded;
-    ``<joint>``, ``<contact>``, ``<motor>`` from the optimised motion when given)."""
-    paths = []
-    core = _core_series(optimise_output.optimised) if optimise_output is not None else {}
-    for p in ENTITY_PATHS:
-        if p == "/":
-            continue
-        if any(tag in p for tag in ("<joint>", "<contact>", "<motor>")):
-            stem = p.split("robot/reference/")[1].split("/<")[0]
-            suffix = p.rsplit(">", 1)[1]
-            paths += [f"robot/reference/{n}" for n in core
-                      if n.startswith(stem + "/") and n.endswith(suffix)]
-            continue
-        if "<label>" in p:
-            if simulation_output is not None:
-                runs = (simulation_output.baseline if p.startswith("sim/baseline/")
-                        else simulation_output.optimised)
-                paths += [p.replace("<label>", _sim_path(r)) for r in runs if r.label != "reference"]
-            continue
-        paths.append(p)
-    return paths

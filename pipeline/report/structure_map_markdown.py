@@ -112,7 +112,7 @@ def render_structure_map_report(experiment: str, created: str, criteria: Sequenc
             line += f"; from `{src}`'s own start: {_run_text(other)}"
         lines.append(line + ").")
     lines += ["", "## What did not reach its number", ""]
-    lines += failed_section(criteria, {n for n, _ in figure_list})
+    lines += failed_section(criteria)
     return "\n".join(lines) + "\n"
 
 

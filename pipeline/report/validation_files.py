@@ -10,10 +10,8 @@
       "criteria": [                  # every criterion, in report order
         {
           "id": str,                 # stable dotted name, e.g. "motion.eom_residual_max",
-                                     #   "pybullet.reference_cycles", "baseline.motion.max_abs_torque",
-                                     #   "hybrid.<controller>.<label>.cycles"
-          "group": str,              # "optimised motion" | "pybullet" | "baseline"
-                                     #   | "pinocchio hybrid closed loop"
+                                     #   "pybullet.field.cycles"
+          "group": str,              # the report section, e.g. "optimised motion" | "pybullet"
           "description": str,        # what is measured, one sentence
           "value": number | bool | null,      # the measured figure; null when missing, NaN or ±inf
           "threshold": number | true | [low, high],
@@ -21,41 +19,17 @@
                                               #   | low <= value <= high; a bool value uses ">=" true
           "unit": str,               # "N·m", "N", "s", "m", "rad", "cycles", "runs", "" (dimensionless)
           "passed": bool,            # false whenever value is null
-          "gating": bool             # false for the informational groups "baseline" and
-                                     #   "pinocchio hybrid closed loop"
+          "gating": bool             # false for an informational criterion
         }
       ],
-      "figures": {                   # key numbers of the run (null where unavailable)
-        "robot": str, "method": str, # RobotTrajectory.robot / .method of the optimised motion
-        "source": str | null,        # the human clip
-        "human_period_s": number | null,
-        "reference_period_s": number | null,      # SimulationOutput.reference_period_s
-        "knots": int,                # knots of the optimised trajectory
-        "optimiser": {"iterations": int, "converged": bool, "wall_time_s": number | null,
-                      "final_cost": number | null, "final_constraint_violation": number | null},
-        "optimised": {...motion figures...},      # see below
-        "baseline":  {...motion figures...},      # same keys, for the unoptimised human data
-        "svd": {"rank": int, "energy_threshold": number, "singular_values": [number, ...]} | null,
-        "field": {"optimised": {...field figures...}, "baseline": {...field figures...}} | null,
-        "pybullet": {"optimised": {<label>: {...run figures...}}, "baseline": {<label>: {...}}},
-        "hybrid": {"<controller>/<label>": {...run figures...}},
-        "criteria": {"gating": int, "gating_passed": int,
-                     "informational": int, "informational_passed": int}
-      }
+      "figures": {...}               # the run's key numbers, made by the report's part
+                                     #   (``ReportPart.key_figures``); null where unavailable
     }
 
-    motion figures: {"eom_residual_max", "eom_residual_rms", "max_abs_torque_nm",
-                     "min_normal_force_n", "max_friction_ratio", "periodicity_error",
-                     "switch_time_error_s", "tracking_rms_rad": [θ1, θ2] | null}
-    field figures:  {"degree": int, "fit_rms_nm": number, "n_pairs": int}
-    run figures:    {"cycles": int, "fell": bool, "fall_time_s": number | null,
-                     "fall_reason": str, "period_s": number | null,
-                     "orbit_rms_fraction": number | null, "duration_s": number | null}
-
-``wall_time_s`` is the optimise stage's wall time as the engine recorded it when the stage was
-computed (wall-clock times are kept out of cached artefacts); without it, the last entry of
-``history["time_s"]`` when that series is non-decreasing (cumulative), else its sum, and null when
-the history holds no ``time_s``.
+``wall_time_s`` reads an optimiser's wall time off its ``history["time_s"]``: the last entry when
+that series is non-decreasing (cumulative), else its sum, and NaN when the history holds no
+``time_s`` (a report prefers the optimise stage's wall time as the engine recorded it when the
+stage was computed: wall-clock times are kept out of cached artefacts).
 
 ``validation.xml`` — JUnit XML, read by CI test reporters the way they read a test run: a
 ``<testsuites name=experiment tests failures errors="0" skipped>`` root, one ``<testsuite
@@ -64,10 +38,9 @@ name=group tests failures errors="0" skipped>`` per group (with a property ``gat
 a ``<system-out>`` line "description: value unit comparison threshold". Only a gating criterion
 that failed has a ``<failure message=... type="gating">`` child, so ``failures`` counts the failed
 gating criteria and a run whose gating criteria all pass is green in any reporter. An
-informational criterion (the baseline, the hybrid-model check) that is not met is
-``<skipped message="informational, not gating: ...">``: the unoptimised baseline failing is the
-expected control result, not a failed test; one that is met passes, its figure in
-``<system-out>``.
+informational criterion that is not met is ``<skipped message="informational, not gating: ...">``:
+a control result (such as the tracking yardstick falling) is not a failed test; one that is met
+passes, its figure in ``<system-out>``.
 """
 from __future__ import annotations
 
@@ -81,12 +54,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from pipeline.engine.atomic import write_bytes_atomically
-from pipeline.field.attractor import FieldOutput
-from pipeline.mocap.motion import HumanMotion
-from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory
-from pipeline.reduce.basis import MotionBasis
 from pipeline.report.criteria import Criterion, all_gating_passed
-from pipeline.sim.rollout import Rollout, SimulationOutput
 
 
 def json_value(value: Any) -> Any:
@@ -114,69 +82,6 @@ def wall_time_s(history: dict) -> float:
     if t.size == 0:
         return float("nan")
     return float(t[-1]) if np.all(np.diff(t) >= 0) else float(np.sum(t))
-
-
-def _last(history: dict, key: str) -> float:
-    v = np.asarray(history.get(key, []) if isinstance(history, dict) else [], dtype=float).reshape(-1)
-    return float(v[-1]) if v.size else float("nan")
-
-
-def _motion_figures(tr: RobotTrajectory) -> dict:
-    c = tr.checks if isinstance(tr.checks, dict) else {}
-    keys = ("eom_residual_max", "eom_residual_rms", "max_abs_torque_nm", "min_normal_force_n",
-            "max_friction_ratio", "periodicity_error", "switch_time_error_s")
-    out = {k: c.get(k, float("nan")) for k in keys}
-    out["tracking_rms_rad"] = c.get("tracking_rms_rad")
-    return out
-
-
-def run_figures(r: Rollout) -> dict:
-    """The figures of one closed-loop run (see the module docstring)."""
-    return {"cycles": int(r.cycles), "fell": bool(r.fell), "fall_time_s": r.fall_time_s,
-            "fall_reason": r.fall_reason, "period_s": r.period_s,
-            "orbit_rms_fraction": r.orbit_rms_fraction,
-            "duration_s": float(r.t_s[-1] - r.t_s[0]) if len(r.t_s) else float("nan")}
-
-
-def key_figures(human: HumanMotion | None, basis: MotionBasis | None, optimise_output: OptimiseOutput,
-                field_output: FieldOutput | None, simulation_output: SimulationOutput | None,
-                criteria: Sequence[Criterion], optimise_seconds: float | None = None) -> dict:
-    """The ``"figures"`` object of ``validation.json`` (JSON-safe). ``optimise_seconds``: the
-    optimise stage's wall time [s] from the engine (not cached content); else the history's."""
-    opt, base = optimise_output.optimised, optimise_output.baseline
-    figures: dict[str, Any] = {
-        "robot": opt.robot, "method": opt.method,
-        "source": human.source if human is not None else None,
-        "human_period_s": human.period_s if human is not None else None,
-        "reference_period_s": simulation_output.reference_period_s if simulation_output else None,
-        "knots": int(len(opt.t_s)),
-        "optimiser": {"iterations": int(opt.iterations), "converged": bool(opt.converged),
-                      "wall_time_s": (float(optimise_seconds) if optimise_seconds is not None
-                                      else wall_time_s(opt.history)),
-                      "final_cost": _last(opt.history, "cost"),
-                      "final_constraint_violation": _last(opt.history, "constraint_violation")},
-        "optimised": _motion_figures(opt),
-        "baseline": _motion_figures(base),
-        "svd": None if basis is None else {"rank": int(basis.rank),
-                                            "energy_threshold": basis.energy_threshold,
-                                            "singular_values": basis.singular_values},
-        "field": None if field_output is None else {
-            name: {"degree": int(f.degree), "fit_rms_nm": f.fit_rms_nm, "n_pairs": int(f.n_pairs)}
-            for name, f in (("optimised", field_output.optimised), ("baseline", field_output.baseline))},
-        "pybullet": {"optimised": {}, "baseline": {}},
-        "hybrid": {},
-    }
-    if simulation_output is not None:
-        figures["pybullet"] = {
-            "optimised": {r.label: run_figures(r) for r in simulation_output.optimised},
-            "baseline": {r.label: run_figures(r) for r in simulation_output.baseline}}
-    if field_output is not None:
-        figures["hybrid"] = {f"{r.controller}/{r.label}": run_figures(r) for r in field_output.hybrid_check}
-    gating = [c for c in criteria if c.gating]
-    info = [c for c in criteria if not c.gating]
-    figures["criteria"] = {"gating": len(gating), "gating_passed": sum(c.passed for c in gating),
-                           "informational": len(info), "informational_passed": sum(c.passed for c in info)}
-    return json_value(figures)
 
 
 def criterion_record(c: Criterion) -> dict:

@@ -25,22 +25,20 @@ Modules, and the names a user imports from them:
 - ``perturbed_starts``  random starts of a core motion, kept on its contacts: ``draw_perturbed_starts``,
   ``project_on_contacts``
 - ``metrics``           cycles, step period, distance to the orbit: ``cycles_and_period``, ``orbit_rms_fraction``
-- ``rollout``           one run and the simulate artefact: ``Rollout``, ``SimulationOutput``
+- ``rollout``           one run of a two-link body: ``Rollout``
 - ``outcome``           what one trial of a sweep keeps: ``TrialOutcome``
 - ``sweep``             trials in parallel, on a process pool or Ray: ``run_tasks``, ``SweepBackend``,
   ``backend_from_environment``
-- ``trials``            the tasks a sweep hands its workers: ``hybrid_sweep``, ``bullet_sweep``
+- ``trials``            the tasks a sweep hands its workers: ``hybrid_sweep``
 - ``disturbances``      a push, scaled masses and friction: ``Push``, ``ModelScale``
-- ``pushes``            the largest push recovered, by bisection: ``run_push_search``
-- ``model_errors``      the runs with masses off by ±10 % and friction by ±30 %: ``model_errors``
 - ``core_disturbances`` a push and model errors in any robot description's world: ``CorePush``,
   ``CoreModelError``, ``core_model_errors``, ``apply_model_error``
 - ``core_pushes``       the largest push a field of any robot recovers, by bisection: ``run_core_push_search``,
   ``bisect_impulse``, ``run_model_error``
-- ``basin_map``         slices of the basin on the hybrid model: ``basin_map``, ``BasinMap``
-- ``robustness``        the controller's robustness, measured: ``measure``, ``Robustness``, ``RobustnessPlan``
+- ``core_basin_slices`` basin-map slices at the first knot on the hybrid model, for any robot description:
+  ``plan_slices``, ``slice_results``, ``CoreBasinSlice``
 """
-__all__ = ["basin_map", "batch_flow", "batch_hybrid", "bullet", "core_disturbances", "core_hybrid", "core_pushes", "disturbances",
+__all__ = ["batch_flow", "batch_hybrid", "bullet", "core_basin_slices", "core_disturbances", "core_hybrid", "core_pushes", "disturbances",
            "field_runs", "flow", "hybrid", "metrics",
-           "model_errors", "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "pushes", "robustness", "rollout",
+           "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "rollout",
            "smooth_bullet", "smooth_model", "starts", "sweep", "timing", "tracking", "trials"]

@@ -12,7 +12,7 @@ class TrialOutcome:
     """One trial of a sweep.
 
     Fields:
-        label: the trial's name ("random-17", "corner-3", "push +0.20 N·s at 0.50"…).
+        label: the trial's name ("random-17", "corner-3"…).
         engine: "pinocchio-hybrid" or "pybullet".
         x0: (4,) initial state [rad, rad, rad/s, rad/s].
         fell: whether a fall was detected; fall_time_s: when [s] (NaN if none); fall_reason: text.
@@ -41,15 +41,3 @@ class TrialOutcome:
     def survived(self, min_cycles: int) -> bool:
         """No fall and at least ``min_cycles`` complete cycles."""
         return (not self.fell) and self.cycles >= min_cycles
-
-
-def from_rollout(rollout, duration_s: float) -> TrialOutcome:
-    """The outcome of a logged ``Rollout`` (its figures, without the path)."""
-    return TrialOutcome(label=rollout.label, engine=rollout.engine, x0=np.asarray(rollout.x0, float),
-                        fell=bool(rollout.fell), fall_time_s=float(rollout.fall_time_s),
-                        fall_reason=str(rollout.fall_reason), cycles=int(rollout.cycles),
-                        period_s=float(rollout.period_s),
-                        orbit_rms_fraction=float(rollout.orbit_rms_fraction),
-                        duration_s=float(duration_s),
-                        switch_times_s=np.asarray(rollout.switch_times_s, dtype=float),
-                        x_end=np.asarray(rollout.x[-1] if len(rollout.x) else rollout.x0, dtype=float))

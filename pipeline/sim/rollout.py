@@ -42,17 +42,3 @@ class Rollout:
     period_s: float
     orbit_rms_fraction: float
     switch_times_s: np.ndarray
-
-
-@dataclass(frozen=True)
-class SimulationOutput:
-    """Every run of the simulate stage: the optimised controller's logged PyBullet runs (the
-    reference start and the first random starts), the baseline's, and the optimised controller's
-    robustness (``pipeline.sim.robustness.Robustness``: every random start, corner, push, model
-    error and basin slice; None when not measured)."""
-
-    optimised: tuple  # tuple[Rollout, ...], reference start first
-    baseline: tuple   # tuple[Rollout, ...], the unoptimised-human-data controller
-    reference_period_s: float
-    settings: dict
-    robustness: object = None

@@ -2,12 +2,11 @@
 
 Each task is a small frozen dataclass (robot name, field, starts, settings) that pickles to a
 worker process or a Ray node; each function is module level, loads what it needs there (robots
-are cached per process) and returns plain results. ``hybrid_sweep`` and ``bullet_sweep`` split a
-list of starts into tasks and gather the results in the starts' order.
+are cached per process) and returns plain results. ``hybrid_sweep`` splits a list of starts into
+tasks and gathers the results in the starts' order.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -16,10 +15,8 @@ import numpy as np
 from pipeline.robots.model import load_robot
 from pipeline.sim.batch_flow import BatchFlow
 from pipeline.sim.batch_hybrid import simulate_batch
-from pipeline.sim.bullet import BulletSettings, simulate_pybullet
-from pipeline.sim.disturbances import ModelScale, Push
 from pipeline.sim.hybrid import HybridSimSettings
-from pipeline.sim.outcome import TrialOutcome, from_rollout
+from pipeline.sim.outcome import TrialOutcome
 from pipeline.sim.sweep import SweepBackend, chunks, run_tasks
 
 _FLOWS: dict[str, BatchFlow] = {}
@@ -54,41 +51,6 @@ def run_hybrid_task(task: HybridTask) -> list[TrialOutcome]:
                           orbit_distance=task.orbit_distance)
 
 
-@dataclass(frozen=True)
-class BulletTask:
-    """One PyBullet run: a start, and optionally a model error and a push."""
-
-    robot: str
-    controller: Callable
-    x0: np.ndarray
-    label: str
-    settings: BulletSettings
-    x_ref: np.ndarray
-    scale: ModelScale | None = None
-    push: Push | None = None
-    keep_rollout: bool = False
-
-
-@dataclass(frozen=True)
-class BulletResult:
-    """A run's outcome, the time its push was applied [s] (NaN: none) and, when asked, the
-    logged ``Rollout``."""
-
-    outcome: TrialOutcome
-    push_time_s: float
-    rollout: object | None
-
-
-def run_bullet_task(task: BulletTask) -> BulletResult:
-    events: dict = {}
-    r = simulate_pybullet(task.robot, task.controller, task.x0, task.settings, label=task.label,
-                          controller_name="optimised", x_ref=task.x_ref, scale=task.scale,
-                          push=task.push, events=events)
-    return BulletResult(outcome=from_rollout(r, task.settings.duration_s),
-                        push_time_s=float(events.get("push_time_s", math.nan)),
-                        rollout=r if task.keep_rollout else None)
-
-
 def hybrid_sweep(robot: str, controller: Callable, starts: Sequence[tuple[str, np.ndarray]],
                  settings: HybridSimSettings, x_ref: np.ndarray, backend: SweepBackend,
                  orbit_distance: bool = True) -> list[TrialOutcome]:
@@ -102,9 +64,3 @@ def hybrid_sweep(robot: str, controller: Callable, starts: Sequence[tuple[str, n
                         settings=settings, x_ref=np.asarray(x_ref), orbit_distance=orbit_distance)
              for part in parts]
     return [o for res in run_tasks(run_hybrid_task, tasks, backend) for o in res]
-
-
-def bullet_sweep(tasks: Sequence[BulletTask], backend: SweepBackend,
-                 on_result: Callable[[int, BulletResult], None] | None = None) -> list[BulletResult]:
-    """Every PyBullet run, in task order."""
-    return run_tasks(run_bullet_task, list(tasks), backend, on_result)
