@@ -2,7 +2,7 @@
 
 Modules, and the names a user imports from them (the names of ``rules`` and ``schema`` also from here):
 
-- ``schema``  declaring params (``@stage_params("simulate")``) and reading an experiment table into them:
+- ``schema``  declaring params (``@stage_params("track")``) and reading an experiment table into them:
   ``stage_params``, ``from_table``, ``STRICT``
 - ``rules``   the value rules annotations use besides pydantic's ``Field``: ``Check``, ``Refusal``, ``Count``,
   ``Fraction``, ``NonNegative``, ``Positive``, ``PositiveFinite``

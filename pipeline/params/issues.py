@@ -2,11 +2,12 @@
 the key, the rule and the value.
 
 The rule is read from the field's annotation, so it is the whole rule and not only the bound that
-failed: ``Annotated[int, Field(ge=2)]`` is "an integer ≥ 2", ``tuple[PositiveFinite, ...]`` "an
-array of finite numbers > 0", ``Literal["sqp", "thesis-ch4"]`` "one of 'sqp', 'thesis-ch4'", a
-``Check`` its own words. An ``Issue`` reads two ways: inside a table, what constructing params
-raises (``[simulate] cycles = 1: must be an integer ≥ 2``), and inside a file, what loading an
-experiment raises (``<file>: table [simulate]: key 'cycles' must be an integer ≥ 2, got 1 (int)``).
+failed: ``Annotated[int, Field(ge=1, le=1000)]`` is "an integer in [1, 1000]",
+``tuple[PositiveFinite, ...]`` "an array of finite numbers > 0", ``Literal["sqp", "thesis-ch4"]``
+"one of 'sqp', 'thesis-ch4'", a ``Check`` its own words. An ``Issue`` reads two ways: inside a
+table, what constructing params raises (``[track] cycles = 0: must be an integer in [1, 1000]``),
+and inside a file, what loading an experiment raises (``<file>: table [track]: key 'cycles' must
+be an integer in [1, 1000], got 0 (int)``).
 """
 from __future__ import annotations
 
@@ -53,14 +54,14 @@ class Issue:
     path: tuple = ()
 
     def in_table(self) -> str:
-        """``[simulate] cycles = 1: must be an integer ≥ 2``."""
+        """``[track] cycles = 0: must be an integer in [1, 1000]``."""
         if self.key is None:
             return f"[{self.table}] {self.text}"
         shown = "" if self.value is NO_VALUE else f" = {self.value!r}"
         return f"[{self.table}] {self.key}{shown}: {self.text}"
 
     def in_file(self, origin: str) -> str:
-        """``<origin>: table [simulate]: key 'cycles' must be an integer ≥ 2, got 1 (int)``."""
+        """``<origin>: table [track]: key 'cycles' must be an integer in [1, 1000], got 0 (int)``."""
         if self.key is None:
             return f"{origin}: table [{self.table}]: {self.text}"
         got = "" if self.value is NO_VALUE else f", got {show(self.value)}"

@@ -1,11 +1,11 @@
 """Declaring stage params and reading an experiment file's table into them.
 
-``@stage_params("simulate")`` makes a class of annotated fields, each with a default, a pydantic
+``@stage_params("track")`` makes a class of annotated fields, each with a default, a pydantic
 dataclass: frozen, strict (an integer is not a bool, a string not a number; an integer is
 accepted where a float is declared and becomes a float), unknown keys refused. The annotations
 carry the value rules (``pipeline.params.rules``); a rule across fields is a ``model_validator``
 raising ``Refusal``. Constructing one with a bad value raises ``InvalidParams`` (a ``ParamError``)
-whose message names the table and the key: ``[simulate] cycles = 1: must be an integer ≥ 2``.
+whose message names the table and the key: ``[track] cycles = 0: must be an integer in [1, 1000]``.
 
 ``from_table`` validates a table of an experiment file against the same schema: TOML values are
 read as JSON ones, so an array becomes the declared tuple, a table the declared nested params,
