@@ -3,8 +3,10 @@ up to ``optimise``, run twice from two empty caches, write the same ``.npz`` byt
 sorted order with a fixed date, no wall-clock figures in cached content), so a forced rerun whose
 result is unchanged leaves everything downstream cached.
 
-``fit_field`` and ``simulate`` (about 50 s together here) are compared the same way by
-``benchmarks/determinism.py`` rather than twice in every test run. The report stage is left out:
+The later stages (``fit_core_field``, ``validate_field``, ``hybrid_basin``, ``track``: about 35 s
+together here) are compared the same way by ``benchmarks/determinism.py`` rather than twice in
+every test run; ``tests/test_end_to_end.py`` checks that forcing ``validate_field`` leaves
+everything downstream cached. The report stage is left out:
 its files carry their creation time and the Rerun recording's id, so its manifest (the hashes of
 those files) differs between runs by design.
 """
