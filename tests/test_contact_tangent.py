@@ -7,8 +7,6 @@ biped7's recorded walk at N = 12, each built by the engine in a temporary cache.
 """
 from __future__ import annotations
 
-import io
-import os
 
 import numpy as np
 import pytest
@@ -19,23 +17,11 @@ from pipeline.field.core_linearise import ContactDynamics, linearise_core_cycle,
 from pipeline.field.local_affine import LocalFieldSettings, amplitude, fit_local_field
 from pipeline.field.pullback import pullback_law, stack
 from pipeline.robots.multibody import load_multibody
+from isolated_run import run_until
 
 
 def _engine(root, experiment: str, chain: str):
-    from rich.console import Console
-
-    from pipeline.engine import runner
-    from pipeline.experiment import load_experiment
-    from stages import PIPELINES
-    saved = {k: os.environ.get(k) for k in ("PIPELINE_CACHE_DIR", "PIPELINE_REPORTS_DIR")}
-    try:
-        os.environ["PIPELINE_CACHE_DIR"] = str(root / "cache")
-        os.environ["PIPELINE_REPORTS_DIR"] = str(root / "reports")
-        return runner.run(load_experiment(experiment, PIPELINES[chain]), until="optimise",
-                          console=Console(file=io.StringIO()))
-    finally:
-        for k, v in saved.items():
-            os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)
+    return run_until(root, experiment, "optimise", chain)
 
 
 class Model:

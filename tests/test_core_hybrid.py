@@ -8,8 +8,6 @@ periods on the hybrid model, enough for one period's comparison).
 """
 from __future__ import annotations
 
-import io
-import os
 
 import numpy as np
 import pinocchio as pin
@@ -27,26 +25,14 @@ from pipeline.sim.core_hybrid import (CoreHybridModel, CoreHybridSettings, FallL
 from pipeline.sim.hybrid import HybridSimSettings, simulate_hybrid
 from pipeline.sim.perturbed_starts import draw_perturbed_starts
 from pipeline.sim.sweep import SweepBackend
+from isolated_run import run_until
 
 
 class Tap:
     """The tap dancer's core motion, schedule, model and a field."""
 
     def __init__(self, root):
-        from rich.console import Console
-
-        from pipeline.engine import runner
-        from pipeline.experiment import load_experiment
-        from stages import PIPELINES
-        saved = {k: os.environ.get(k) for k in ("PIPELINE_CACHE_DIR", "PIPELINE_REPORTS_DIR")}
-        try:
-            os.environ["PIPELINE_CACHE_DIR"] = str(root / "cache")
-            os.environ["PIPELINE_REPORTS_DIR"] = str(root / "reports")
-            r = runner.run(load_experiment("tapdance-small-quick", PIPELINES["tapdance"]), until="optimise",
-                           console=Console(file=io.StringIO()))
-        finally:
-            for k, v in saved.items():
-                os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)
+        r = run_until(root, "tapdance-small-quick", "optimise", "tapdance")
         self.motion, self.schedule = r.output("optimise").optimised, r.output("contact_schedule")
         self.mb = mb = load_multibody(self.motion.robot)
         self.names = tuple(self.motion.contact_names)

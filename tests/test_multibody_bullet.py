@@ -6,21 +6,17 @@ The tap-dance motion is built here: the stages import → reduce → contact_sch
 """
 from __future__ import annotations
 
-import io
-import os
 import shutil
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from rich.console import Console
 
-from pipeline.engine import runner
-from pipeline.experiment import load_experiment
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import ROBOTS_DIR_ENV, description_path
 from pipeline.sim.multibody_bullet import PHYSICS_STEP_S, BulletWorld, WorldSettings, simulate
 from pipeline.sim.tracking import PDGains, PhaseReference, hold, track
+from isolated_run import run_until
 
 TAP_GAINS = PDGains(kp=5.0, kd=0.1)         # N·m/rad, N·m·s/rad on the head
 BIPED_GAINS = PDGains(kp=20.0, kd=0.1)      # on the six joints of biped7
@@ -30,15 +26,7 @@ BIPED_GAINS = PDGains(kp=20.0, kd=0.1)      # on the six joints of biped7
 def tap_motion(tmp_path_factory):
     """The optimised core motion of tapdance-small-quick, built in an empty cache."""
     root = tmp_path_factory.mktemp("tap")
-    saved = {k: os.environ.get(k) for k in ("PIPELINE_CACHE_DIR", "PIPELINE_REPORTS_DIR")}
-    try:
-        os.environ["PIPELINE_CACHE_DIR"] = str(root / "cache")
-        os.environ["PIPELINE_REPORTS_DIR"] = str(root / "reports")
-        result = runner.run(load_experiment("tapdance-small-quick"), until="optimise",
-                            console=Console(file=io.StringIO()))
-    finally:
-        for k, v in saved.items():
-            os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)
+    result = run_until(root)
     motion = result.output("optimise").optimised
     assert motion.robot == "tapdance_small" and motion.motor_torque_nm.shape == (len(motion.t_s), 1)
     return motion

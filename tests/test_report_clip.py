@@ -3,9 +3,7 @@ core tracks the clip's (θ1, θ2) on the robot's motion joints, the clip's stanc
 field's PyBullet period is judged against the clip's."""
 from __future__ import annotations
 
-import io
 import math
-import os
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -16,25 +14,12 @@ from pipeline.errors import ParamError
 from pipeline.report.recorded_walk_criteria import evaluate_recorded_walk
 from pipeline.report.recorded_walk_part import RecordedReportParams
 from pipeline.robots.multibody import load_multibody
+from isolated_run import run_until
 
 
 @pytest.fixture(scope="module")
 def clip_run(tmp_path_factory):
-    from rich.console import Console
-
-    from pipeline.engine import runner
-    from pipeline.experiment import load_experiment
-    from stages import PIPELINES
-    root = tmp_path_factory.mktemp("clip")
-    saved = {k: os.environ.get(k) for k in ("PIPELINE_CACHE_DIR", "PIPELINE_REPORTS_DIR")}
-    try:
-        os.environ["PIPELINE_CACHE_DIR"] = str(root / "cache")
-        os.environ["PIPELINE_REPORTS_DIR"] = str(root / "reports")
-        r = runner.run(load_experiment("tapdance-small-quick", PIPELINES["tapdance"]), until="optimise",
-                       console=Console(file=io.StringIO()))
-    finally:
-        for k, v in saved.items():
-            os.environ.pop(k, None) if v is None else os.environ.__setitem__(k, v)
+    r = run_until(tmp_path_factory.mktemp("clip"), "tapdance-small-quick", "optimise", "tapdance")
     out = r.output("optimise")
     return SimpleNamespace(clip=r.output("import"), optimise=out, schedule=out.schedule,
                            inputs={s: r.output(s) for s in ("import", "reduce", "contact_schedule", "optimise")})
