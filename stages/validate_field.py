@@ -61,13 +61,14 @@ CONTROLLERS = ("field", "clocked")
 @stage_params("validate_field")
 class ValidateFieldParams:
     """cycles: periods of run time per run; perturbed_starts, perturbation_fraction,
-    perturbation_seed, discard_resting: the random starts (as ``[track]``'s; ``discard_resting``:
-    a draw that comes to rest on a point the first phase leaves inactive is redrawn,
-    ``pipeline.sim.perturbed_starts``, the selection's starts as well); log_every: physics steps per logged
-    sample; selection_starts, selection_seed, selection_cycles: the choice among the candidates
-    (module docstring; 0 starts: the first candidate). Robustness trials (module docstring):
-    push_phases (empty: no pushes), push_max_ns [N·s], push_iterations, push_after_cycles,
-    recovery_cycles, push_link ("" the base link); model_errors, mass_fraction, friction_fraction."""
+    perturbation_seed, discard_resting: the random starts (as ``[track]``'s; ``discard_resting``: a
+    draw that comes to rest on a point the first phase leaves inactive is redrawn,
+    ``pipeline.sim.perturbed_starts``, the selection's starts as well); log_every: physics steps per
+    logged sample; selection_starts, selection_seed, selection_cycles: the choice among the
+    candidates (module docstring; 0 starts: the first candidate). Robustness trials (module
+    docstring): push_phases (empty: no pushes), push_max_ns [N·s], push_iterations,
+    push_after_cycles, recovery_cycles, push_link ("" the base link); model_errors, mass_fraction,
+    friction_fraction."""
 
     cycles: Annotated[int, Field(ge=1, le=1000)] = 30
     perturbed_starts: Count = 5

@@ -45,8 +45,8 @@ from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.report.clip_criteria import clip_field_criteria, clip_motion_criteria
 from pipeline.report.knot_clock import knot_phases, reference_clock
 from pipeline.report.criteria import Criterion, criterion
-from pipeline.report.recorded_walk_robustness import (hybrid_criteria, hybrid_slice_criteria, resting_split,
-                                                      robustness_criteria)
+from pipeline.report.recorded_walk_robustness import (hybrid_criteria, hybrid_slice_criteria, redrawn_text,
+                                                      resting_split, robustness_criteria)
 from pipeline.robots.multibody import Multibody, load_multibody
 from pipeline.sim.field_runs import IN_PLACE_M, period_travels
 
@@ -416,12 +416,6 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
     return out
 
 
-def _redrawn(count: int) -> str:
-    """The draws redrawn because they came to rest on an inactive point (``discard_resting``)."""
-    return (f", {int(count)} redrawn as coming to rest on a point the first phase leaves inactive"
-            if count else "")
-
-
 def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
                    x_index: int | None = None, period_s: float = float("nan")) -> list[Criterion]:
     """The clock-free field in PyBullet (``stages.validate_field``), gating: cycles walked from the
@@ -469,7 +463,8 @@ def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
                 f"PyBullet, {role}: of {asked} random starts (seed {validation.perturbation_seed}, "
                 f"every coordinate within ±{validation.perturbation_fraction:g} of its amplitude, kept "
                 f"on the stance contacts; {validation.perturbation_discarded} draws discarded inside the "
-                f"floor{_redrawn(getattr(validation, 'perturbation_resting_discarded', 0))}{missing}), those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]}"
+                f"floor{redrawn_text(getattr(validation, 'perturbation_resting_discarded', 0))}{missing}), "
+                f"those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]}"
                 + resting_split(rest, getattr(validation, "perturbation_resting", ()), n_min, "walk") + ")",
                 int(validation.survivors(controller, n_min)),
                 int(min(params.min_perturbed_survivors, asked)), ">=", "runs", GROUP_PYBULLET,

@@ -93,6 +93,13 @@ def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
     return out
 
 
+def redrawn_text(count: int) -> str:
+    """The draws redrawn because they came to rest on an inactive point (``discard_resting``), as
+    a clause for a survivor row; "" when none was."""
+    return (f", {int(count)} redrawn as coming to rest on a point the first phase leaves inactive"
+            if count else "")
+
+
 def resting_split(runs: Sequence[Any], resting: Sequence[str], n_min: int, verb: str) -> str:
     """The survivors of ``runs`` (objects with ``label`` and ``cycles``) split by whether their start
     was put back resting on a point the first phase leaves inactive (``resting``: their labels); ""
@@ -131,8 +138,7 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
         f"Pinocchio hybrid model, the clock-free field ({field}): of {basin.requested} random starts (seed "
         f"{basin.seed}, every coordinate within ±{basin.fraction:g} of its amplitude, kept on the stance "
         f"contacts; {basin.discarded} draws discarded inside the floor"
-        + (f", {basin.resting_discarded} redrawn as coming to rest on a point the first phase leaves "
-           f"inactive" if getattr(basin, "resting_discarded", 0) else "")
+        + redrawn_text(getattr(basin, "resting_discarded", 0))
         + (f", {missing} not drawn ({basin.unprojected} whose contacts could not be put back): they count as "
            f"fallen" if missing else "")
         + f"), those completing {n} cycles (falls by kind: {falls or 'none'}; {stalled} ran {2 * n} periods "

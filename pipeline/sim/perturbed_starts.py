@@ -27,7 +27,8 @@ reaches them). With ``discard_resting`` a draw that comes to rest on a point the
 inactive is discarded too: that point's velocity is zeroed, which can take the start far from the
 orbit's state (on the tap dancer at its touchdown knot, both feet down and the base still: the tilt
 velocity from its orbit value to zero, not within ± ``fraction``). Every count is reported beside
-the starts, so nothing is chosen by how the runs turn out; after ``max_draws`` draws the starts found so far are returned, and a run that asked
+the starts, so nothing is chosen by how the runs turn out; after ``max_draws`` draws the starts
+found so far are returned, and a run that asked
 for more counts the missing ones as not survived.
 """
 from __future__ import annotations
