@@ -21,7 +21,7 @@ so 100 starts of 10 cycles take about 10 min on two cores; the two-link model's 
 Basin-map slices (``slices``; ``pipeline.sim.core_basin_slices``): for each pair of state
 coordinates (``"q:<joint>"`` a joint's position, ``"v:<joint>"`` its velocity, joints of the robot's
 description), a ``slice_points`` × ``slice_points`` grid over ± ``slice_fraction`` of their
-amplitudes around the first knot, every other coordinate at the first knot's value, each start put
+amplitudes around the start knot, every other coordinate at the start knot's value, each start put
 back on the stance contacts as the random starts are; a grid point whose contacts cannot be put
 back, that starts inside the floor, or that the placement moves off its grid point, is recorded
 as such and not run (``pipeline.sim.core_basin_slices``). The grid points run
@@ -36,7 +36,21 @@ of 1.267 s: 1240 simulated seconds if all survive) add about 12–22 min of one 
 two: about as much again as its 100 random starts. Runs that fall early cost less; one that
 neither falls nor completes its cycles runs 20 periods, twice a survivor's.
 
-``starts = 0`` and no ``slices`` (the defaults) run nothing: the report then has no hybrid rows.
+Where the starts are drawn (``start_phase_fraction``): around the first knot (0, the default) or a
+later knot of the first phase (0.5: its middle), the random starts, the box's corners and the
+slices alike; the run starts in the first mode. On the tap dancer the first knot is its touchdown,
+both feet on the floor: a tilt draw there lifts one foot or pushes it into the floor (put back
+resting, its velocity zeroed), so the draws are not a box around the orbit's state; at the middle
+of the first phase one foot holds and the others are in the air (README "Robustness").
+
+Box corners (``corners``: joints of the robot's description, at most
+``box_corners.MAX_JOINTS``): the 2^(2k) corners of the ± ``perturbation_fraction`` box on those
+joints' positions and velocities, the other coordinates at the start knot's
+(``pipeline.sim.box_corners``), run in the same sweep; a corner the placement on the contacts
+changes is recorded and not run.
+
+``starts = 0``, no ``corners`` and no ``slices`` (the defaults) run nothing: the report then has no
+hybrid rows.
 """
 from __future__ import annotations
 
@@ -53,8 +67,9 @@ from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
 from pipeline.sim.core_hybrid import (CoreHybridOutcome, CoreHybridSettings, CoreHybridTask, FallLimits,
                                       run_core_hybrid_starts, run_task)
+from pipeline.sim.box_corners import BoxCorners, corner_results, plan_corners
 from pipeline.sim.core_basin_slices import KINDS, CoreBasinSlice, plan_slices, slice_results
-from pipeline.sim.perturbed_starts import draw_perturbed_starts
+from pipeline.sim.perturbed_starts import draw_perturbed_starts, start_knot
 from pipeline.sim.sweep import backend_from_environment
 from stages.fit_core_field import CoreFieldOutput
 from stages.validate_field import FieldValidation
@@ -70,10 +85,11 @@ SliceName = Annotated[str, Check('"q:<joint>" or "v:<joint>"',
 class HybridBasinParams:
     """starts: random starts (0: none run); cycles: cycles a run must complete [cycles], the
     random starts' and the slices' grid points'; perturbation_fraction, perturbation_seed,
-    discard_resting: the draws (as ``[validate_field]``'s); step_s: the integration step [s]; method: "rk4" or "euler"
-    (``core_hybrid``); slices: pairs of state coordinates, each ``"q:<joint>"`` (position [m or
+    discard_resting, start_phase_fraction: the draws (as ``[validate_field]``'s); corners: joints
+    whose box corners run (module docstring; empty: none); step_s: the integration step [s];
+    method: "rk4" or "euler" (``core_hybrid``); slices: pairs of state coordinates, each ``"q:<joint>"`` (position [m or
     rad]) or ``"v:<joint>"`` (velocity [m/s or rad/s]), one basin-map slice per pair (empty: none);
-    slice_points: grid points per axis of a slice (odd: the first knot is the grid's middle);
+    slice_points: grid points per axis of a slice (odd: the start knot is the grid's middle);
     slice_fraction: the grid's half-width, a fraction of each coordinate's amplitude (0: the
     ``perturbation_fraction``)."""
 
@@ -82,6 +98,8 @@ class HybridBasinParams:
     perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     perturbation_seed: int = 0
     discard_resting: bool = False
+    start_phase_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    corners: tuple[str, ...] = ()
     step_s: Annotated[float, Field(gt=0, le=0.01)] = 0.001
     method: Literal["rk4", "euler"] = "rk4"
     slices: tuple[tuple[SliceName, SliceName], ...] = ()
@@ -112,7 +130,8 @@ class HybridBasin:
     ``resting``: the labels of the random starts put back resting on a point the first phase leaves
     inactive (``perturbed_starts.place_on_contacts``: a draw that took it below the floor; its
     velocity is zeroed, which on the tap dancer holds the base still on both feet);
-    ``resting_discarded``: the draws redrawn for that (``discard_resting``)."""
+    ``resting_discarded``: the draws redrawn for that (``discard_resting``); ``start_knot``: the
+    knot the starts were drawn around; ``corners``: the box's corners (None: not asked for)."""
 
     robot: str
     reference: CoreHybridOutcome | None
@@ -129,6 +148,8 @@ class HybridBasin:
     slices: tuple[CoreBasinSlice, ...] = ()
     resting: tuple[str, ...] = ()
     resting_discarded: int = 0
+    start_knot: int = 0
+    corners: BoxCorners | None = None
 
     def survivors(self, min_cycles: int) -> int:
         """Random starts that completed ``min_cycles`` cycles."""
@@ -144,32 +165,37 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
                fraction=params.perturbation_fraction, cycles_asked=params.cycles,
                blend_width=float(field.blend_width), input_ridge=float(field.settings.input_ridge),
                horizon=int(field.settings.j))
-    if params.starts == 0 and not params.slices:
+    if params.starts == 0 and not params.slices and not params.corners:
         return HybridBasin(reference=None, outcomes=(), discarded=0, unprojected=0, **ask)
     mb = load_multibody(motion.robot)
-    plans = plan_slices(mb, motion, params.slices, params.slice_points, params.grid_fraction)
+    knot = start_knot(motion, params.start_phase_fraction)
+    plans = plan_slices(mb, motion, params.slices, params.slice_points, params.grid_fraction, knot=knot)
+    box = plan_corners(mb, motion, params.corners, params.perturbation_fraction, knot)
     names = tuple(motion.contact_names)
     settings = CoreHybridSettings(duration_s=2.0 * params.cycles * float(motion.period_s), step_s=params.step_s,
                                   control_period_s=float(np.mean(np.diff(motion.t_s))), log_every=1000,
                                   limits=FallLimits(friction_mu=float(mb.description.friction_mu)),
                                   max_cycles=params.cycles, method=params.method)
     drawn = draw_perturbed_starts(mb, motion, params.starts, params.perturbation_fraction, params.perturbation_seed,
-                                  discard_resting=params.discard_resting)
+                                  discard_resting=params.discard_resting, knot=knot)
+    corners = list(box.runs) if box is not None else []
     grid = [s for plan in plans for s in plan.runs]
     backend = backend_from_environment()
     with ctx.progress(f"hybrid model, {motion.robot}: the field from the first knot, {len(drawn.starts)} "
-                      f"random starts and {len(grid)} grid points of {len(plans)} slices, up to {params.cycles} "
-                      f"cycles each", total=None):
+                      f"random starts at knot {knot}, {len(corners)} box corners and {len(grid)} grid points of "
+                      f"{len(plans)} slices, up to {params.cycles} cycles each", total=None):
         reference = run_task(CoreHybridTask(motion.robot, names, optimise.schedule, field,
                                             (("first knot", np.asarray(motion.q[0], float),
                                               np.asarray(motion.v[0], float)),), settings))[0]
         runs = tuple(run_core_hybrid_starts(motion.robot, names, optimise.schedule, field,
-                                            list(drawn.starts) + grid, settings, backend))
-    outcomes, slices = runs[:len(drawn.starts)], slice_results(plans, runs[len(drawn.starts):], params.cycles)
+                                            list(drawn.starts) + corners + grid, settings, backend))
+    n, m = len(drawn.starts), len(drawn.starts) + len(corners)
+    outcomes, slices = runs[:n], slice_results(plans, runs[m:], params.cycles)
     out = HybridBasin(reference=reference, outcomes=outcomes, discarded=drawn.discarded,
                       unprojected=drawn.unprojected, slices=slices,
                       resting=tuple(s.label for s in drawn.starts if s.resting),
-                      resting_discarded=drawn.resting_discarded, **ask)
+                      resting_discarded=drawn.resting_discarded, start_knot=knot,
+                      corners=corner_results(box, runs[n:m], params.cycles) if box is not None else None, **ask)
     falls: dict[str, int] = {}
     for o in outcomes:
         if o.fell:
@@ -177,9 +203,13 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
     ctx.log(f"hybrid_basin: first knot {reference.cycles} cycles"
             + (f" (fell at {reference.fall_time_s:.2f} s: {reference.fall_reason})" if reference.fell else "")
             + f"; {out.survivors(params.cycles)} of {params.starts} random starts (seed {params.perturbation_seed}, "
-            f"±{params.perturbation_fraction:g}) completed {params.cycles} cycles; falls by kind {falls}; "
+            f"±{params.perturbation_fraction:g}, at knot {knot}) completed {params.cycles} cycles; falls by kind {falls}; "
             f"{len(out.resting)} put back resting on a point the first phase leaves inactive, "
             f"{drawn.resting_discarded} draws redrawn for it; cycles {[o.cycles for o in outcomes]}")
+    if out.corners is not None:
+        ctx.log(f"hybrid_basin: box corners on {', '.join(params.corners)} (±{params.perturbation_fraction:g}): "
+                f"{out.corners.survivors} of {out.corners.points} completed {params.cycles} cycles; by kind "
+                f"{out.corners.kind_counts() or 'none'}")
     for sl in slices:
         ctx.log(f"hybrid_basin: slice {sl.title} (±{sl.fraction:g} of the amplitudes, "
                 f"{len(sl.values_a)} × {len(sl.values_b)}): {sl.survivors} of {sl.points} grid points completed "
@@ -193,5 +223,5 @@ def data_files(params: HybridBasinParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="hybrid_basin", version=4, params=HybridBasinParams, output=HybridBasin,
+STAGE = Stage.from_function(run, name="hybrid_basin", version=5, params=HybridBasinParams, output=HybridBasin,
                             files=data_files)

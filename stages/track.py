@@ -10,7 +10,8 @@ periods. The output keeps the logged run (every ``log_every``-th physics step) a
 cycles and per-cycle errors; the report shows them beside the field's runs, informational.
 
 With ``perturbed_starts`` > 0 the same controller also runs from that many random starts around
-the first knot (``pipeline.sim.perturbed_starts``: uniform within ± ``perturbation_fraction`` of
+the first knot, or a later knot of the first phase (``start_phase_fraction``; the phase clock then
+starts at that knot's time) (``pipeline.sim.perturbed_starts``: uniform within ± ``perturbation_fraction`` of
 each coordinate's amplitude, from ``perturbation_seed``, put back on the active contacts), in
 parallel on the sweep backend (``pipeline.sim.sweep``); the output keeps every run and the count
 of draws discarded as starting inside the floor.
@@ -29,7 +30,7 @@ from pipeline.params import Count, NonNegative, PositiveFinite, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
 from pipeline.sim.multibody_bullet import BulletWorld
-from pipeline.sim.perturbed_starts import PerturbedStart, draw_perturbed_starts
+from pipeline.sim.perturbed_starts import PerturbedStart, draw_perturbed_starts, start_knot
 from pipeline.sim.sweep import backend_from_environment, run_tasks
 from pipeline.sim.tracking import PDGains, TrackingRun, track
 
@@ -53,6 +54,9 @@ class TrackParams:
         perturbation_seed: the seed of the draws (``numpy.random.default_rng``).
         discard_resting: redraw a draw that comes to rest on a point the first phase leaves
             inactive (``pipeline.sim.perturbed_starts``).
+        start_phase_fraction: where in the first phase the perturbed starts are drawn (0: its
+            first knot, 0.5: its middle; ``perturbed_starts.start_knot``); the phase clock of a
+            perturbed run starts at that knot's time.
     """
 
     kp_nm_per_rad: PositiveFinite = 5.0
@@ -65,6 +69,7 @@ class TrackParams:
     perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     perturbation_seed: int = 0
     discard_resting: bool = False
+    start_phase_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.0
 
 
 @dataclass(frozen=True)
@@ -88,6 +93,7 @@ class TrackingOutput:
     perturbation_discarded: int = 0
     perturbation_requested: int = 0
     perturbation_unprojected: int = 0
+    perturbation_knot: int = 0
 
     def perturbed_survivors(self, min_cycles: int) -> int:
         """How many perturbed starts completed ``min_cycles`` phase-clock cycles."""
@@ -111,13 +117,15 @@ class _Task:
     resync: bool
     log_every: int
     start: PerturbedStart
+    clock_start_s: float = 0.0
 
 
 def _run_perturbed(task: _Task) -> PerturbedRun:
     """One perturbed start in its own world (a sweep task: module level, picklable)."""
     with BulletWorld(task.robot) as world:
         result = track(world, task.motion, task.gains, task.cycles, resync_at_touchdown=task.resync,
-                       log_every=task.log_every, start=(task.start.q0, task.start.v0))
+                       log_every=task.log_every, start=(task.start.q0, task.start.v0),
+                       clock_start_s=task.clock_start_s)
     return PerturbedRun(start=task.start, result=result)
 
 
@@ -137,11 +145,12 @@ def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> Tr
                                  f"of {motion.robot}; its motors: {', '.join(motors)}")
             result = track(world, motion, gains, float(params.cycles),
                            resync_at_touchdown=params.resync_at_touchdown, log_every=params.log_every)
+    knot = start_knot(motion, params.start_phase_fraction)
     drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.perturbed_starts,
                                   params.perturbation_fraction, params.perturbation_seed,
-                                  discard_resting=params.discard_resting)
+                                  discard_resting=params.discard_resting, knot=knot)
     tasks = [_Task(motion.robot, motion, gains, float(params.cycles), params.resync_at_touchdown,
-                   params.log_every, start) for start in drawn.starts]
+                   params.log_every, start, float(motion.t_s[knot] - motion.t_s[0])) for start in drawn.starts]
     perturbed: tuple = ()
     if tasks:
         with ctx.progress(f"PyBullet tracking from {len(tasks)} perturbed starts (seed "
@@ -169,7 +178,7 @@ def run(params: TrackParams, inputs: Mapping[str, Any], ctx: StageContext) -> Tr
                           perturbation_fraction=params.perturbation_fraction,
                           perturbation_discarded=drawn.discarded,
                           perturbation_requested=params.perturbed_starts,
-                          perturbation_unprojected=drawn.unprojected)
+                          perturbation_unprojected=drawn.unprojected, perturbation_knot=knot)
 
 
 def data_files(params: TrackParams) -> dict:
@@ -178,5 +187,5 @@ def data_files(params: TrackParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage(name="track", version=2, params=TrackParams, inputs=("optimise",),
+STAGE = Stage(name="track", version=3, params=TrackParams, inputs=("optimise",),
               output=TrackingOutput, run=run, files=data_files)

@@ -5,8 +5,10 @@ Both controllers (``pipeline.sim.field_runs``) run in a ``BulletWorld`` of the r
 URDF, contact kinds as friction, the 0.5 ms step) for ``cycles`` periods; the field is sampled at
 the motion's mean interval. The perturbed starts are ``pipeline.sim.perturbed_starts``' (uniform
 within ± ``perturbation_fraction`` of each coordinate's amplitude, from ``perturbation_seed``,
-put back on the stance contacts), the same draws for both controllers; the runs go to the sweep
-backend (``pipeline.sim.sweep``). The report decides what passes.
+put back on the stance contacts), the same draws for both controllers, around the first knot or,
+with ``start_phase_fraction``, a later knot of the first phase (the clocked law's clock then starts
+at that knot's time); the runs go to the sweep backend (``pipeline.sim.sweep``). The report decides
+what passes.
 
 When ``fit_core_field`` built several candidates and ``selection_starts`` > 0, the field is first
 chosen among them in PyBullet on starts of its own (``selection_seed``, which must differ from
@@ -50,7 +52,7 @@ from pipeline.sim.core_pushes import (CorePushTask, FieldTrial, ModelErrorTask, 
                                       run_model_error, run_unpushed)
 from pipeline.sim.field_runs import ClockedLaw, FieldLaw, WalkRun, run_law
 from pipeline.sim.multibody_bullet import BulletWorld
-from pipeline.sim.perturbed_starts import draw_perturbed_starts
+from pipeline.sim.perturbed_starts import draw_perturbed_starts, start_knot
 from pipeline.sim.sweep import backend_from_environment, run_tasks
 from stages.fit_core_field import CoreFieldOutput
 
@@ -61,9 +63,10 @@ CONTROLLERS = ("field", "clocked")
 @stage_params("validate_field")
 class ValidateFieldParams:
     """cycles: periods of run time per run; perturbed_starts, perturbation_fraction,
-    perturbation_seed, discard_resting: the random starts (as ``[track]``'s; ``discard_resting``: a
-    draw that comes to rest on a point the first phase leaves inactive is redrawn,
-    ``pipeline.sim.perturbed_starts``, the selection's starts as well); log_every: physics steps per
+    perturbation_seed, discard_resting, start_phase_fraction: the random starts (as ``[track]``'s;
+    ``discard_resting``: a draw that comes to rest on a point the first phase leaves inactive is
+    redrawn; ``start_phase_fraction``: where in the first phase they are drawn, 0 its first knot,
+    0.5 its middle, ``pipeline.sim.perturbed_starts.start_knot``; the selection's starts as well); log_every: physics steps per
     logged sample; selection_starts, selection_seed, selection_cycles: the choice among the
     candidates (module docstring; 0 starts: the first candidate). Robustness trials (module
     docstring): push_phases (empty: no pushes), push_max_ns [N·s], push_iterations,
@@ -75,6 +78,7 @@ class ValidateFieldParams:
     perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     perturbation_seed: int = 0
     discard_resting: bool = False
+    start_phase_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.0
     log_every: Annotated[int, Field(ge=1)] = 20
     selection_starts: Count = 0
     selection_seed: int = 1
@@ -108,7 +112,8 @@ class FieldValidation:
     ``WalkRun`` per model error (its label the error's) with the fractions; empty when not run.
     ``perturbation_resting``: the labels of the perturbed starts put back resting on a point the
     first phase leaves inactive (``perturbed_starts.place_on_contacts``);
-    ``perturbation_resting_discarded``: the draws redrawn for that (``discard_resting``)."""
+    ``perturbation_resting_discarded``: the draws redrawn for that (``discard_resting``);
+    ``perturbation_knot``: the knot the perturbed starts were drawn around (0: the first)."""
 
     robot: str
     runs: dict
@@ -133,6 +138,7 @@ class FieldValidation:
     friction_fraction: float = float("nan")
     perturbation_resting: tuple = ()
     perturbation_resting_discarded: int = 0
+    perturbation_knot: int = 0
 
     def survivors(self, controller: str, min_cycles: int) -> int:
         """Perturbed starts of ``controller`` that walked ``min_cycles`` cycles."""
@@ -153,6 +159,7 @@ class _Task:
     travel_m: float
     log_every: int
     reference_q: Any = None
+    clock_start_s: float = 0.0
 
 
 def _run(task: _Task) -> WalkRun:
@@ -160,7 +167,7 @@ def _run(task: _Task) -> WalkRun:
     if task.controller == "field":
         law = FieldLaw(task.field, task.period_s / len(task.dt_s))
     else:
-        law = ClockedLaw(task.field, task.dt_s)
+        law = ClockedLaw(task.field, task.dt_s, task.clock_start_s)
     with BulletWorld(task.robot) as world:
         return run_law(world, law, task.label, task.q0, task.v0, task.cycles, task.period_s,
                        task.travel_m, task.log_every, task.reference_q)
@@ -172,7 +179,8 @@ def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: S
         return 0, ()
     drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.selection_starts,
                                   params.perturbation_fraction, params.selection_seed,
-                                  discard_resting=params.discard_resting)
+                                  discard_resting=params.discard_resting,
+                                  knot=start_knot(motion, params.start_phase_fraction))
     starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
     tasks = [_Task(motion.robot, f, dt_s, "field", label, q0, v0, float(params.selection_cycles),
                    float(motion.period_s), float(motion.travel_m), 1000, np.asarray(motion.q))
@@ -243,14 +251,17 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
     if selection:
         ctx.log(f"validate_field: chose j {field.settings.j}, σ {field.blend_width:g}, ε "
                 f"{field.settings.input_ridge:g}")
+    knot = start_knot(motion, params.start_phase_fraction)
     drawn = draw_perturbed_starts(load_multibody(motion.robot), motion, params.perturbed_starts,
                                   params.perturbation_fraction, params.perturbation_seed,
-                                  discard_resting=params.discard_resting)
-    starts = [("reference", motion.q[0], motion.v[0])] + [(s.label, s.q0, s.v0) for s in drawn.starts]
+                                  discard_resting=params.discard_resting, knot=knot)
+    offset_s = float(motion.t_s[knot] - motion.t_s[0])
+    starts = ([("reference", motion.q[0], motion.v[0], 0.0)]
+              + [(s.label, s.q0, s.v0, offset_s) for s in drawn.starts])
     tasks = [_Task(motion.robot, field, dt_s, c, label, q0, v0,
                    float(params.cycles), float(motion.period_s), float(motion.travel_m), params.log_every,
-                   np.asarray(motion.q))
-             for c in CONTROLLERS for label, q0, v0 in starts]
+                   np.asarray(motion.q), clock_s)
+             for c in CONTROLLERS for label, q0, v0, clock_s in starts]
     with ctx.progress(f"PyBullet, {motion.robot}: the field and the clocked law from {len(starts)} "
                       f"starts, {params.cycles} periods each", total=len(tasks)) as bar:
         results = run_tasks(_run, tasks, backend_from_environment(), on_result=lambda i, r: bar.advance(1))
@@ -274,7 +285,7 @@ def run(params: ValidateFieldParams, ctx: StageContext, *, optimise: OptimiseOut
                            perturbation_requested=params.perturbed_starts,
                            perturbation_unprojected=drawn.unprojected,
                            perturbation_resting=tuple(s.label for s in drawn.starts if s.resting),
-                           perturbation_resting_discarded=drawn.resting_discarded,
+                           perturbation_resting_discarded=drawn.resting_discarded, perturbation_knot=knot,
                            **_robustness(params, motion, field, dt_s, ctx))
 
 
@@ -284,5 +295,5 @@ def data_files(params: ValidateFieldParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="validate_field", version=4, params=ValidateFieldParams,
+STAGE = Stage.from_function(run, name="validate_field", version=5, params=ValidateFieldParams,
                             output=FieldValidation, files=data_files)

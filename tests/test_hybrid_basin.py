@@ -198,10 +198,10 @@ def test_the_grid_runs_in_the_random_starts_sweep_and_unplaced_points_are_kept_a
         return [_outcome(s.label, 2 if s.label.startswith("slice-1") else 0, fell=not s.label.startswith("slice-1"),
                          kind="tilt") for s in starts]
 
-    def place(mb, trajectory, q, v, on_floor=None):
+    def place(mb, trajectory, q, v, on_floor=None, knot=0):
         if q[mb.joint_names.index("head_joint")] > trajectory.q[0][mb.joint_names.index("head_joint")] + 1e-12:
             return Placement("unprojected")
-        return place_on_contacts(mb, trajectory, q, v, on_floor)
+        return place_on_contacts(mb, trajectory, q, v, on_floor, knot)
 
     monkeypatch.setattr(hybrid_basin, "run_task", lambda task: [_outcome("first knot", 2)])
     monkeypatch.setattr(hybrid_basin, "run_core_hybrid_starts", fake_starts)
@@ -234,4 +234,5 @@ def test_the_report_has_a_survivor_row_per_slice_and_the_basin_figure(sliced, tm
     ((name, caption),) = fig_core_basin(out, "tapdance_small", tmp_path)
     assert name == FIG_CORE_BASIN and (tmp_path / name).stat().st_size > 10_000
     assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert caption.lower().startswith("basin-map slices at the first knot on the pinocchio hybrid model")
+    assert caption.lower().startswith("basin-map slices on the pinocchio hybrid model")
+    assert "the orbit's state at the first knot moved" in caption

@@ -1,11 +1,11 @@
-"""The core report's basin-map figure: ``stages.hybrid_basin``'s slices at the first knot on the
+"""The core report's basin-map figure: ``stages.hybrid_basin``'s slices at the start knot on the
 Pinocchio hybrid model (``pipeline.sim.core_basin_slices``), one panel per slice.
 
 Each grid start is a cell coloured by its outcome — green: completed the cycles asked for; red:
 fell (the fall's kind written in the cell); amber: ran them out without a fall but without
 completing the cycles; grey: not run ("unprojected": its contacts could not be put back; "in
-floor"; "moved": putting it back on the contacts moved it off its grid point) — with the cycles it completed written in it, and the orbit's own state (the first knot)
-marked by a star. Axes: the two coordinates in their units.
+floor"; "moved": putting it back on the contacts moved it off its grid point) — with the cycles it
+completed written in it, and the orbit's own state (at the start knot) marked by a star. Axes: the two coordinates in their units.
 """
 from __future__ import annotations
 
@@ -20,10 +20,11 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 
 from pipeline.report.figures import caption_title, save_figure  # noqa: E402
+from pipeline.report.recorded_walk_robustness import start_text  # noqa: E402
 from pipeline.sim.core_basin_slices import NOT_RUN  # noqa: E402
 
 FIG_CORE_BASIN = "hybrid_basin_slices.png"
-CAPTION = "Basin-map slices at the first knot on the Pinocchio hybrid model"
+CAPTION = "Basin-map slices on the Pinocchio hybrid model"
 COLORS = ("#9e9e9e", "#d9534f", "#f0ad4e", "#5cb85c")
 """Not run, fell, no fall but short of the cycles, survived."""
 
@@ -78,10 +79,10 @@ def fig_core_basin(basin: Any, robot_name: str, out_dir: Path) -> list[tuple[str
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in COLORS[::-1]]
     handles.append(plt.Line2D([], [], ls="", marker="*", ms=9, color="k"))
     fig.legend(handles, ["survived", "no fall, short of the cycles", "fell (kind in the cell)",
-                         "not run (unprojected, in floor)", "the orbit's first knot"], fontsize=7,
+                         "not run (unprojected, in floor, moved)", "the orbit's state"], fontsize=7,
                loc="lower center", ncol=5, frameon=False)
     caption = (f"{CAPTION}, {robot_name}: the clock-free field from a grid of starts, two coordinates of "
-               f"the first knot moved and put back on the stance contacts, each cell coloured by whether it "
+               f"the orbit's state at {start_text(getattr(slices[0], 'knot', 0))} moved and put back on the stance contacts, each cell coloured by whether it "
                f"completed {slices[0].cycles_asked} cycles (the cycles completed written in it); "
                + "; ".join(details))
     caption_title(fig, caption, width=int(11 * width))

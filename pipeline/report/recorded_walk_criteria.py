@@ -45,8 +45,8 @@ from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.report.clip_criteria import clip_field_criteria, clip_motion_criteria
 from pipeline.report.knot_clock import knot_phases, reference_clock
 from pipeline.report.criteria import Criterion, criterion
-from pipeline.report.recorded_walk_robustness import (hybrid_criteria, hybrid_slice_criteria, redrawn_text,
-                                                      resting_split, robustness_criteria)
+from pipeline.report.recorded_walk_robustness import (hybrid_corner_criteria, hybrid_criteria, hybrid_slice_criteria,
+                                                      redrawn_text, resting_split, robustness_criteria, start_text)
 from pipeline.robots.multibody import Multibody, load_multibody
 from pipeline.sim.field_runs import IN_PLACE_M, period_travels
 
@@ -395,7 +395,8 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
     if perturbed:
         cycles = [int(p.result.cycles) for p in perturbed]
         text = (f"PyBullet tracking yardstick from {len(perturbed)} random starts (seed "
-                f"{tracking_output.perturbation_seed}, every coordinate within ±"
+                f"{tracking_output.perturbation_seed}, every coordinate of the state at "
+                f"{start_text(getattr(tracking_output, 'perturbation_knot', 0))} within ±"
                 f"{tracking_output.perturbation_fraction:g} of its amplitude, kept on the stance "
                 f"contacts): starts completing ≥ {n_min} cycles (cycles per start {cycles}; {role})")
         value = sum(c >= n_min for c in cycles)
@@ -461,9 +462,10 @@ def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
             out.append(criterion(
                 f"pybullet.{controller}.perturbed_survivors",
                 f"PyBullet, {role}: of {asked} random starts (seed {validation.perturbation_seed}, "
-                f"every coordinate within ±{validation.perturbation_fraction:g} of its amplitude, kept "
-                f"on the stance contacts; {validation.perturbation_discarded} draws discarded inside the "
-                f"floor{redrawn_text(getattr(validation, 'perturbation_resting_discarded', 0))}{missing}), "
+                f"every coordinate of the state at {start_text(getattr(validation, 'perturbation_knot', 0))} "
+                f"within ±{validation.perturbation_fraction:g} of its amplitude, kept on the stance contacts; "
+                f"{validation.perturbation_discarded} draws discarded inside the floor"
+                f"{redrawn_text(getattr(validation, 'perturbation_resting_discarded', 0))}{missing}), "
                 f"those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]}"
                 + resting_split(rest, getattr(validation, "perturbation_resting", ()), n_min, "walk") + ")",
                 int(validation.survivors(controller, n_min)),
@@ -492,6 +494,7 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
         out += clip_field_criteria(params, trajectory, clip, validation)
     out += robustness_criteria(params, validation)
     out += hybrid_criteria(params, hybrid)
+    out += hybrid_corner_criteria(hybrid)
     out += hybrid_slice_criteria(hybrid)
     return out
 

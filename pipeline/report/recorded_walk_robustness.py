@@ -18,7 +18,12 @@ starts ran):
 - ``hybrid.field.cycles``: cycles the field completed from the first knot, against the stage's
   ``cycles``;
 - ``hybrid.field.survivors``: random starts completing them, against ⌈``min_hybrid_fraction`` ×
-  the starts asked for⌉ (starts that could not be drawn count as fallen).
+  the starts asked for⌉ (starts that could not be drawn count as fallen); the row says the knot
+  they were drawn at (``start_text``).
+
+And one informational row for the perturbation box's corners (``hybrid_corner_criteria``; gating
+False, only when the stage ran them): ``hybrid.field.corners``, the corners completing the cycles
+against the corners (``pipeline.sim.box_corners``; a corner not run counts as not survived).
 
 And one informational row per basin-map slice (``hybrid_slice_criteria``; gating False, only when
 the stage ran slices): ``hybrid.field.slice.<a>.<b>`` (the coordinates, ":" as "_"), the grid
@@ -93,6 +98,12 @@ def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
     return out
 
 
+def start_text(knot: int) -> str:
+    """Where the random starts were drawn, as a phrase: "the first knot" or "knot k (in the first
+    phase)" (``perturbed_starts.start_knot``)."""
+    return "the first knot" if not int(knot) else f"knot {int(knot)} (in the first phase)"
+
+
 def redrawn_text(count: int) -> str:
     """The draws redrawn because they came to rest on an inactive point (``discard_resting``), as
     a clause for a survivor row; "" when none was."""
@@ -136,8 +147,9 @@ def hybrid_criteria(params: Any, basin: Any = None) -> list[Criterion]:
     out.append(criterion(
         "hybrid.field.survivors",
         f"Pinocchio hybrid model, the clock-free field ({field}): of {basin.requested} random starts (seed "
-        f"{basin.seed}, every coordinate within ±{basin.fraction:g} of its amplitude, kept on the stance "
-        f"contacts; {basin.discarded} draws discarded inside the floor"
+        f"{basin.seed}, every coordinate of the state at {start_text(getattr(basin, 'start_knot', 0))} within "
+        f"±{basin.fraction:g} of its amplitude, kept on the stance contacts; {basin.discarded} draws "
+        f"discarded inside the floor"
         + redrawn_text(getattr(basin, "resting_discarded", 0))
         + (f", {missing} not drawn ({basin.unprojected} whose contacts could not be put back): they count as "
            f"fallen" if missing else "")
@@ -157,12 +169,29 @@ def hybrid_slice_criteria(basin: Any = None) -> list[Criterion]:
         kinds = sl.kind_counts()
         out.append(criterion(
             f"hybrid.field.slice.{a}.{b}",
-            f"Pinocchio hybrid model, the clock-free field: basin-map slice {sl.title} at the first knot "
+            f"Pinocchio hybrid model, the clock-free field: basin-map slice {sl.title} at "
+            f"{start_text(getattr(sl, 'knot', 0))} "
             f"({len(sl.values_a)} × {len(sl.values_b)} grid over ±{sl.fraction:g} of the amplitudes, kept on "
             f"the stance contacts): survivors / grid points, completing {sl.cycles_asked} cycles (by kind: "
             f"{kinds or 'none'})",
             int(sl.survivors), int(sl.points), ">=", "grid points", GROUP_HYBRID, False))
     return out
+
+
+def hybrid_corner_criteria(basin: Any = None) -> list[Criterion]:
+    """The informational row of the perturbation box's corners (module docstring); [] when none
+    ran."""
+    box = getattr(basin, "corners", None) if basin is not None else None
+    if box is None:
+        return []
+    joints = ", ".join(c.partition(":")[2] for c in box.coordinates[:len(box.coordinates) // 2])
+    return [criterion(
+        "hybrid.field.corners",
+        f"Pinocchio hybrid model, the clock-free field: the {box.points} corners of the box ±{box.fraction:g} of "
+        f"the amplitudes on the positions and velocities of {joints} at {start_text(box.knot)}, the other "
+        f"coordinates at the orbit's, kept on the stance contacts: corners completing {box.cycles_asked} cycles "
+        f"(by kind, not-run reasons included: {box.kind_counts() or 'none'})",
+        int(box.survivors), int(box.points), ">=", "corners", GROUP_HYBRID, False)]
 
 
 def fig_pushes(validation: Any, robot_name: str, out_dir: Path, min_push_ns: float) -> list[tuple[str, str]]:

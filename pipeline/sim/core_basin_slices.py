@@ -1,4 +1,4 @@
-"""Basin-map slices at the first knot on the Pinocchio hybrid model, for any robot description.
+"""Basin-map slices at the start knot on the Pinocchio hybrid model, for any robot description.
 
 A slice varies two coordinates of the state (q, v), each named ``"q:<joint>"`` (the joint's
 position [m or rad]) or ``"v:<joint>"`` (its velocity [m/s or rad/s]) with a joint of the robot's
@@ -6,10 +6,11 @@ description (its base's joints included), over a ``points`` × ``points`` grid
 
     value = centre + fraction × amplitude × linspace(−1, 1, points),
 
-the centre being the motion's first knot and the amplitude half the coordinate's peak-to-peak
-over the cycle's knots (``perturbed_starts.amplitudes``, what the random starts' ``fraction``
+the centre being the motion's state at the start knot (the random starts' knot: the first knot,
+or a knot of the first phase, ``perturbed_starts.start_knot``) and the amplitude half the
+coordinate's peak-to-peak over the cycle's knots (``perturbed_starts.amplitudes``, what the random starts' ``fraction``
 scales); with ``points`` odd, the middle of the grid is the orbit's own state. Every other
-coordinate stays at the first knot's value, and the state is then put back on the stance contacts
+coordinate stays at the start knot's value, and the state is then put back on the stance contacts
 exactly as a random start is (``perturbed_starts.place_on_contacts``: the nearest configuration
 and velocity keeping the first phase's active points where the motion holds them). The placement
 may move the two coordinates too (a base coordinate is cheap to move; a point the start takes below
@@ -109,6 +110,7 @@ class SlicePlan:
     amplitude: np.ndarray
     fraction: float
     starts: tuple[SliceStart, ...]
+    knot: int = 0
 
     @property
     def runs(self) -> tuple[SliceStart, ...]:
@@ -117,9 +119,10 @@ class SlicePlan:
 
 
 def plan_slices(mb: Multibody, trajectory: RobotTrajectory, pairs, points: int, fraction: float,
-                where: str = "[hybrid_basin] slices") -> tuple[SlicePlan, ...]:
-    """The grid starts of every slice of ``pairs`` (pairs of coordinate names; module docstring),
-    labelled ``slice-<k>-<i>-<j>`` (k from 1). Raises ``ParamError`` for an unknown coordinate,
+                where: str = "[hybrid_basin] slices", knot: int = 0) -> tuple[SlicePlan, ...]:
+    """The grid starts of every slice of ``pairs`` (pairs of coordinate names; module docstring)
+    around ``knot`` (a knot of the first phase), labelled ``slice-<k>-<i>-<j>`` (k from 1).
+    Raises ``ParamError`` for an unknown coordinate,
     naming it as ``where[k][m]``, before any grid is placed."""
     if trajectory.robot != mb.name:
         raise ValueError(f"trajectory is for {trajectory.robot!r}, the model is {mb.name!r}")
@@ -127,9 +130,9 @@ def plan_slices(mb: Multibody, trajectory: RobotTrajectory, pairs, points: int, 
         raise ValueError(f"slice of {points} points a side, fraction {fraction}: must be ≥ 1 and in (0, 1]")
     coords = [(coordinate(mb, a, f"{where}[{k}][0]"), coordinate(mb, b, f"{where}[{k}][1]"))
               for k, (a, b) in enumerate(pairs)]
-    x_ref = np.concatenate([np.asarray(trajectory.q[0], float), np.asarray(trajectory.v[0], float)])
+    x_ref = np.concatenate([np.asarray(trajectory.q[knot], float), np.asarray(trajectory.v[knot], float)])
     amp = amplitudes(trajectory)
-    on_floor = floor_contacts(mb, trajectory)
+    on_floor = floor_contacts(mb, trajectory, knot)
     grid = np.linspace(-1.0, 1.0, points) if points > 1 else np.zeros(1)
     step = 2.0 / (points - 1) if points > 1 else 1.0       # in units of fraction × amplitude
     plans = []
@@ -142,7 +145,7 @@ def plan_slices(mb: Multibody, trajectory: RobotTrajectory, pairs, points: int, 
             for j in range(points):
                 x = x_ref.copy()
                 x[ca.index], x[cb.index] = va[i], vb[j]
-                placed = place_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], on_floor)
+                placed = place_on_contacts(mb, trajectory, x[:mb.nq], x[mb.nq:], on_floor, knot)
                 status = placed.status
                 if not status:
                     got = np.concatenate([placed.q0, placed.v0])[[ca.index, cb.index]]
@@ -152,20 +155,20 @@ def plan_slices(mb: Multibody, trajectory: RobotTrajectory, pairs, points: int, 
                 starts.append(SliceStart(slice=k, i=i, j=j, label=f"slice-{k + 1}-{i}-{j}", status=status,
                                          q0=placed.q0, v0=placed.v0))
         plans.append(SlicePlan(coordinates=(ca, cb), values_a=va, values_b=vb, center=center, amplitude=amplitude,
-                               fraction=float(fraction), starts=tuple(starts)))
+                               fraction=float(fraction), starts=tuple(starts), knot=int(knot)))
     return tuple(plans)
 
 
 @dataclass(frozen=True)
 class CoreBasinSlice:
-    """One basin-map slice at the first knot (module docstring).
+    """One basin-map slice at the start knot (module docstring).
 
     Fields:
         coordinates: the two coordinate names (``"q:tilt"``, ``"v:tilt"``).
         units: their units ("m", "rad", "m/s", "rad/s").
         labels: their axis labels (``"tilt position [rad]"``).
         values_a, values_b: (n,) the grid values of the first and second coordinate [their units].
-        center: (2,) the orbit's value of each at the first knot [their units] (the grid's middle
+        center: (2,) the orbit's value of each at the start knot [their units] (the grid's middle
             for n odd).
         amplitude: (2,) half their peak-to-peak over the cycle's knots [their units].
         fraction: the grid's half-width, as a fraction of ``amplitude``.
@@ -174,6 +177,7 @@ class CoreBasinSlice:
         survived: (n, n) bool: completed ``cycles_asked``.
         kinds: (n, n) str: the fall's kind (``core_hybrid.FALL_KINDS``), "unprojected", "in
             floor" or "moved" (not run), or "" (no fall).
+        knot: the start knot the grid is around.
         realised: (n, n, 2) the two coordinates of the start after the placement on the contacts
             [their units] (NaN: unprojected); for a "moved" point, where the placement took it.
     """
@@ -191,6 +195,7 @@ class CoreBasinSlice:
     survived: np.ndarray
     kinds: np.ndarray
     realised: np.ndarray
+    knot: int = 0
 
     @property
     def points(self) -> int:
@@ -242,5 +247,6 @@ def slice_results(plans, outcomes, cycles_asked: int) -> tuple[CoreBasinSlice, .
         out.append(CoreBasinSlice(coordinates=(ca.name, cb.name), units=(ca.unit, cb.unit), labels=(ca.label, cb.label),
                                   values_a=plan.values_a, values_b=plan.values_b, center=plan.center,
                                   amplitude=plan.amplitude, fraction=plan.fraction, cycles_asked=int(cycles_asked),
-                                  cycles=cycles, survived=survived, kinds=kinds.astype(str), realised=realised))
+                                  cycles=cycles, survived=survived, kinds=kinds.astype(str), realised=realised,
+                                  knot=int(plan.knot)))
     return tuple(out)

@@ -58,18 +58,24 @@ class FieldLaw:
 
 
 class ClockedLaw:
-    """u = u_r,i + K_i (x − x_r,i), i the reference interval at run time t (module docstring);
-    ``dt_s`` (M,) the intervals of one cycle [s], held over each."""
+    """u = u_r,i + K_i (x − x_r,i), i the reference interval at cycle time t + ``start_s``
+    (module docstring); ``dt_s`` (M,) the intervals of one cycle [s], held over each;
+    ``start_s``: the cycle time the run starts at [s] (0: the cycle's first knot; a start drawn at
+    a later knot starts the clock there)."""
 
-    def __init__(self, field, dt_s: np.ndarray):
+    def __init__(self, field, dt_s: np.ndarray, start_s: float = 0.0):
         self.field = field
         self.ends = np.cumsum(np.asarray(dt_s, dtype=float))
         self.period = float(self.ends[-1])
+        if not 0.0 <= float(start_s) < self.period:
+            raise ValueError(f"clock start {start_s} s: must be in [0, {self.period:g}) s (one cycle)")
+        self.start_s = float(start_s)
         self._u: np.ndarray | None = None
-        self._step = -1
+        self._step = int(np.searchsorted(self.ends, self.start_s + 1e-12, side="right")) - 1
         self._end = 0.0
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        t = t + self.start_s
         if self._u is None or t >= self._end - 1e-12:
             self._step += 1
             M = self.ends.shape[0]

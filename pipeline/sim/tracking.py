@@ -159,7 +159,7 @@ class TrackingController:
     def __init__(self, reference: PhaseReference, multibody: Multibody, gains: PDGains, *,
                  feedforward: bool = True, resync_at_touchdown: bool = True,
                  touchdown_height_m: float = 1e-4, liftoff_height_m: float = 1e-3,
-                 max_wait_fraction: float = 0.0):
+                 max_wait_fraction: float = 0.0, clock_start_s: float = 0.0):
         self.reference, self.multibody, self.gains = reference, multibody, gains
         self.feedforward, self.resync = feedforward, resync_at_touchdown
         self.touchdown_height_m, self.liftoff_height_m = touchdown_height_m, liftoff_height_m
@@ -170,7 +170,12 @@ class TrackingController:
         self.log_r_s: list[float] = []
         self.log_phase: list[int] = []
         self.touchdowns: list[tuple[float, float]] = []
-        self._k, self._start_t = 0, 0.0   # phases started so far − 1, and when the current began
+        if not 0.0 <= clock_start_s < reference.phase_duration_s(0):
+            raise ValueError(f"clock start {clock_start_s} s: must be in the first phase, [0, "
+                             f"{reference.phase_duration_s(0):g}) s")
+        self.clock_start_s = float(clock_start_s)
+        # phases started so far − 1, and when the current began (before 0 for a later start)
+        self._k, self._start_t = 0, -self.clock_start_s
         self._lifted = False              # the touching-down contacts left the floor in this phase
         self._data = multibody.new_data()
         tr = reference.trajectory
@@ -196,7 +201,7 @@ class TrackingController:
         """(reference time r [s], phase) at run time t, advancing the event clock."""
         ref = self.reference
         if not self.resync:
-            return t, ref.phase_at(t)
+            return t + self.clock_start_s, ref.phase_at(t + self.clock_start_s)
         while True:
             p = self._k % ref.n_phases
             duration = ref.phase_duration_s(p)
@@ -306,17 +311,19 @@ def measure(world: BulletWorld, run: BulletRun, reference: PhaseReference,
 
 def track(world: BulletWorld, trajectory: RobotTrajectory, gains: PDGains, cycles: float, *,
           resync_at_touchdown: bool = True, controller: Controller | None = None,
-          log_every: int = 1, start: tuple[np.ndarray, np.ndarray] | None = None) -> TrackingRun:
+          log_every: int = 1, start: tuple[np.ndarray, np.ndarray] | None = None,
+          clock_start_s: float = 0.0) -> TrackingRun:
     """Run ``cycles`` periods of run time [×period s] from the trajectory's first knot (q, v), or
-    from ``start`` = (q₀, v₀) (a perturbed start, ``pipeline.sim.perturbed_starts``; the clock
-    still starts at the first knot), with a fresh ``TrackingController`` (or ``controller``
-    instead, e.g. a deliberately wrong one, measured on the plain clock) and measure the run."""
+    from ``start`` = (q₀, v₀) (a perturbed start, ``pipeline.sim.perturbed_starts``), with a fresh
+    ``TrackingController`` (or ``controller`` instead, e.g. a deliberately wrong one, measured on
+    the plain clock) whose phase clock starts at ``clock_start_s`` [s] after the first knot (a
+    start drawn at a later knot of the first phase: that knot's time), and measure the run."""
     mb = world.multibody
     if trajectory.robot != mb.name:
         raise ValueError(f"trajectory is for {trajectory.robot!r}, the world holds {mb.name!r}")
     reference = PhaseReference(trajectory, mb.base_index[0] if mb.base_index else None)
-    law = controller or TrackingController(reference, mb, gains,
-                                           resync_at_touchdown=resync_at_touchdown)
+    law = controller or TrackingController(reference, mb, gains, resync_at_touchdown=resync_at_touchdown,
+                                           clock_start_s=clock_start_s)
     q0, v0 = (trajectory.q[0], trajectory.v[0]) if start is None else start
     run = simulate(world, law, q0, v0, cycles * reference.period_s, log_every=log_every)
     return measure(world, run, reference, law if isinstance(law, TrackingController) else None)
