@@ -11,9 +11,11 @@ name); each ``fig_*`` writes one PNG and returns ``[(filename, caption)]``:
 - torque per motor with its limits (after figs. 5.17 / 6.6);
 - the stick figure over one cycle from Pinocchio's forward kinematics (after figs. 5.18 / 6.3);
 - the PyBullet tracking yardstick's joint angles against the reference;
+- the orbit in a 3-D slice of the state against the field's PyBullet run, when ``validate_field``
+  ran (figs. 4.14 / 5.6, ``orbit_figure.fig_orbit``);
 - the clock-free field's pushes per phase and direction, when they were run
   (``recorded_walk_robustness.fig_pushes``);
-- the basin-map slices at the first knot on the Pinocchio hybrid model, when ``hybrid_basin`` ran
+- the basin-map slices at the start knot on the Pinocchio hybrid model, when ``hybrid_basin`` ran
   them (``core_basin_figure.fig_core_basin``).
 """
 from __future__ import annotations
@@ -35,7 +37,8 @@ from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory  # noqa
 from pipeline.report.core_basin_figure import fig_core_basin  # noqa: E402
 from pipeline.report.figures import caption_title, save_figure  # noqa: E402
 from pipeline.report.knot_clock import knot_phases, reference_clock  # noqa: E402
-from pipeline.report.recorded_walk_robustness import fig_pushes  # noqa: E402
+from pipeline.report.orbit_figure import fig_orbit  # noqa: E402
+from pipeline.report.recorded_walk_robustness import fig_pushes, start_text  # noqa: E402
 from pipeline.report.robot_drawing import segment_plan, segments  # noqa: E402
 from pipeline.robots.multibody import Multibody, load_multibody  # noqa: E402
 from pipeline.sim.tracking import PhaseReference  # noqa: E402
@@ -337,9 +340,10 @@ def fig_starts(validation: Any, tracking_output: Any, robot: Multibody, out_dir:
     seed = getattr(validation, "perturbation_seed", getattr(tracking_output, "perturbation_seed", None))
     fraction = getattr(validation, "perturbation_fraction", getattr(tracking_output, "perturbation_fraction", 0.0))
     asked = max(a for _, _, a in rows)
+    knot = getattr(validation, "perturbation_knot", getattr(tracking_output, "perturbation_knot", 0))
     caption = (f"PyBullet, {robot.name}: whole cycles walked in {asked} periods from the first knot and from "
-               f"random starts (seed {seed}, every coordinate within ±{fraction:g} of its amplitude, kept on "
-               f"the stance contacts), per controller")
+               f"random starts (seed {seed}, every coordinate of the state at {start_text(knot)} within "
+               f"±{fraction:g} of its amplitude, kept on the stance contacts), per controller")
     caption_title(fig, caption)
     fig.tight_layout(rect=(0, 0, 1, 0.86))
     return save_figure(fig, out_dir, FIG_STARTS, caption)
@@ -362,6 +366,7 @@ def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule
     out += fig_torques(trajectory, robot, Path(out_dir))
     out += fig_stick(trajectory, robot, Path(out_dir))
     out += fig_starts(validation, tracking_output, robot, Path(out_dir), min_cycles)
+    out += fig_orbit(trajectory, validation, robot, Path(out_dir))
     out += fig_pushes(validation, robot.name, Path(out_dir), min_push_ns)
     out += fig_core_basin(hybrid, robot.name, Path(out_dir))
     out += fig_yardstick(tracking_output, trajectory, robot, Path(out_dir))
