@@ -117,6 +117,24 @@ def test_motor_commands_are_clipped_at_the_descriptions_limit():
     assert np.nanmax(np.abs(run.u)) == 1.5
 
 
+def test_a_world_reused_after_a_fall_runs_as_a_fresh_one(tap_motion):
+    """Placing the robot detects its contacts there: before, the first sample of a run in a world
+    whose last run fell read the fall's contacts, and the run "fell" at t = 0 (measured: a run
+    from the first knot after a fall, "link leg touched the floor" at 0.0 s)."""
+    q0, v0 = np.asarray(tap_motion.q[0], float), np.asarray(tap_motion.v[0], float)
+    hold_head = hold(q0, (3,), TAP_GAINS)
+    with BulletWorld("tapdance_small") as fresh:
+        first = simulate(fresh, hold_head, q0, v0, 0.3)
+    with BulletWorld("tapdance_small") as world:
+        tipped = q0 + np.array([0.0, 0.0, 0.3, 0.0])            # tilted 0.3 rad: the leg on the floor
+        fallen = simulate(world, lambda t, q, v: np.zeros(1), tipped, np.zeros(4), 2.0)
+        # placed with the leg in the floor, it is a fall at once (before, one step later)
+        assert fallen.fall_reason == "link leg touched the floor" and fallen.fall_time_s == 0.0
+        again = simulate(world, hold_head, q0, v0, 0.3)
+    assert again.fell == first.fell and again.duration_s == first.duration_s == pytest.approx(0.3)
+    assert np.array_equal(again.q, first.q) and np.array_equal(again.v, first.v)
+
+
 def test_one_step_in_the_air_is_pinocchios_dynamics_with_the_descriptions_damping():
     """Off the floor, PyBullet's step v1 = v0 + dt·a agrees with Pinocchio's ABA under
     τ = S u − D v (the head's D = 0.005 N·m·s/rad), and not without the damping."""

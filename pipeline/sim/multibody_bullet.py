@@ -276,9 +276,12 @@ class BulletWorld:
 
     # -- state ------------------------------------------------------------------------------
     def set_state(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Put the robot at q [m, rad], v [m/s, rad/s] (Pinocchio order)."""
+        """Put the robot at q [m, rad], v [m/s, rad/s] (Pinocchio order), its contacts detected
+        there: PyBullet otherwise reports the last step's contacts until the next step, so a world
+        reused after a fall would read the fall's contacts at the new start."""
         for i, j in enumerate(self.joint_index):
             p.resetJointState(self.body, j, float(q[i]), float(v[i]), physicsClientId=self.client)
+        p.performCollisionDetection(physicsClientId=self.client)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) in Pinocchio's order [m, rad], [m/s, rad/s]."""
