@@ -1,10 +1,11 @@
 """The pipeline's stages, one module each, and the stage chains (pipelines) experiments run.
 
     tapdance:    import → reduce → contact_schedule → optimise → fit_core_field → validate_field
-                 → hybrid_basin → track → report (a clip on any robot description, entirely on the
-                 core: the clock-free field, its PyBullet validation and its random starts on the
-                 Pinocchio hybrid model; ``report`` — ``stages.report.CLIP_CORE_STAGE`` — the core
-                 report with the clip's rows)
+                 → baseline_field → hybrid_basin → track → report (a clip on any robot description,
+                 entirely on the core: the clock-free field, its PyBullet validation, the field of
+                 the unoptimised baseline (thesis fig. 5.5) and the random starts on the Pinocchio
+                 hybrid model; ``report`` — ``stages.report.CLIP_CORE_STAGE`` — the core report
+                 with the clip's rows)
     linear-map:  linear_models → regulated_motion → fit_smooth_field → map_linear
                  → simulate_linear_map → report_linear_map
     tapdance-map: import → reduce → contact_schedule → optimise → fit_field → map_structure
@@ -25,12 +26,13 @@ the chain's ``ReportPart`` (``pipeline.report.part``): ``CLIP_CORE_STAGE``, ``RE
 A stage shared by two chains is the same object, so its cached artefacts serve both.
 """
 from pipeline.experiment import DEFAULT_PIPELINE
-from stages import (contact_schedule, fit_core_field, gait_schedule, hybrid_basin, import_markers, fit_field, fit_smooth_field, import_motion, linear_models, map_linear,
-                    map_structure, optimise, reduce, regulated_motion, report, simulate_linear_map,
-                    simulate_structure_map, track, validate_field)
+from stages import (baseline_field, contact_schedule, fit_core_field, gait_schedule, hybrid_basin, import_markers,
+                    fit_field, fit_smooth_field, import_motion, linear_models, map_linear, map_structure, optimise,
+                    reduce, regulated_motion, report, simulate_linear_map, simulate_structure_map, track,
+                    validate_field)
 
 TAPDANCE = (import_motion.STAGE, reduce.STAGE, contact_schedule.STAGE, optimise.STAGE, fit_core_field.STAGE,
-            validate_field.STAGE, hybrid_basin.STAGE, track.STAGE, report.CLIP_CORE_STAGE)
+            validate_field.STAGE, baseline_field.STAGE, hybrid_basin.STAGE, track.STAGE, report.CLIP_CORE_STAGE)
 
 LINEAR_MAP = (linear_models.STAGE, regulated_motion.STAGE, fit_smooth_field.STAGE, map_linear.STAGE,
               simulate_linear_map.STAGE, report.LINEAR_MAP_STAGE)

@@ -22,9 +22,10 @@ from pydantic import Field
 
 from pipeline.engine.stage import Stage, StageContext
 from pipeline.errors import ParamError
-from pipeline.field.contact_tangent import TangentCycle, tangent_cycle
-from pipeline.field.core_linearise import ContactDynamics, CoreLinearisedCycle, linearise_core_cycle, without
-from pipeline.field.local_affine import LocalAffineField, LocalFieldSettings, fit_local_field
+from pipeline.field.contact_tangent import TangentCycle
+from pipeline.field.core_fit import core_field, core_linear_model
+from pipeline.field.core_linearise import CoreLinearisedCycle
+from pipeline.field.local_affine import LocalAffineField, LocalFieldSettings
 from pipeline.optimise import methods
 from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.params import NonNegative, Positive, stage_params
@@ -90,13 +91,18 @@ class CoreFieldParams:
 @dataclass(frozen=True)
 class CoreFieldOutput:
     """The field (the first candidate), every candidate, the linearised cycle they were built on
-    (in full coordinates) and, in tangent coordinates, its reduced model."""
+    (in full coordinates), in tangent coordinates its reduced model, and the linearisation's
+    settings (``substeps``, ``touchdown``, ``coordinates``: another motion's field is built alike,
+    ``stages.baseline_field``)."""
 
     robot: str
     field: LocalAffineField
     cycle: CoreLinearisedCycle
     candidates: tuple = ()
     tangent: TangentCycle | None = None
+    substeps: int = 16
+    touchdown: str = "fixed"
+    coordinates: str = "full"
 
 
 def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput) -> CoreFieldOutput:
@@ -108,21 +114,14 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput)
                          + ", ".join(methods.names()) + ")")
     mb = load_multibody(motion.robot)
     with ctx.progress(f"linearise {motion.robot}'s hybrid dynamics along the motion", total=None):
-        cycle = linearise_core_cycle(mb, motion, schedule, substeps=params.substeps,
-                                     touchdown=params.touchdown)
-    drop, lin = None, cycle
-    if mb.base_index:
-        try:                          # on a flat floor nothing depends on where the robot stands
-            lin, drop = without(cycle, mb.base_index[0]), mb.base_index[0]
-        except ValueError as exc:
-            ctx.log(f"fit_core_field: the base's x stays in the field's state ({exc})")
-    index = tuple(c for c in range(mb.nq + mb.nv) if c != drop)
-    tangent = None
-    if params.coordinates == "tangent":
-        dyn = ContactDynamics(mb, tuple(motion.contact_names), schedule)
-        tangent = tangent_cycle(dyn, cycle, lin, index)
+        model = core_linear_model(mb, motion, schedule, substeps=params.substeps, touchdown=params.touchdown,
+                                  coordinates=params.coordinates)
+    if model.kept_x:
+        ctx.log(f"fit_core_field: the base's x stays in the field's state ({model.kept_x})")
+    cycle, lin, tangent = model.cycle, model.lin, model.tangent
+    if tangent is not None:
         inside = tangent.leak[~cycle.switch_after]
-        ctx.log(f"fit_core_field: tangent coordinates, {sorted(set(tangent.dims))} of {len(index)} per "
+        ctx.log(f"fit_core_field: tangent coordinates, {sorted(set(tangent.dims))} of {len(model.index)} per "
                 f"point; a step's leak off the next manifold ≤ {inside.max() if inside.size else 0.0:.2g} "
                 f"inside a mode, {tangent.leak[cycle.switch_after].max():.2g} at a switch "
                 f"({params.touchdown} touchdowns)")
@@ -136,17 +135,17 @@ def run(params: CoreFieldParams, ctx: StageContext, *, optimise: OptimiseOutput)
                 settings = LocalFieldSettings(j=j, input_ridge=ridge,
                                               velocity_weight=params.velocity_weight, blend_width=width)
                 if (j, ridge) not in laws:                 # the gains depend on j and ε, not on σ
-                    laws[j, ridge] = fit_local_field(lin, index, mb.nq - (drop is not None), mb.torque_limit,
-                                                     settings, tangent=tangent)
+                    laws[j, ridge] = core_field(mb, model, settings)
                 candidates.append(replace(laws[j, ridge], blend_width=float(width), settings=settings))
     for f in laws.values():
-        ctx.log(f"fit_core_field: {lin.size} reference points, {len(index)} state coordinates, "
+        ctx.log(f"fit_core_field: {lin.size} reference points, {len(model.index)} state coordinates, "
                 f"{mb.nu} motors; linearisation defect ≤ {cycle.defect.max():.3g}; pull-back law (j "
                 f"{f.settings.j}, ε {f.settings.input_ridge:g}) cycle multiplier {f.closed_loop_multiplier:.3g} "
                 f"on the {'reduced ' if tangent else ''}linear model; |K| ≤ {abs(f.gains).max():.3g}")
     return CoreFieldOutput(robot=motion.robot, field=candidates[0], cycle=cycle,
-                           candidates=tuple(candidates), tangent=tangent)
+                           candidates=tuple(candidates), tangent=tangent, substeps=params.substeps,
+                           touchdown=params.touchdown, coordinates=params.coordinates)
 
 
-STAGE = Stage.from_function(run, name="fit_core_field", version=4, params=CoreFieldParams,
+STAGE = Stage.from_function(run, name="fit_core_field", version=5, params=CoreFieldParams,
                             output=CoreFieldOutput)

@@ -24,8 +24,8 @@ from pipeline.experiment import experiments_dir, load_experiment
 pytestmark = pytest.mark.slow
 
 EXPERIMENT = "tapdance-small-quick"
-STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_core_field", "validate_field", "hybrid_basin",
-          "track", "report")
+STAGES = ("import", "reduce", "contact_schedule", "optimise", "fit_core_field", "validate_field", "baseline_field",
+          "hybrid_basin", "track", "report")
 UPSTREAM_OF_VALIDATE = ("import", "reduce", "contact_schedule", "optimise", "fit_core_field")
 PARAMS = load_experiment(EXPERIMENT).params
 CYCLES = PARAMS["validate_field"].cycles
@@ -59,7 +59,10 @@ class Cli:
                     "PIPELINE_REPORTS_DIR": str(self.reports), "RERUN_ANALYTICS": "false",
                     "MPLBACKEND": "Agg", "COLUMNS": "250"}
 
-    def __call__(self, *args: str, timeout: float = 120) -> Invocation:
+    def __call__(self, *args: str, timeout: float = 300) -> Invocation:
+        """The CLI with ``args``; ``timeout`` [s] only guards against a hang (the quick chain from
+        an empty cache takes about 80 s on two quiet cores, several times that on loaded ones);
+        speed is measured by the benchmarks, not here."""
         t0 = time.perf_counter()
         proc = subprocess.run(pipeline_command() + list(args), cwd=self.root, env=self.env,
                               capture_output=True, text=True, timeout=timeout)
@@ -226,7 +229,7 @@ def test_forcing_validate_field_reruns_only_it_and_an_identical_result_keeps_the
     forced = runs["forced"]
     assert forced.returncode == 0
     assert forced.running() == {"validate_field": "forced"}
-    assert forced.cached() == set(UPSTREAM_OF_VALIDATE) | {"hybrid_basin", "track", "report"}
+    assert forced.cached() == set(UPSTREAM_OF_VALIDATE) | {"baseline_field", "hybrid_basin", "track", "report"}
     assert f"recomputed 1 of {len(STAGES)} stages" in forced.stdout
     # PyBullet runs are deterministic: the same artefact, no new index entry
     assert runs["index_after_force"] == runs["index_before_force"]
@@ -237,6 +240,7 @@ def test_changing_a_validate_field_parameter_reruns_it_and_what_reads_it(runs, r
     assert changed.returncode == 0, changed.stderr[-2000:]
     assert changed.cached() == set(UPSTREAM_OF_VALIDATE) | {"track"}
     assert changed.running() == {"validate_field": f"params changed (cycles {CYCLES}→{CYCLES + 1})",
+                                 "baseline_field": "input validate_field changed",
                                  "hybrid_basin": "input validate_field changed",
                                  "report": "input validate_field changed"}
     states = dict(re.findall(r"│\s*(\w+)\s*│\s*(fresh|stale)\s*│", runs["status_changed"].stdout))

@@ -5,7 +5,10 @@ Claims (thesis ch. 5, ``../shared/docs/thesis-notes.md`` §5):
 - fig. 5.1 — the robot switches stance at the human's instants;
 - fig. 5.8 — Small needs head angular accelerations above 80 rad/s², Large (heavy head) below
   60 rad/s²;
-- fig. 5.9 — Small spends longer at the 1.5 N·m torque limit than Large (heavy head).
+- fig. 5.9 — Small spends longer at the 1.5 N·m torque limit than Large (heavy head);
+- fig. 5.5 — a controller built from the unoptimised human data is unstable, one built from the
+  optimised motion stable (``baseline_field_claim``, from ``stages.baseline_field``'s runs and
+  ``stages.validate_field``'s reference run).
 
 ``motion_figures`` measures a ``RobotTrajectory``; ``single_robot_claims`` judges what one
 trajectory can confirm (5.1, 5.8 for its own robot); the comparative claim (5.9, and 5.8 as a
@@ -15,6 +18,7 @@ from the numbers it prints; none is written in advance.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -125,3 +129,24 @@ def compare_small_and_large(small: RobotTrajectory, large: RobotTrajectory) -> l
                      f"Large {fl.time_at_torque_limit_s:.3f} s",
                      fs.time_at_torque_limit_s > fl.time_at_torque_limit_s),
     ]
+
+
+def baseline_field_claim(baseline: Any, validation: Any, min_cycles: int) -> list[ClaimVerdict]:
+    """Fig. 5.5's claim from the baseline's field runs (``stages.baseline_field.BaselineField``)
+    and the optimised field's run from its first knot (``validate_field``'s reference): confirmed
+    when the baseline's field walks fewer than ``min_cycles`` cycles from every start and the
+    optimised field at least ``min_cycles``; [] without either artefact."""
+    if baseline is None or validation is None or not baseline.runs:
+        return []
+    ref = validation.runs["field"][0]
+    each = "; ".join(f"from the {r.label} {r.cycles} cycles"
+                     + (f" (fell at {r.run.fall_time_s:.2f} s)" if r.run.fell else " (no fall)") for r in baseline.runs)
+    unstable = all(r.cycles < min_cycles for r in baseline.runs)
+    stable = ref.cycles >= min_cycles
+    return [ClaimVerdict(
+        "5.5", "a field built on the unoptimised human data is unstable, one built on the optimised motion stable",
+        f"PyBullet, {baseline.cycles_asked} periods: the baseline's field (j {baseline.horizon}, σ "
+        f"{baseline.blend_width:g}, ε {baseline.input_ridge:g}; its data's EoM residual "
+        f"{baseline.eom_residual_max_nm:.3g} N·m) {each}; the optimised motion's field from its first knot "
+        f"{ref.cycles} cycles in {validation.cycles_asked} periods (threshold {min_cycles})",
+        bool(unstable and stable))]

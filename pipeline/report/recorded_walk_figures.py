@@ -13,6 +13,8 @@ name); each ``fig_*`` writes one PNG and returns ``[(filename, caption)]``:
 - the PyBullet tracking yardstick's joint angles against the reference;
 - the orbit in a 3-D slice of the state against the field's PyBullet run, when ``validate_field``
   ran (figs. 4.14 / 5.6, ``orbit_figure.fig_orbit``);
+- the field built on the unoptimised baseline against the optimised motion's, when
+  ``baseline_field`` ran (fig. 5.5, ``baseline_figure.fig_baseline_field``);
 - the clock-free field's pushes per phase and direction, when they were run
   (``recorded_walk_robustness.fig_pushes``);
 - the basin-map slices at the start knot on the Pinocchio hybrid model, when ``hybrid_basin`` ran
@@ -34,6 +36,7 @@ from pipeline.contact.schedule import ContactSchedule  # noqa: E402
 from pipeline.mocap.motion import HumanMotion  # noqa: E402
 from pipeline.mocap.walk_cycle import RecordedCycle  # noqa: E402
 from pipeline.optimise.trajectory import OptimiseOutput, RobotTrajectory  # noqa: E402
+from pipeline.report.baseline_figure import fig_baseline_field  # noqa: E402
 from pipeline.report.core_basin_figure import fig_core_basin  # noqa: E402
 from pipeline.report.figures import caption_title, save_figure  # noqa: E402
 from pipeline.report.knot_clock import knot_phases, reference_clock  # noqa: E402
@@ -353,10 +356,10 @@ def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule
                           optimise_output: OptimiseOutput, tracking_output: Any,
                           out_dir: Path, validation: Any = None, min_cycles: int = 10,
                           min_push_ns: float = 0.2, clip: HumanMotion | None = None,
-                          hybrid: Any = None) -> list[tuple[str, str]]:
+                          hybrid: Any = None, baseline: Any = None) -> list[tuple[str, str]]:
     """Every figure of a recorded walk's report, in report order (``validation``: the
     ``validate_field`` artefact, or None; ``clip``: a clip chain's imported clip; ``hybrid``: the
-    ``hybrid_basin`` artefact, or None)."""
+    ``hybrid_basin`` artefact, or None; ``baseline``: the ``baseline_field`` artefact, or None)."""
     trajectory = optimise_output.optimised
     robot = load_multibody(trajectory.robot)
     out = fig_joint_angles(cycle, schedule, trajectory, robot, Path(out_dir), clip=clip)
@@ -367,6 +370,7 @@ def recorded_walk_figures(cycle: RecordedCycle | None, schedule: ContactSchedule
     out += fig_stick(trajectory, robot, Path(out_dir))
     out += fig_starts(validation, tracking_output, robot, Path(out_dir), min_cycles)
     out += fig_orbit(trajectory, validation, robot, Path(out_dir))
+    out += fig_baseline_field(baseline, validation, robot, Path(out_dir))
     out += fig_pushes(validation, robot.name, Path(out_dir), min_push_ns)
     out += fig_core_basin(hybrid, robot.name, Path(out_dir))
     out += fig_yardstick(tracking_output, trajectory, robot, Path(out_dir))

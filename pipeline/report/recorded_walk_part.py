@@ -23,7 +23,7 @@ from typing import Annotated, Mapping, Sequence
 from pydantic import Field
 
 from pipeline.params import Count, Fraction, PositiveFinite, stage_params
-from pipeline.report.claims import single_robot_claims
+from pipeline.report.claims import baseline_field_claim, single_robot_claims
 from pipeline.report.criteria import Criterion
 from pipeline.report.figures import fig_convergence, fig_svd
 from pipeline.report.part import FigureList, Inputs, ReportPart
@@ -133,7 +133,8 @@ def _figures(params: RecordedReportParams, inputs: Inputs, fig_dir: Path) -> Fig
     out = recorded_walk_figures(_stride(inputs), _schedule(inputs), inputs["optimise"],
                                 inputs.get("track"), fig_dir, validation=inputs.get("validate_field"),
                                 min_cycles=params.field_min_cycles, min_push_ns=params.min_push_ns,
-                                clip=inputs.get("import"), hybrid=inputs.get("hybrid_basin"))
+                                clip=inputs.get("import"), hybrid=inputs.get("hybrid_basin"),
+                                baseline=inputs.get("baseline_field"))
     out += fig_convergence(inputs["optimise"], fig_dir)     # the optimiser's iterations (fig. 4.6)
     if inputs.get("reduce") is not None:
         out += fig_svd(inputs["reduce"], fig_dir)           # the motion's SVD (§4.2.2)
@@ -163,6 +164,8 @@ def _recording(params: RecordedReportParams, inputs: Inputs, path: Path) -> obje
 def _markdown(params: RecordedReportParams, inputs: Inputs, path: Path, experiment: str, created: str,
               criteria: Sequence[Criterion], figure_list: Sequence[tuple[str, str]], figures: dict) -> object:
     claims = (single_robot_claims(inputs["optimise"].optimised, params.claim_switch_tolerance_s)
+              + baseline_field_claim(inputs.get("baseline_field"), inputs.get("validate_field"),
+                                     params.field_min_cycles)
               if inputs.get("import") is not None else None)   # the thesis' claims concern its clips
     return write_recorded_walk_report(path, experiment, created, criteria, figure_list, figures, claims)
 
@@ -173,5 +176,5 @@ PART = ReportPart(params=RecordedReportParams,
                   criteria=_criteria, figures=_figures, key_figures=_key_figures, recording=_recording,
                   markdown=_markdown)
 
-CLIP_PART = replace(PART, inputs=("import", "reduce", "contact_schedule", "optimise", "validate_field", "hybrid_basin",
-                                  "track"))
+CLIP_PART = replace(PART, inputs=("import", "reduce", "contact_schedule", "optimise", "validate_field",
+                                  "baseline_field", "hybrid_basin", "track"))
