@@ -30,11 +30,11 @@ is not a coordinate of the robot is a ``ParamError`` before anything runs. Cost,
 point costs what a random start does — a 3 × 3 tilt × tilt-velocity slice of 10 cycles on the tap
 dancer's quick motion (``tapdance-small-quick``, a test field of j = 20 that lets every point fall
 within 2 cycles) ran 13.0 simulated seconds in 13.7 s of one core, on a machine shared with other
-jobs (1.06 s per simulated second, against the 0.6–0.9 s above) — so ``tapdance-small-core``'s two
-7 × 7 slices of 10 cycles (98 runs; one that survives stops at its 10th cycle, about 10 periods
-of 1.267 s: 1240 simulated seconds if all survive) add about 12–22 min of one core, 6–11 min on
-two: about as much again as its 100 random starts. Runs that fall early cost less; one that
-neither falls nor completes its cycles runs 20 periods, twice a survivor's.
+jobs (1.06 s per simulated second, against the 0.6–0.9 s above) — so ``tapdance-small``'s two
+5 × 5 slices and 16 box corners of 10 cycles (66 runs; one that survives stops at its 10th cycle,
+about 10 periods of 1.267 s: 840 simulated seconds if all survive) add up to 8–15 min of one core,
+4–7 min on two: two thirds as much again as its 100 random starts. Runs that fall early cost less;
+one that neither falls nor completes its cycles runs 20 periods, twice a survivor's.
 
 Where the starts are drawn (``start_phase_fraction``): around the first knot (0, the default) or a
 later knot of the first phase (0.5: its middle), the random starts, the box's corners and the
