@@ -227,3 +227,54 @@ def test_a_push_comes_at_its_phase_after_the_switch_and_changes_only_what_follow
     assert np.array_equal(ref.x[:k + 1], pushed.x[:k + 1])
     # 0.05 N·s on 3.3 kg: a body Δv of about 0.015 m/s, seen in the tilt rate at once
     assert np.abs(ref.x[k + 2:k + 4, 2] - pushed.x[k + 2:k + 4, 2]).max() > 0.05
+
+
+POOL_SCRIPT = """
+import os, sys, time
+from pipeline.sim.sweep import SweepBackend, run_tasks
+from test_sim_sweep import _sleep_and_report
+run_tasks(_sleep_and_report, [sys.argv[1]] * 2, SweepBackend("process", workers=2))
+"""
+
+
+def _sleep_and_report(path: str) -> None:
+    """A pool task: write this worker's pid into ``path``'s folder, then sleep a minute."""
+    import os
+    import time
+    from pathlib import Path
+    (Path(path) / f"{os.getpid()}.pid").write_text("")
+    time.sleep(60)
+
+
+@pytest.mark.skipif(not __import__("sys").platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_the_pools_workers_end_when_the_run_that_started_them_is_killed(tmp_path):
+    """Killing a run (SIGKILL: no clean-up) ends its pool's workers too, instead of leaving them
+    computing their tasks."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parent), str(Path(__file__).parents[1])])}
+    proc = subprocess.Popen([sys.executable, "-c", POOL_SCRIPT, str(tmp_path)], env=env)
+    deadline = time.monotonic() + 60
+    while len(list(tmp_path.glob("*.pid"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    workers = [int(f.stem) for f in tmp_path.glob("*.pid")]
+    assert len(workers) == 2, "the pool's workers did not start"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+
+    def alive(pid: int) -> bool:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        with open(f"/proc/{pid}/stat") as f:          # a zombie awaiting its reaper has ended
+            return f.read().split(")")[-1].split()[0] != "Z"
+
+    deadline = time.monotonic() + 10
+    while any(alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(alive(w) for w in workers)

@@ -5,7 +5,9 @@ picklable task (a robot name, a field, starts, settings); the results come back 
 whichever backend ran them, so a sweep's figures do not depend on where it ran. Backends:
 
 - ``"process"`` (default): ``concurrent.futures.ProcessPoolExecutor`` with ``workers`` processes
-  started by ``spawn`` (no state inherited from the parent: no PyBullet client, no open files);
+  started by ``spawn`` (no state inherited from the parent: no PyBullet client, no open files),
+  each ended when the process that started it ends (``die_with_parent``: on Linux; before, a run
+  killed with SIGTERM or SIGKILL left its workers computing their tasks for minutes);
 - ``"serial"``: in this process, one task after the other (what ``workers = 1`` also gives);
 - ``"ray"``: ``ray.remote`` tasks on the cluster at ``ray_address`` ("auto": the running one;
   empty: a local instance started for the sweep and shut down after it). Ray is an optional
@@ -18,11 +20,14 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 BACKENDS = ("process", "serial", "ray")
+PR_SET_PDEATHSIG = 1
+"""Linux's prctl option: the signal a process gets when its parent ends."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +63,19 @@ def chunks(items: Sequence, count: int) -> list[list]:
     return [c for c in out if c]
 
 
+def die_with_parent(parent_pid: int) -> None:
+    """Ask the kernel to end this process with SIGTERM when its parent (``parent_pid``) ends
+    (Linux's ``PR_SET_PDEATHSIG``; elsewhere nothing): a pool worker's initializer."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    if os.getppid() != parent_pid:          # the parent ended before the request: end now
+        os._exit(1)
+
+
 def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], backend: SweepBackend,
               on_result: Callable[[int, Any], None] | None = None) -> list:
     """[fn(t) for t in tasks], computed on ``backend``; ``on_result(i, result)`` as each finishes."""
@@ -75,7 +93,8 @@ def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], backend: SweepBack
         return out
     results: list = [None] * len(tasks)
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(backend.processes, len(tasks)), mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=min(backend.processes, len(tasks)), mp_context=ctx,
+                             initializer=die_with_parent, initargs=(os.getpid(),)) as pool:
         futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
         for fut in as_completed(futures):
             i = futures[fut]
