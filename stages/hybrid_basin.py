@@ -203,7 +203,8 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
     ctx.log(f"hybrid_basin: first knot {reference.cycles} cycles"
             + (f" (fell at {reference.fall_time_s:.2f} s: {reference.fall_reason})" if reference.fell else "")
             + f"; {out.survivors(params.cycles)} of {params.starts} random starts (seed {params.perturbation_seed}, "
-            f"±{params.perturbation_fraction:g}, at knot {knot}) completed {params.cycles} cycles; falls by kind {falls}; "
+            f"±{params.perturbation_fraction:g}, at knot {knot}) completed {params.cycles} cycles; falls by kind "
+            f"{falls}; "
             f"{len(out.resting)} put back resting on a point the first phase leaves inactive, "
             f"{drawn.resting_discarded} draws redrawn for it; cycles {[o.cycles for o in outcomes]}")
     if out.corners is not None:

@@ -66,8 +66,8 @@ class ValidateFieldParams:
     perturbation_seed, discard_resting, start_phase_fraction: the random starts (as ``[track]``'s;
     ``discard_resting``: a draw that comes to rest on a point the first phase leaves inactive is
     redrawn; ``start_phase_fraction``: where in the first phase they are drawn, 0 its first knot,
-    0.5 its middle, ``pipeline.sim.perturbed_starts.start_knot``; the selection's starts as well); log_every: physics steps per
-    logged sample; selection_starts, selection_seed, selection_cycles: the choice among the
+    0.5 its middle, ``pipeline.sim.perturbed_starts.start_knot``; the selection's starts as well);
+    log_every: physics steps per logged sample; selection_starts, selection_seed, selection_cycles: the choice among the
     candidates (module docstring; 0 starts: the first candidate). Robustness trials (module
     docstring): push_phases (empty: no pushes), push_max_ns [N·s], push_iterations,
     push_after_cycles, recovery_cycles, push_link ("" the base link); model_errors, mass_fraction,

@@ -5,7 +5,8 @@ Each grid start is a cell coloured by its outcome — green: completed the cycle
 fell (the fall's kind written in the cell); amber: ran them out without a fall but without
 completing the cycles; grey: not run ("unprojected": its contacts could not be put back; "in
 floor"; "moved": putting it back on the contacts moved it off its grid point) — with the cycles it
-completed written in it, and the orbit's own state (at the start knot) marked by a star. Axes: the two coordinates in their units.
+completed written in it, and the orbit's own state (at the start knot) marked by a star. Axes:
+the two coordinates in their units.
 """
 from __future__ import annotations
 
@@ -82,7 +83,8 @@ def fig_core_basin(basin: Any, robot_name: str, out_dir: Path) -> list[tuple[str
                          "not run (unprojected, in floor, moved)", "the orbit's state"], fontsize=7,
                loc="lower center", ncol=5, frameon=False)
     caption = (f"{CAPTION}, {robot_name}: the clock-free field from a grid of starts, two coordinates of "
-               f"the orbit's state at {start_text(getattr(slices[0], 'knot', 0))} moved and put back on the stance contacts, each cell coloured by whether it "
+               f"the orbit's state at {start_text(getattr(slices[0], 'knot', 0))} moved and put back on the "
+               f"stance contacts, each cell coloured by whether it "
                f"completed {slices[0].cycles_asked} cycles (the cycles completed written in it); "
                + "; ".join(details))
     caption_title(fig, caption, width=int(11 * width))

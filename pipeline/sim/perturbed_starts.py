@@ -1,8 +1,8 @@
 """Random perturbed starts of a core motion, consistent with its contacts, for any robot description.
 
-A start is the motion's state at its start knot (q_k, v_k) with every coordinate moved by a uniform draw within
-± ``fraction`` of that coordinate's amplitude (half its peak-to-peak over the cycle's knots),
-drawn by ``numpy.random.default_rng(seed)`` — independent coordinates, as the tap dancer's random
+A start is the motion's state at its start knot (q_k, v_k) with every coordinate moved by a
+uniform draw within ± ``fraction`` of that coordinate's amplitude (half its peak-to-peak over the
+cycle's knots), drawn by ``numpy.random.default_rng(seed)`` — independent coordinates, as the tap dancer's random
 starts (``pipeline.sim.starts.random_starts``) — then made consistent with the contacts active
 at the start knot, so that the run starts on the floor rather than in it or above it. The start
 knot is a knot of the first phase (``start_knot``: 0, the first knot, by default; a fraction of
