@@ -31,5 +31,5 @@ def test_forcing_a_stage_after_until_is_refused_before_anything_runs(tmp_path):
 def test_a_misspelt_forced_stage_lists_the_stages(tmp_path):
     result = CliRunner().invoke(cli.app, ["run", EXPERIMENT, "--until", "reduce", "--force", "validate_feld"])
     assert result.exit_code == 2, result.output
-    assert ("unknown stage 'validate_feld'; valid choices: contact_schedule, fit_core_field, hybrid_basin, "
-            "import, optimise, reduce, report, track, validate_field") in result.output
+    assert ("unknown stage 'validate_feld'; valid choices: baseline_field, contact_schedule, fit_core_field, "
+            "hybrid_basin, import, optimise, reduce, report, track, validate_field") in result.output
