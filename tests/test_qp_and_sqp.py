@@ -443,3 +443,38 @@ def test_a_capped_fixed_mu_solve_falls_back_to_proxqps_schedule_and_returns_the_
     assert sol.primal_residual <= 1e-9 and sol.dual_residual <= 1e-9
     with pytest.raises(QpFailure):
         solve_qp(problem, QpSettings(fixed_mu_max_iter=1, fixed_mu_max_iter_in=1, fallback=False))
+
+
+def test_proxqp_reuse_gives_the_same_form_and_the_same_iterates():
+    """``ProxqpReuse``: the form filled into the traced pattern is ``proxqp_form``'s entry for
+    entry, and a warm-started QP solved by updating the previous ProxQP object gives the bits a
+    fresh object gives."""
+    from pipeline.optimise.proxqp_reuse import ProxqpReuse
+    from pipeline.optimise.qp import proxqp_form, solve_qp_once, split_hessian
+
+    problem = chain_qp()
+    split = split_hessian(problem.H)
+    reuse = ProxqpReuse()
+    rng = np.random.default_rng(3)
+    first = solve_qp_once(problem, QpSettings(), None, split, reuse)
+    warm = (first.x, first.y, first.z)
+    for _ in range(3):
+        A = problem.A.copy()
+        A.data = A.data * (1.0 + 0.1 * rng.standard_normal(A.nnz))
+        moved = replace(problem, A=A, b=problem.b + 0.01 * rng.standard_normal(problem.b.shape))
+        rows = np.arange(2, 7)
+        ours, theirs = reuse.form(moved, split, rows).problem, proxqp_form(moved, split, rows).problem
+        for name in ("H", "A", "C"):
+            a, b = getattr(ours, name), getattr(theirs, name)
+            assert a.shape == b.shape
+            np.testing.assert_array_equal(a.indptr, b.indptr)
+            np.testing.assert_array_equal(a.indices, b.indices)
+            np.testing.assert_array_equal(a.data, b.data)
+        for name in ("g", "b", "l", "u"):
+            np.testing.assert_array_equal(getattr(ours, name), getattr(theirs, name))
+        reused = solve_qp_once(moved, QpSettings(), warm, split, reuse)
+        fresh = solve_qp_once(moved, QpSettings(), warm, split)
+        np.testing.assert_array_equal(reused.x, fresh.x)
+        np.testing.assert_array_equal(reused.y, fresh.y)
+        np.testing.assert_array_equal(reused.z, fresh.z)
+        warm = (reused.x, reused.y, reused.z)

@@ -15,6 +15,8 @@ names a user imports from them:
 - ``nlp``                   the nonlinear program as a value: ``NonlinearProgram``
 - ``qp``                    one ProxSuite QP, status checked, residuals recomputed: ``solve_qp``, ``QpSettings``,
   ``QpFailure``
+- ``proxqp_reuse``          what an SQP's ProxQP solves share (the form's pattern, the solver object):
+  ``ProxqpReuse``
 - ``sqp``                   SQP with an ℓ1 merit line search: ``solve_sqp``, ``SqpSettings``, ``SqpFailure``
 - ``lagrangian_curvature``  the contact rows' curvature for the SQP's Lagrangian Hessian:
   ``HoldImpactCurvature``
@@ -41,5 +43,5 @@ names a user imports from them:
 - ``integration_matrices``  its integration as matrix products: ``integration_matrices``
 """
 __all__ = ["grid", "hybrid_orbit", "integration_matrices", "lagrangian_curvature", "methods", "motion_checks", "nlp", "orbit",
-           "orbit_transcription", "periodic_filters", "qp", "refine", "sampled_cycle", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
+           "orbit_transcription", "periodic_filters", "proxqp_reuse", "qp", "refine", "sampled_cycle", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
            "thesis_ch6", "trajectory", "transcription", "verify"]

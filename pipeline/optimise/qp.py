@@ -241,7 +241,13 @@ def proxqp_form(problem: QpProblem, split: HessianSplit | None = None,
 
 
 def _proxqp(P: QpProblem, settings: QpSettings, guess=None):
-    """One ProxQP solve of ``P`` (already in ProxQP form) from ``guess`` = (x, y, z) or cold."""
+    """One ProxQP solve of ``P`` (already in ProxQP form) from ``guess`` = (x, y, z) or cold:
+    ProxQP's results."""
+    return _proxqp_solver(P, settings, guess).results
+
+
+def _proxqp_solver(P: QpProblem, settings: QpSettings, guess=None):
+    """The ProxQP object that solved ``P`` (``_proxqp``), for ``ProxqpReuse`` to update."""
     qp = proxsuite.proxqp.sparse.QP(P.n, P.A.shape[0], P.C.shape[0])
     fixed = settings.mu_eq is not None and settings.mu_in is not None
     eps = settings.eps_abs * (settings.fixed_mu_tolerance if fixed else 1.0)
@@ -267,18 +273,21 @@ def _proxqp(P: QpProblem, settings: QpSettings, guess=None):
         qp.solve(*guess)
     else:
         qp.solve()
-    return qp.results
+    return qp
 
 
 def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
              warm_start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-             split: HessianSplit | None = None) -> QpSolution:
+             split: HessianSplit | None = None, reuse=None) -> QpSolution:
     """``solve_qp_once``; if that fails and ``settings.fallback``: with μ fixed, once more at
     ProxQP's plain ``eps_abs`` test (not ``eps_abs × fixed_mu_tolerance``) and 5× its iteration
     caps, and if that fails too, once more with every inequality row and ProxQP's own μ schedule
     (the error raised is then the last one's). The middle retry is for large cold QPs:
     on the core's tap dancer at N = 800 the first QP stalled at a primal residual of 1e-10
-    against the fixed-μ test's 1e-12 and the μ-schedule fallback then took 145 s."""
+    against the fixed-μ test's 1e-12 and the μ-schedule fallback then took 145 s.
+
+    ``reuse``: a ``proxqp_reuse.ProxqpReuse`` shared by the QPs of one SQP solve (ProxQP only):
+    the same solutions, with the form's sparsity work and the ProxQP object reused."""
     if settings.solver == "clarabel":
         return solve_qp_clarabel(problem, settings)
     if settings.solver == "piqp":
@@ -287,7 +296,7 @@ def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
         raise ValueError(f"QP solver {settings.solver!r}: one of proxqp, clarabel, piqp")
     split = split_hessian(problem.H) if split is None else split
     try:
-        return solve_qp_once(problem, settings, warm_start, split)
+        return solve_qp_once(problem, settings, warm_start, split, reuse)
     except QpFailure:
         fixed = settings.mu_eq is not None and settings.mu_in is not None
         if settings.fallback and fixed and settings.fixed_mu_tolerance < 1.0:
@@ -295,21 +304,21 @@ def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
                               fixed_mu_max_iter=5 * settings.fixed_mu_max_iter,
                               fixed_mu_max_iter_in=5 * settings.fixed_mu_max_iter_in)
             try:
-                return solve_qp_once(problem, relaxed, warm_start, split)
+                return solve_qp_once(problem, relaxed, warm_start, split, reuse)
             except QpFailure:
                 pass
         plain = replace(settings, screen_inequalities=False, mu_eq=None, mu_in=None)
         if not settings.fallback or plain == settings:
             raise
-        return solve_qp_once(problem, plain, warm_start, split)
+        return solve_qp_once(problem, plain, warm_start, split, reuse)
 
 
 def solve_qp_once(problem: QpProblem, settings: QpSettings = QpSettings(),
                   warm_start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                  split: HessianSplit | None = None) -> QpSolution:
+                  split: HessianSplit | None = None, reuse=None) -> QpSolution:
     """Solve with ProxQP's sparse backend (on ``proxqp_form(problem, split, rows)``); raise
     ``QpFailure`` unless the status is PROXQP_SOLVED. ``split``: pass ``split_hessian(H)`` when
-    solving many QPs with the same H.
+    solving many QPs with the same H; ``reuse``: a ``proxqp_reuse.ProxqpReuse`` (``solve_qp``).
 
     With ``settings.screen_inequalities`` ProxQP is given only a working set of inequality rows:
     those with a non-zero warm-start multiplier or violated at the warm-start point (at 0 when
@@ -333,12 +342,12 @@ def solve_qp_once(problem: QpProblem, settings: QpSettings = QpSettings(),
     z_full = np.zeros(n_in)
     while True:
         rows = np.flatnonzero(keep)
-        form = proxqp_form(problem, split, rows)
+        form = proxqp_form(problem, split, rows) if reuse is None else reuse.form(problem, split, rows)
         if guess is None and warm_start is not None:
             guess = _lift_guess(form, warm_start[0], warm_start[1], np.asarray(warm_start[2])[rows])
         elif guess is not None:
             guess = (guess[0], guess[1], z_full[rows])
-        res = _proxqp(form.problem, settings, guess)
+        res = _proxqp(form.problem, settings, guess) if reuse is None else reuse.solve(form.problem, settings, guess)
         iterations += int(res.info.iter)
         solved = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         z_full = np.zeros(n_in)

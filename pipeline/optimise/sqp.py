@@ -73,6 +73,7 @@ import scipy.sparse as sp
 
 from pipeline.errors import StageFailure
 from pipeline.optimise.nlp import NonlinearProgram
+from pipeline.optimise.proxqp_reuse import ProxqpReuse
 from pipeline.optimise.qp import (QpFailure, QpProblem, QpSettings, band_order,
                                   solve_qp, split_hessian)
 
@@ -227,6 +228,42 @@ def _elastic_qp(problem: QpProblem, n_lin_eq: int, n_lin_in: int, eq_order: np.n
                      C=sp.hstack([problem.C, D], format="csc"), l=problem.l, u=problem.u), m
 
 
+class _OrderedRows:
+    """``sp.vstack([fixed, varying], format="csr")[order].tocsc()`` for a ``varying`` matrix whose
+    sparsity pattern does not change: the stacking is traced once (where each of ``varying``'s
+    stored values lands) and afterwards only the values are copied in; the same matrix, entry for
+    entry, as the stacking gives (1.2 ms a QP for the tap dancer at N = 200)."""
+
+    def __init__(self, fixed: sp.spmatrix, order: np.ndarray):
+        self.fixed, self.order = fixed, order
+        self.pattern = self.template = self.target = self.source = None
+
+    def _stack(self, varying: sp.spmatrix) -> sp.csc_matrix:
+        return sp.vstack([self.fixed, varying], format="csr")[self.order].tocsc()
+
+    def __call__(self, varying: sp.spmatrix) -> sp.csc_matrix:
+        if not sp.isspmatrix_csc(varying):
+            return self._stack(varying)
+        p = self.pattern
+        if p is None or not (p.shape == varying.shape and np.array_equal(p.indptr, varying.indptr)
+                             and np.array_equal(p.indices, varying.indices)):
+            offset = 1.0 + float(np.max(np.abs(self.fixed.data), initial=0.0))
+            codes = sp.csc_matrix((offset + np.arange(varying.nnz, dtype=float), varying.indices,
+                                   varying.indptr), shape=varying.shape)
+            traced = self._stack(codes)
+            target = np.flatnonzero(traced.data >= offset)
+            source = (traced.data[target] - offset).astype(np.int64)
+            if target.size != varying.nnz or not np.array_equal(np.sort(source), np.arange(varying.nnz)):
+                return self._stack(varying)
+            traced.data[target] = 0.0
+            self.template, self.target, self.source = traced, target, source
+            self.pattern = sp.csc_matrix((np.zeros(varying.nnz), varying.indices.copy(),
+                                          varying.indptr.copy()), shape=varying.shape)
+        data = self.template.data.copy()
+        data[self.target] = varying.data[self.source]
+        return sp.csc_matrix((data, self.template.indices, self.template.indptr), shape=self.template.shape)
+
+
 def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
               callback: Callable[[SqpIteration], None] | None = None) -> SqpResult:
     """Solve ``nlp`` from ``nlp.x0``. Raises ``SqpFailure`` when a QP fails (other than by primal
@@ -256,6 +293,9 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
     # H and the sparsity pattern of [A; Jc] and C do not change between iterations
     split = split_hessian(H)
     eq_order = band_order(sp.vstack([nlp.A, jc], format="csr"))
+    ordered_eq = _OrderedRows(nlp.A, eq_order)
+    # what the ProxQP solves with the cost's Hessian share (``proxqp_reuse``); elastic QPs apart
+    reuse, elastic_reuse = ProxqpReuse(), ProxqpReuse()
     nonlinear_in = nlp.inequalities is not None
     d, jd = nlp.inequalities(x) if nonlinear_in else (np.zeros(0), sp.csc_matrix((0, n)))
     in_order = band_order(sp.vstack([nlp.C, jd], format="csr"))
@@ -292,7 +332,7 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
             floor = settings.hessian_floor if hessian_now == "projected" else None
             H = (nlp.lagrangian_hessian(x, y_all[n_lin_eq:], z_all[n_lin_in:], floor) + proximal).tocsc()
             split = None   # H changes: ``solve_qp`` splits each one itself
-        A = sp.vstack([nlp.A, jc], format="csr")[eq_order].tocsc()
+        A = ordered_eq(jc)
         b = np.concatenate([nlp.b - nlp.A @ x, -c])[eq_order]
         cx = nlp.C @ x
         if nonlinear_in:
@@ -308,7 +348,8 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
                 qp_settings = settings.qp if hessian_now != "lagrangian" else \
                     replace(settings.qp, piqp_delta_init=settings.hessian_qp_piqp_delta_init,
                             piqp_max_iter=settings.hessian_qp_piqp_max_iter)
-                sol = solve_qp(problem, qp_settings, None if warm is None else (np.zeros(n), *warm), split)
+                sol = solve_qp(problem, qp_settings, None if warm is None else (np.zeros(n), *warm), split,
+                               reuse if hessian_now == "cost" else None)
             except QpFailure:
                 if hessian_now != "lagrangian":
                     raise
@@ -316,7 +357,8 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
                 # the exact Hessian's QP failed: this iteration's QP with the cost's Hessian
                 hessian_now, H = "cost", H_cost
                 problem = replace(problem, H=H_cost)
-                sol = solve_qp(problem, settings.qp, None if warm is None else (np.zeros(n), *warm), cost_split)
+                sol = solve_qp(problem, settings.qp, None if warm is None else (np.zeros(n), *warm), cost_split,
+                               reuse)
         except QpFailure as err:
             if not (settings.elastic and err.solution.status in ELASTIC_STATUSES):
                 raise failure(it, err, "") from err
@@ -336,7 +378,7 @@ def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
                 sol = solve_qp(elastic, replace(settings.qp, eps_abs=settings.elastic_qp_eps_abs,
                                                 eps_primal_inf=settings.elastic_qp_eps_primal_inf,
                                                 piqp_kkt_solver=settings.elastic_qp_piqp_kkt_solver),
-                               scaled, this_split)
+                               scaled, this_split, elastic_reuse if hessian_now == "cost" else None)
             except QpFailure as err:
                 raise failure(it, err, f" (elastic QP, γ = {gamma:.1e})") from err
             slack = float(np.sum(np.abs(sol.x[n:])))
