@@ -16,6 +16,7 @@ iterations, < 10 s.
 
     .venv/bin/python benchmarks/sqp_convergence.py [--samples 200] [--repeat 3] [--robot tapdance_small]
         [--scaling 50 100 200 400 800] [--crocoddyl-per-iteration-ms 6.0] [--qp-solver proxqp|clarabel|piqp]
+        [--equality-kkt]
 """
 from __future__ import annotations
 
@@ -54,7 +55,7 @@ class Timer:
         return timed
 
 
-def problem_for(samples: int, robot_name: str, qp_solver: str = "proxqp"):
+def problem_for(samples: int, robot_name: str, qp_solver: str = "proxqp", equality_kkt: bool = False):
     human, _ = import_motion(ImportParams(samples_per_cycle=200))
     p = replace(OptimiseParams(robot=robot_name), qp_solver=qp_solver)
     robot = load_multibody(robot_name)
@@ -66,12 +67,15 @@ def problem_for(samples: int, robot_name: str, qp_solver: str = "proxqp"):
         TranscriptionWeights(tracking=(p.weight_theta1, p.weight_theta2), effort=p.weight_effort,
                              torque_rate=p.weight_torque_rate),
         TranscriptionLimits(p.min_normal_force_n, p.friction_mu, robot.torque_limit), samples)
-    return human, problem, rd, rdd, p.sqp_settings()
+    settings = p.sqp_settings()
+    if equality_kkt:
+        settings = replace(settings, qp=replace(settings.qp, equality_kkt=True))
+    return human, problem, rd, rdd, settings
 
 
-def solve_timed(samples: int, robot_name: str, qp_solver: str = "proxqp"):
+def solve_timed(samples: int, robot_name: str, qp_solver: str = "proxqp", equality_kkt: bool = False):
     """One solve from the human guess: (result, iterations log, times dict)."""
-    human, problem, rd, rdd, settings = problem_for(samples, robot_name, qp_solver)
+    human, problem, rd, rdd, settings = problem_for(samples, robot_name, qp_solver, equality_kkt)
     t0 = time.perf_counter()
     base = hybrid_orbit.baseline(problem, rd, rdd)
     layout = Layout(problem)
@@ -106,16 +110,20 @@ def main() -> None:
                          "(crocoddyl_baseline.py prints it)")
     ap.add_argument("--qp-solver", choices=("proxqp", "clarabel", "piqp"), default="proxqp",
                     help="the SQP's QP solver (QpSettings.solver)")
+    ap.add_argument("--equality-kkt", action="store_true",
+                    help="QpSettings.equality_kkt: a QP with no inequality row in its working set solved "
+                         "by one LDLᵀ of its KKT matrix (needs the optional extra kkt, QDLDL)")
     args = ap.parse_args()
 
     best = None
     for r in range(args.repeat):
-        result, rows, t = solve_timed(args.samples, args.robot, args.qp_solver)
+        result, rows, t = solve_timed(args.samples, args.robot, args.qp_solver, args.equality_kkt)
         if best is None or t["sqp"] < best[2]["sqp"]:
             best = (result, rows, t)
     result, rows, t = best
     nlp = t["nlp"]
-    print(f"problem: {args.robot}, N = {args.samples}, QP solver {args.qp_solver}, {t['knots']} knots, {t['n']} variables, "
+    print(f"problem: {args.robot}, N = {args.samples}, QP solver {args.qp_solver}"
+          f"{' (equality_kkt)' if args.equality_kkt else ''}, {t['knots']} knots, {t['n']} variables, "
           f"{nlp.A.shape[0]} linear + {len(nlp.nl_labels)} nonlinear equalities, "
           f"{nlp.C.shape[0]} linear + {len(nlp.nl_ineq_labels)} nonlinear inequalities")
     print(f"{'it':>3} {'cost':>12} {'violation':>10} {'step':>9} {'alpha':>6} {'QP it':>6} {'t [s]':>7}")
@@ -139,7 +147,7 @@ def main() -> None:
     if args.scaling:
         times = []
         for n in args.scaling:
-            res, _, tn = solve_timed(n, args.robot, args.qp_solver)
+            res, _, tn = solve_timed(n, args.robot, args.qp_solver, args.equality_kkt)
             times.append(tn["setup"] + tn["sqp"])
             print(f"  N = {n:4d}: {times[-1]:.3f} s, {res.iterations} iterations, "
                   f"{tn['sqp'] / max(res.iterations, 1) * 1e3:.1f} ms per iteration, converged {res.converged}")

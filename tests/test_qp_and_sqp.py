@@ -478,3 +478,25 @@ def test_proxqp_reuse_gives_the_same_form_and_the_same_iterates():
         np.testing.assert_array_equal(reused.y, fresh.y)
         np.testing.assert_array_equal(reused.z, fresh.z)
         warm = (reused.x, reused.y, reused.z)
+
+
+def test_equality_kkt_solves_a_qp_without_active_rows_exactly_and_hands_the_others_to_proxqp():
+    """``QpSettings.equality_kkt``: with no inequality row active the QP is its KKT system, solved
+    by one LDLᵀ to round-off; with rows active (the chain's two bounds) the equality-constrained
+    solution violates them and ProxQP solves the QP with them, as without the setting."""
+    pytest.importorskip("qdldl")
+    from pipeline.optimise.qp import KKT_SOLVED
+
+    problem = chain_qp()
+    loose = replace(problem, u=10.0 * np.ones(problem.n))
+    exact = solve_qp(loose, QpSettings(equality_kkt=True))
+    plain = solve_qp(loose, QpSettings(screen_inequalities=False, mu_eq=None, mu_in=None))
+    assert exact.status == KKT_SOLVED and exact.iterations == 0
+    assert exact.primal_residual <= 1e-13 and exact.dual_residual <= 1e-13
+    np.testing.assert_allclose(exact.x, plain.x, atol=1e-8)
+    np.testing.assert_allclose(exact.y, plain.y, atol=1e-7)
+    assert not exact.z.any()
+    bound = solve_qp(problem, QpSettings(equality_kkt=True))
+    assert bound.status != KKT_SOLVED
+    np.testing.assert_allclose(bound.x, solve_qp(problem).x, atol=1e-8)
+    assert np.flatnonzero(np.abs(bound.z) > 1e-8).tolist() == [10, 11]

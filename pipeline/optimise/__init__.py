@@ -17,6 +17,8 @@ names a user imports from them:
   ``QpFailure``
 - ``proxqp_reuse``          what an SQP's ProxQP solves share (the form's pattern, the solver object):
   ``ProxqpReuse``
+- ``equality_kkt``          the exact KKT solve of a QP with no inequality row in its working set
+  (``QpSettings.equality_kkt``, off by default): ``EqualityKkt``
 - ``sqp``                   SQP with an ℓ1 merit line search: ``solve_sqp``, ``SqpSettings``, ``SqpFailure``
 - ``lagrangian_curvature``  the contact rows' curvature for the SQP's Lagrangian Hessian:
   ``HoldImpactCurvature``
@@ -42,6 +44,6 @@ names a user imports from them:
   ``solve_ch6``, ``Ch6Params``
 - ``integration_matrices``  its integration as matrix products: ``integration_matrices``
 """
-__all__ = ["grid", "hybrid_orbit", "integration_matrices", "lagrangian_curvature", "methods", "motion_checks", "nlp", "orbit",
+__all__ = ["equality_kkt", "grid", "hybrid_orbit", "integration_matrices", "lagrangian_curvature", "methods", "motion_checks", "nlp", "orbit",
            "orbit_transcription", "periodic_filters", "proxqp_reuse", "qp", "refine", "sampled_cycle", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
            "thesis_ch6", "trajectory", "transcription", "verify"]

@@ -1,5 +1,6 @@
 """What an SQP's ProxQP solves can share from one QP to the next: the ProxQP form's sparsity
-work and the solver object.
+work and the solver object (and, with ``QpSettings.equality_kkt``, the KKT factorisation's,
+``equality_kkt.EqualityKkt``).
 
 An SQP's QPs keep H (the cost's Hessian, hence one ``HessianSplit``) and the pattern of their
 equality rows: only the values of the linearised rows change. ``qp.proxqp_form`` rebuilds the
@@ -26,6 +27,7 @@ import proxsuite
 import scipy.sparse as sp
 
 from pipeline.optimise import qp as qp_module
+from pipeline.optimise.equality_kkt import EqualityKkt
 
 # a value above any the ProxQP form holds of its own (the split's L entries and 1), added to the
 # position codes that trace where A's values land in the form
@@ -49,6 +51,7 @@ class ProxqpReuse:
         self._H = self._order = None
         self._qp = None
         self._qp_key = None
+        self.kkt = EqualityKkt()   # the exact solves of ``QpSettings.equality_kkt``
 
     def form(self, problem: qp_module.QpProblem, split: qp_module.HessianSplit | None,
              rows: np.ndarray) -> qp_module.ProxqpForm:

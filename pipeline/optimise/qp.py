@@ -6,7 +6,9 @@ Matrices are scipy CSC (ProxQP's sparse backend). The caller recomputes nothing:
 returns residuals measured here from the returned x, y, z, never the solver's own claim.
 With ``QpSettings.solver = "clarabel"`` the QP goes to Clarabel instead (``solve_qp_clarabel``,
 an interior-point method, for the QPs ProxQP does not solve), with ``"piqp"`` to PIQP
-(``solve_qp_piqp``, a proximal interior-point method; what follows is about ProxQP).
+(``solve_qp_piqp``, a proximal interior-point method; what follows is about ProxQP). With
+``QpSettings.equality_kkt`` a QP whose working set has no inequality row is solved by one LDLᵀ
+of its KKT matrix instead (``pipeline.optimise.equality_kkt``; off by default).
 
 What ProxQP is given is an equivalent QP with the same solution (x, y, z), shaped for how
 ProxQP 0.8's sparse backend works; on the orbit problem this turned its time per QP from
@@ -107,6 +109,7 @@ class QpSettings:
     piqp_gap_rel: float = 1e-8    # PIQP's relative duality-gap tolerance (its absolute one is eps_abs)
     piqp_almost_eps: float = 1e-7  # at PIQP's iteration cap, residuals ≤ this are a solution (``solve_qp_piqp``)
     piqp_delta_init: float | None = None  # PIQP's initial equality regularisation δ; None: PIQP's (1e-4)
+    equality_kkt: bool = False    # with ProxQP, a QP whose working set has no inequality row solved by one LDLᵀ (``equality_kkt``)
 
 
 @dataclass(frozen=True)
@@ -337,6 +340,11 @@ def solve_qp_once(problem: QpProblem, settings: QpSettings = QpSettings(),
             keep |= np.asarray(warm_start[2]) != 0
     else:
         keep = np.ones(n_in, dtype=bool)
+    if settings.equality_kkt and (settings.screen_inequalities or not n_in) and not keep.any():
+        exact = _solve_equality_kkt(problem, settings, reuse)
+        if isinstance(exact, QpSolution):
+            return exact
+        keep |= exact   # the rows the equality-constrained solution violates: ProxQP with them
     guess = None
     iterations = 0
     z_full = np.zeros(n_in)
@@ -374,6 +382,33 @@ def solve_qp_once(problem: QpProblem, settings: QpSettings = QpSettings(),
                         {"qp_status": status, "qp_iterations": sol.iterations,
                          "primal_residual": primal, "dual_residual": dual})
     return sol
+
+
+def _solve_equality_kkt(problem: QpProblem, settings: QpSettings, reuse=None):
+    """``QpSettings.equality_kkt``: the QP's solution when its equality-constrained solution (one
+    LDLᵀ of the KKT matrix, ``equality_kkt.EqualityKkt``) satisfies every inequality row (within
+    eps_abs, its residuals within eps_abs too: then z = 0 and the KKT conditions of the whole QP
+    hold), else the mask of the rows it violates (none when the residuals missed: ProxQP solves)."""
+    from pipeline.optimise.equality_kkt import EqualityKkt
+
+    kkt = reuse.kkt if reuse is not None else EqualityKkt()
+    x, y = kkt.solve(problem.H, problem.g, problem.A, problem.b)
+    n_in = problem.C.shape[0]
+    cx = problem.C @ x if n_in else np.zeros(0)
+    violated = (cx > problem.u + settings.eps_abs) | (cx < problem.l - settings.eps_abs)
+    z = np.zeros(n_in)
+    primal, dual = residuals(problem, x, y, z) if np.all(np.isfinite(x)) and np.all(np.isfinite(y)) \
+        else (np.inf, np.inf)
+    if max(primal, dual) > settings.eps_abs:
+        return np.zeros(n_in, dtype=bool)
+    if violated.any():
+        return violated
+    return QpSolution(x=x, y=y, z=z, status=KKT_SOLVED, iterations=0, primal_residual=primal,
+                      dual_residual=dual)
+
+
+# the status of a QP solved by ``_solve_equality_kkt`` (no ProxQP iteration: 0 in the SQP's history)
+KKT_SOLVED = "KKT_SOLVED"
 
 
 def _lift_guess(form: ProxqpForm, x: np.ndarray, y: np.ndarray, z: np.ndarray):
