@@ -5,8 +5,7 @@ work and the solver object (and, with ``QpSettings.equality_kkt``, the KKT facto
 An SQP's QPs keep H (the cost's Hessian, hence one ``HessianSplit``) and the pattern of their
 equality rows: only the values of the linearised rows change. ``qp.proxqp_form`` rebuilds the
 form from scratch (the split's rows w − Lᵀ x_J = 0 stacked under A, the rows ordered by
-``band_order``, CSR/CSC conversions): 5–7 ms per QP of the tap dancer at N = 200, about a
-quarter of a QP's time. ``ProxqpReuse.form`` builds it once, recording where each of A's stored
+``band_order``, CSR/CSC conversions) for every QP. ``ProxqpReuse.form`` builds it once, recording where each of A's stored
 values lands in the form's A, and afterwards only copies the new values there; the result is the
 same matrices, entry for entry and in the same order, as ``proxqp_form`` gives.
 
@@ -15,7 +14,9 @@ of the same form (same shapes and sparsity pattern, same settings), gives it the
 ``update`` (the preconditioner recomputed from them) instead of building a new object with
 ``init``. Measured on the tap dancer's QPs (N = 200): the iterates are the same to the last bit
 as with ``init``, and it saves 1–2 ms per QP (the symbolic analysis of a KKT matrix whose
-pattern has not changed).
+pattern has not changed). With the form's tracing (and ``sqp``'s stacked rows filled in place)
+an SQP iteration of the tap dancer at N = 200 takes 31 ms instead of 33 ms; ProxQP's own
+equilibration, factorisation and iterations are the rest of its 22 ms QP.
 
 Neither changes what ProxQP computes: the solution of every QP, and so the SQP's path, is the
 one without them.
