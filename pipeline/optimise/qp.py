@@ -6,7 +6,9 @@ Matrices are scipy CSC (ProxQP's sparse backend). The caller recomputes nothing:
 returns residuals measured here from the returned x, y, z, never the solver's own claim.
 With ``QpSettings.solver = "clarabel"`` the QP goes to Clarabel instead (``solve_qp_clarabel``,
 an interior-point method, for the QPs ProxQP does not solve), with ``"piqp"`` to PIQP
-(``solve_qp_piqp``, a proximal interior-point method; what follows is about ProxQP).
+(``solve_qp_piqp``, a proximal interior-point method; what follows is about ProxQP). With
+``QpSettings.equality_kkt`` a QP whose working set has no inequality row is solved by one LDLᵀ
+of its KKT matrix instead (``pipeline.optimise.equality_kkt``; off by default).
 
 What ProxQP is given is an equivalent QP with the same solution (x, y, z), shaped for how
 ProxQP 0.8's sparse backend works; on the orbit problem this turned its time per QP from
@@ -107,6 +109,7 @@ class QpSettings:
     piqp_gap_rel: float = 1e-8    # PIQP's relative duality-gap tolerance (its absolute one is eps_abs)
     piqp_almost_eps: float = 1e-7  # at PIQP's iteration cap, residuals ≤ this are a solution (``solve_qp_piqp``)
     piqp_delta_init: float | None = None  # PIQP's initial equality regularisation δ; None: PIQP's (1e-4)
+    equality_kkt: bool = False    # with ProxQP, a QP whose working set has no inequality row solved by one LDLᵀ (``equality_kkt``)
 
 
 @dataclass(frozen=True)
@@ -241,7 +244,13 @@ def proxqp_form(problem: QpProblem, split: HessianSplit | None = None,
 
 
 def _proxqp(P: QpProblem, settings: QpSettings, guess=None):
-    """One ProxQP solve of ``P`` (already in ProxQP form) from ``guess`` = (x, y, z) or cold."""
+    """One ProxQP solve of ``P`` (already in ProxQP form) from ``guess`` = (x, y, z) or cold:
+    ProxQP's results."""
+    return _proxqp_solver(P, settings, guess).results
+
+
+def _proxqp_solver(P: QpProblem, settings: QpSettings, guess=None):
+    """The ProxQP object that solved ``P`` (``_proxqp``), for ``ProxqpReuse`` to update."""
     qp = proxsuite.proxqp.sparse.QP(P.n, P.A.shape[0], P.C.shape[0])
     fixed = settings.mu_eq is not None and settings.mu_in is not None
     eps = settings.eps_abs * (settings.fixed_mu_tolerance if fixed else 1.0)
@@ -267,18 +276,21 @@ def _proxqp(P: QpProblem, settings: QpSettings, guess=None):
         qp.solve(*guess)
     else:
         qp.solve()
-    return qp.results
+    return qp
 
 
 def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
              warm_start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-             split: HessianSplit | None = None) -> QpSolution:
+             split: HessianSplit | None = None, reuse=None) -> QpSolution:
     """``solve_qp_once``; if that fails and ``settings.fallback``: with μ fixed, once more at
     ProxQP's plain ``eps_abs`` test (not ``eps_abs × fixed_mu_tolerance``) and 5× its iteration
     caps, and if that fails too, once more with every inequality row and ProxQP's own μ schedule
     (the error raised is then the last one's). The middle retry is for large cold QPs:
     on the core's tap dancer at N = 800 the first QP stalled at a primal residual of 1e-10
-    against the fixed-μ test's 1e-12 and the μ-schedule fallback then took 145 s."""
+    against the fixed-μ test's 1e-12 and the μ-schedule fallback then took 145 s.
+
+    ``reuse``: a ``proxqp_reuse.ProxqpReuse`` shared by the QPs of one SQP solve (ProxQP only):
+    the same solutions, with the form's sparsity work and the ProxQP object reused."""
     if settings.solver == "clarabel":
         return solve_qp_clarabel(problem, settings)
     if settings.solver == "piqp":
@@ -287,7 +299,7 @@ def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
         raise ValueError(f"QP solver {settings.solver!r}: one of proxqp, clarabel, piqp")
     split = split_hessian(problem.H) if split is None else split
     try:
-        return solve_qp_once(problem, settings, warm_start, split)
+        return solve_qp_once(problem, settings, warm_start, split, reuse)
     except QpFailure:
         fixed = settings.mu_eq is not None and settings.mu_in is not None
         if settings.fallback and fixed and settings.fixed_mu_tolerance < 1.0:
@@ -295,21 +307,21 @@ def solve_qp(problem: QpProblem, settings: QpSettings = QpSettings(),
                               fixed_mu_max_iter=5 * settings.fixed_mu_max_iter,
                               fixed_mu_max_iter_in=5 * settings.fixed_mu_max_iter_in)
             try:
-                return solve_qp_once(problem, relaxed, warm_start, split)
+                return solve_qp_once(problem, relaxed, warm_start, split, reuse)
             except QpFailure:
                 pass
         plain = replace(settings, screen_inequalities=False, mu_eq=None, mu_in=None)
         if not settings.fallback or plain == settings:
             raise
-        return solve_qp_once(problem, plain, warm_start, split)
+        return solve_qp_once(problem, plain, warm_start, split, reuse)
 
 
 def solve_qp_once(problem: QpProblem, settings: QpSettings = QpSettings(),
                   warm_start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                  split: HessianSplit | None = None) -> QpSolution:
+                  split: HessianSplit | None = None, reuse=None) -> QpSolution:
     """Solve with ProxQP's sparse backend (on ``proxqp_form(problem, split, rows)``); raise
     ``QpFailure`` unless the status is PROXQP_SOLVED. ``split``: pass ``split_hessian(H)`` when
-    solving many QPs with the same H.
+    solving many QPs with the same H; ``reuse``: a ``proxqp_reuse.ProxqpReuse`` (``solve_qp``).
 
     With ``settings.screen_inequalities`` ProxQP is given only a working set of inequality rows:
     those with a non-zero warm-start multiplier or violated at the warm-start point (at 0 when
@@ -328,17 +340,22 @@ def solve_qp_once(problem: QpProblem, settings: QpSettings = QpSettings(),
             keep |= np.asarray(warm_start[2]) != 0
     else:
         keep = np.ones(n_in, dtype=bool)
+    if settings.equality_kkt and (settings.screen_inequalities or not n_in) and not keep.any():
+        exact = _solve_equality_kkt(problem, settings, reuse)
+        if isinstance(exact, QpSolution):
+            return exact
+        keep |= exact   # the rows the equality-constrained solution violates: ProxQP with them
     guess = None
     iterations = 0
     z_full = np.zeros(n_in)
     while True:
         rows = np.flatnonzero(keep)
-        form = proxqp_form(problem, split, rows)
+        form = proxqp_form(problem, split, rows) if reuse is None else reuse.form(problem, split, rows)
         if guess is None and warm_start is not None:
             guess = _lift_guess(form, warm_start[0], warm_start[1], np.asarray(warm_start[2])[rows])
         elif guess is not None:
             guess = (guess[0], guess[1], z_full[rows])
-        res = _proxqp(form.problem, settings, guess)
+        res = _proxqp(form.problem, settings, guess) if reuse is None else reuse.solve(form.problem, settings, guess)
         iterations += int(res.info.iter)
         solved = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         z_full = np.zeros(n_in)
@@ -365,6 +382,33 @@ def solve_qp_once(problem: QpProblem, settings: QpSettings = QpSettings(),
                         {"qp_status": status, "qp_iterations": sol.iterations,
                          "primal_residual": primal, "dual_residual": dual})
     return sol
+
+
+def _solve_equality_kkt(problem: QpProblem, settings: QpSettings, reuse=None):
+    """``QpSettings.equality_kkt``: the QP's solution when its equality-constrained solution (one
+    LDLᵀ of the KKT matrix, ``equality_kkt.EqualityKkt``) satisfies every inequality row (within
+    eps_abs, its residuals within eps_abs too: then z = 0 and the KKT conditions of the whole QP
+    hold), else the mask of the rows it violates (none when the residuals missed: ProxQP solves)."""
+    from pipeline.optimise.equality_kkt import EqualityKkt
+
+    kkt = reuse.kkt if reuse is not None else EqualityKkt()
+    x, y = kkt.solve(problem.H, problem.g, problem.A, problem.b)
+    n_in = problem.C.shape[0]
+    cx = problem.C @ x if n_in else np.zeros(0)
+    violated = (cx > problem.u + settings.eps_abs) | (cx < problem.l - settings.eps_abs)
+    z = np.zeros(n_in)
+    primal, dual = residuals(problem, x, y, z) if np.all(np.isfinite(x)) and np.all(np.isfinite(y)) \
+        else (np.inf, np.inf)
+    if max(primal, dual) > settings.eps_abs:
+        return np.zeros(n_in, dtype=bool)
+    if violated.any():
+        return violated
+    return QpSolution(x=x, y=y, z=z, status=KKT_SOLVED, iterations=0, primal_residual=primal,
+                      dual_residual=dual)
+
+
+# the status of a QP solved by ``_solve_equality_kkt`` (no ProxQP iteration: 0 in the SQP's history)
+KKT_SOLVED = "KKT_SOLVED"
 
 
 def _lift_guess(form: ProxqpForm, x: np.ndarray, y: np.ndarray, z: np.ndarray):
