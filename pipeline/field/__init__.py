@@ -14,6 +14,8 @@ Modules, and the names a user imports from them:
   by distance: ``fit_local_field``, ``LocalAffineField``, ``LocalFieldSettings``
 - ``contact_tangent``  the linearised core cycle restricted to the tangent space of its contacts' holds:
   ``tangent_cycle``, ``TangentCycle``, ``tangent_basis``, ``hold_rows``
+- ``core_fit``  the linear model a core field is built on, and one field on it (the optimised motion's or the
+  baseline's): ``core_linear_model``, ``core_field``, ``CoreLinearModel``
 """
-__all__ = ["attractor", "build", "contact_tangent", "core_linearise", "linearise", "local_affine", "pullback",
-           "selection"]
+__all__ = ["attractor", "build", "contact_tangent", "core_fit", "core_linearise", "linearise", "local_affine",
+           "pullback", "selection"]

@@ -22,8 +22,10 @@ Modules, and the names a user imports from them:
   ``corner_starts``
 - ``field_runs``        a state-feedback field of any robot in PyBullet, and the cycles a walk run walked:
   ``FieldLaw``, ``ClockedLaw``, ``run_law``, ``walked_cycles``
-- ``perturbed_starts``  random starts of a core motion, kept on its contacts: ``draw_perturbed_starts``,
-  ``project_on_contacts``
+- ``perturbed_starts``  random starts of a core motion at a knot of its first phase, kept on its contacts:
+  ``draw_perturbed_starts``, ``start_knot``, ``project_on_contacts``
+- ``box_corners``       the corners of the perturbation box on chosen joints, as starts: ``plan_corners``,
+  ``corner_results``, ``BoxCorners``
 - ``metrics``           cycles, step period, distance to the orbit: ``cycles_and_period``, ``orbit_rms_fraction``
 - ``rollout``           one run of a two-link body: ``Rollout``
 - ``outcome``           what one trial of a sweep keeps: ``TrialOutcome``
@@ -35,10 +37,10 @@ Modules, and the names a user imports from them:
   ``CoreModelError``, ``core_model_errors``, ``apply_model_error``
 - ``core_pushes``       the largest push a field of any robot recovers, by bisection: ``run_core_push_search``,
   ``bisect_impulse``, ``run_model_error``
-- ``core_basin_slices`` basin-map slices at the first knot on the hybrid model, for any robot description:
+- ``core_basin_slices`` basin-map slices at the start knot on the hybrid model, for any robot description:
   ``plan_slices``, ``slice_results``, ``CoreBasinSlice``
 """
-__all__ = ["batch_flow", "batch_hybrid", "bullet", "core_basin_slices", "core_disturbances", "core_hybrid", "core_pushes", "disturbances",
+__all__ = ["batch_flow", "batch_hybrid", "box_corners", "bullet", "core_basin_slices", "core_disturbances", "core_hybrid", "core_pushes", "disturbances",
            "field_runs", "flow", "hybrid", "metrics",
            "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "rollout",
            "smooth_bullet", "smooth_model", "starts", "sweep", "timing", "tracking", "trials"]
