@@ -75,7 +75,7 @@ class EqualityKkt:
         H, A = sp.csc_matrix(H), sp.csc_matrix(A)
         H.sort_indices()
         A.sort_indices()
-        n, m = H.shape[0], A.shape[0]
+        n = H.shape[0]
         if not self._same_pattern(H, A):
             self._trace(H, A)
         Hu = sp.triu(H, format="csc")

@@ -49,6 +49,7 @@ from pipeline.report.recorded_walk_robustness import (hybrid_corner_criteria, hy
                                                       redrawn_text, resting_split, robustness_criteria, start_text)
 from pipeline.robots.multibody import Multibody, load_multibody
 from pipeline.sim.field_runs import IN_PLACE_M, period_travels
+from pipeline.sim.start_energy import energy_spread
 
 GROUP_MOTION = "optimised motion"
 GROUP_TRACKING = "tracking"
@@ -418,13 +419,14 @@ def yardstick_criteria(params: Any, tracking_output: Any) -> list[Criterion]:
 
 
 def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
-                   x_index: int | None = None, period_s: float = float("nan")) -> list[Criterion]:
+                   x_index: int | None = None, period_s: float = float("nan"), energy: str = "") -> list[Criterion]:
     """The clock-free field in PyBullet (``stages.validate_field``), gating: cycles walked from the
     reference start, and the perturbed starts that walked as many; then the same pieces on a clock
     (informational: the comparison). A chain without the stage fails the first row, saying so.
     ``travel``: the schedule's; "backward" adds a gating row: the field's run from the reference
     start travels backward (``WalkRun.travel_m`` < 0), and backward in every whole period of it
-    (the largest travel over one period, ``x_index`` the base's x, < 0)."""
+    (the largest travel over one period, ``x_index`` the base's x, < 0). ``energy``: how large the
+    random starts are in energy (``start_energy.EnergySpread.text``), written in their rows."""
     n_min = int(params.field_min_cycles)
     if validation is None:
         return [criterion("pybullet.field.cycles",
@@ -465,13 +467,24 @@ def field_criteria(params: Any, validation: Any = None, travel: str = "forward",
                 f"every coordinate of the state at {start_text(getattr(validation, 'perturbation_knot', 0))} "
                 f"within ±{validation.perturbation_fraction:g} of its amplitude, kept on the stance contacts; "
                 f"{validation.perturbation_discarded} draws discarded inside the floor"
-                f"{redrawn_text(getattr(validation, 'perturbation_resting_discarded', 0))}{missing}), "
+                f"{redrawn_text(getattr(validation, 'perturbation_resting_discarded', 0))}{missing}"
+                f"{'; ' + energy if energy else ''}), "
                 f"those walking ≥ {n_min} cycles (cycles per start {[r.cycles for r in rest]}"
                 + resting_split(rest, getattr(validation, "perturbation_resting", ()), n_min, "walk") + ")",
                 int(validation.survivors(controller, n_min)),
                 int(min(params.min_perturbed_survivors, asked)), ">=", "runs", GROUP_PYBULLET,
                 gating and bool(getattr(params, "robustness_gating", True))))
     return out
+
+
+def _energy_text(robot: Multibody, trajectory: RobotTrajectory, validation: Any) -> str:
+    """The PyBullet random starts' energy spread (``start_energy``), from each run's first sample;
+    "" without them."""
+    runs = tuple(validation.runs["field"][1:]) if validation is not None else ()
+    if not runs or not all(hasattr(r.run, "q") and len(r.run.q) for r in runs):
+        return ""
+    knot = int(getattr(validation, "perturbation_knot", 0))
+    return energy_spread(robot, trajectory, knot, [(r.run.q[0], r.run.v[0]) for r in runs]).text()
 
 
 def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: ContactSchedule,
@@ -489,7 +502,8 @@ def evaluate_recorded_walk(params: Any, human: RecordedCycle | None, schedule: C
         out += clip_motion_criteria(params, robot, trajectory, schedule, clip)
     out += yardstick_criteria(params, tracking_output)
     x = robot.base_index[0] if robot.base_index else None
-    out += field_criteria(params, validation, schedule.travel, x, float(trajectory.period_s))
+    out += field_criteria(params, validation, schedule.travel, x, float(trajectory.period_s),
+                          _energy_text(robot, trajectory, validation))
     if clip is not None:
         out += clip_field_criteria(params, trajectory, clip, validation)
     out += robustness_criteria(params, validation)

@@ -26,6 +26,8 @@ Modules, and the names a user imports from them:
   ``draw_perturbed_starts``, ``start_knot``, ``project_on_contacts``
 - ``box_corners``       the corners of the perturbation box on chosen joints, as starts: ``plan_corners``,
   ``corner_results``, ``BoxCorners``
+- ``start_energy``      how large a perturbed start is in mechanical energy: ``energy_spread``,
+  ``mechanical_energy_j``
 - ``metrics``           cycles, step period, distance to the orbit: ``cycles_and_period``, ``orbit_rms_fraction``
 - ``rollout``           one run of a two-link body: ``Rollout``
 - ``outcome``           what one trial of a sweep keeps: ``TrialOutcome``
@@ -43,4 +45,4 @@ Modules, and the names a user imports from them:
 __all__ = ["batch_flow", "batch_hybrid", "box_corners", "bullet", "core_basin_slices", "core_disturbances", "core_hybrid", "core_pushes", "disturbances",
            "field_runs", "flow", "hybrid", "metrics",
            "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "rollout",
-           "smooth_bullet", "smooth_model", "starts", "sweep", "timing", "tracking", "trials"]
+           "smooth_bullet", "smooth_model", "start_energy", "starts", "sweep", "timing", "tracking", "trials"]
