@@ -26,6 +26,7 @@ import numpy as np
 from pipeline.errors import ParamError
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.robots.multibody import Multibody
+from pipeline.sim.outcome import SurvivalCounts
 from pipeline.sim.core_basin_slices import coordinate
 from pipeline.sim.perturbed_starts import amplitudes, floor_contacts, place_on_contacts
 
@@ -113,7 +114,7 @@ def plan_corners(mb: Multibody, trajectory: RobotTrajectory, joints, fraction: f
 
 
 @dataclass(frozen=True)
-class BoxCorners:
+class BoxCorners(SurvivalCounts):
     """The corners run (module docstring).
 
     Fields:
@@ -138,25 +139,6 @@ class BoxCorners:
     cycles: np.ndarray
     survived: np.ndarray
     kinds: np.ndarray
-
-    @property
-    def points(self) -> int:
-        """Corners of the box."""
-        return int(self.survived.size)
-
-    @property
-    def survivors(self) -> int:
-        """Corners that completed ``cycles_asked``."""
-        return int(np.sum(self.survived))
-
-    def kind_counts(self) -> dict[str, int]:
-        """Corners per fall kind and per reason not run; survivors and runs without a fall are
-        not counted."""
-        out: dict[str, int] = {}
-        for k in self.kinds:
-            if k:
-                out[str(k)] = out.get(str(k), 0) + 1
-        return out
 
 
 def corner_results(plan: CornerPlan, outcomes, cycles_asked: int) -> BoxCorners:

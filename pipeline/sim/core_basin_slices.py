@@ -36,6 +36,7 @@ import numpy as np
 from pipeline.errors import ParamError
 from pipeline.optimise.trajectory import RobotTrajectory
 from pipeline.robots.multibody import Multibody
+from pipeline.sim.outcome import SurvivalCounts
 from pipeline.sim.perturbed_starts import amplitudes, floor_contacts, place_on_contacts
 
 KINDS = {"q": "position", "v": "velocity"}
@@ -160,7 +161,7 @@ def plan_slices(mb: Multibody, trajectory: RobotTrajectory, pairs, points: int, 
 
 
 @dataclass(frozen=True)
-class CoreBasinSlice:
+class CoreBasinSlice(SurvivalCounts):
     """One basin-map slice at the start knot (module docstring).
 
     Fields:
@@ -198,27 +199,8 @@ class CoreBasinSlice:
     knot: int = 0
 
     @property
-    def points(self) -> int:
-        """Grid points of the slice (n²)."""
-        return int(self.survived.size)
-
-    @property
-    def survivors(self) -> int:
-        """Grid points that completed ``cycles_asked``."""
-        return int(np.sum(self.survived))
-
-    @property
     def title(self) -> str:
         return f"{self.coordinates[0]} × {self.coordinates[1]}"
-
-    def kind_counts(self) -> dict[str, int]:
-        """Grid points per fall kind (and per reason not run); survivors and runs without a fall
-        are not counted."""
-        out: dict[str, int] = {}
-        for k in self.kinds.ravel():
-            if k:
-                out[str(k)] = out.get(str(k), 0) + 1
-        return out
 
 
 def slice_results(plans, outcomes, cycles_asked: int) -> tuple[CoreBasinSlice, ...]:

@@ -41,3 +41,31 @@ class TrialOutcome:
     def survived(self, min_cycles: int) -> bool:
         """No fall and at least ``min_cycles`` complete cycles."""
         return (not self.fell) and self.cycles >= min_cycles
+
+
+class SurvivalCounts:
+    """Counts over a set of starts run together (a basin-map slice, the box's corners): a dataclass
+    mixing this in has ``survived`` (bool array: completed the cycles asked for) and ``kinds`` (str
+    array: the fall's kind, a reason not run, or "" for no fall)."""
+
+    survived: np.ndarray
+    kinds: np.ndarray
+
+    @property
+    def points(self) -> int:
+        """Starts in the set."""
+        return int(np.asarray(self.survived).size)
+
+    @property
+    def survivors(self) -> int:
+        """Starts that completed the cycles asked for."""
+        return int(np.sum(self.survived))
+
+    def kind_counts(self) -> dict[str, int]:
+        """Starts per fall kind and per reason not run; survivors and runs without a fall are not
+        counted."""
+        out: dict[str, int] = {}
+        for k in np.asarray(self.kinds).ravel():
+            if k:
+                out[str(k)] = out.get(str(k), 0) + 1
+        return out
