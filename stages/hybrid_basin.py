@@ -87,8 +87,9 @@ class HybridBasinParams:
     random starts' and the slices' grid points'; perturbation_fraction, perturbation_seed,
     discard_resting, start_phase_fraction: the draws (as ``[validate_field]``'s); corners: joints
     whose box corners run (module docstring; empty: none); step_s: the integration step [s];
-    method: "rk4" or "euler" (``core_hybrid``); slices: pairs of state coordinates, each ``"q:<joint>"`` (position [m or
-    rad]) or ``"v:<joint>"`` (velocity [m/s or rad/s]), one basin-map slice per pair (empty: none);
+    method: "rk4" or "euler" (``core_hybrid``); slices: pairs of state coordinates, each
+    ``"q:<joint>"`` (position [m or rad]) or ``"v:<joint>"`` (velocity [m/s or rad/s]), one
+    basin-map slice per pair (empty: none);
     slice_points: grid points per axis of a slice (odd: the start knot is the grid's middle);
     slice_fraction: the grid's half-width, a fraction of each coordinate's amplitude (0: the
     ``perturbation_fraction``)."""

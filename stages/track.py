@@ -11,10 +11,10 @@ cycles and per-cycle errors; the report shows them beside the field's runs, info
 
 With ``perturbed_starts`` > 0 the same controller also runs from that many random starts around
 the first knot, or a later knot of the first phase (``start_phase_fraction``; the phase clock then
-starts at that knot's time) (``pipeline.sim.perturbed_starts``: uniform within ± ``perturbation_fraction`` of
-each coordinate's amplitude, from ``perturbation_seed``, put back on the active contacts), in
-parallel on the sweep backend (``pipeline.sim.sweep``); the output keeps every run and the count
-of draws discarded as starting inside the floor.
+starts at that knot's time), as ``pipeline.sim.perturbed_starts`` draws them (uniform within
+± ``perturbation_fraction`` of each coordinate's amplitude, from ``perturbation_seed``, put back
+on the active contacts), in parallel on the sweep backend (``pipeline.sim.sweep``); the output
+keeps every run and the count of draws discarded as starting inside the floor.
 """
 from __future__ import annotations
 
