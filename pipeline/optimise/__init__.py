@@ -19,6 +19,8 @@ names a user imports from them:
   ``ProxqpReuse``
 - ``equality_kkt``          the exact KKT solve of a QP with no inequality row in its working set
   (``QpSettings.equality_kkt``, off by default): ``EqualityKkt``
+- ``value_layout``          where a sparse input's values land in a matrix built from it, traced once and
+  refilled: ``ValueLayout``, ``coded``, ``same_pattern``
 - ``sqp``                   SQP with an ℓ1 merit line search: ``solve_sqp``, ``SqpSettings``, ``SqpFailure``
 - ``lagrangian_curvature``  the contact rows' curvature for the SQP's Lagrangian Hessian:
   ``HoldImpactCurvature``
@@ -46,4 +48,4 @@ names a user imports from them:
 """
 __all__ = ["equality_kkt", "grid", "hybrid_orbit", "integration_matrices", "lagrangian_curvature", "methods", "motion_checks", "nlp", "orbit",
            "orbit_transcription", "periodic_filters", "proxqp_reuse", "qp", "refine", "sampled_cycle", "sqp", "state_map", "thesis_ch4", "thesis_ch5",
-           "thesis_ch6", "trajectory", "transcription", "verify"]
+           "thesis_ch6", "trajectory", "transcription", "value_layout", "verify"]

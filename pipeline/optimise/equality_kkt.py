@@ -25,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from pipeline.optimise.value_layout import ValueLayout, coded, pattern_copy, same_pattern
+
 # the (2, 2) block's regularisation −δ I of the factorised matrix; the refinement solves the
 # system without it
 DELTA = 1e-9
@@ -39,33 +41,25 @@ class EqualityKkt:
     sparsity pattern; a new pattern is traced again)."""
 
     def __init__(self):
-        self._pattern = None
-        self._template = self._target = self._source = None
+        self._pattern = None      # (H's, A's) patterns the layout was traced for
+        self._layout = None       # where H's upper triangle's and A's values land in K
         self._solver = None
 
     def _trace(self, H: sp.csc_matrix, A: sp.csc_matrix) -> None:
         """The upper triangle [triu(H)  Aᵀ; 0  −δ I] with H's and A's values as position codes."""
-        n, m = H.shape[0], A.shape[0]
+        m = A.shape[0]
         Hu = sp.triu(H, format="csc")
         offset = 1.0 + DELTA
-        keep_h = sp.csc_matrix((offset + np.arange(Hu.nnz, dtype=float), Hu.indices, Hu.indptr), shape=Hu.shape)
-        codes_a = sp.csc_matrix((offset + Hu.nnz + np.arange(A.nnz, dtype=float), A.indices, A.indptr),
-                                shape=A.shape)
-        K = sp.bmat([[keep_h, codes_a.T], [None, -DELTA * sp.identity(m)]], format="csc")
+        K = sp.bmat([[coded(Hu, offset), coded(A, offset, Hu.nnz).T], [None, -DELTA * sp.identity(m)]],
+                    format="csc")
         K.sort_indices()
-        target = np.flatnonzero(K.data >= offset)
-        source = (K.data[target] - offset).astype(np.int64)
-        self._template, self._target, self._source = K, target, source
-        self._pattern = (H.shape, A.shape, H.indptr.copy(), H.indices.copy(), A.indptr.copy(), A.indices.copy())
-        self._solver = None
-        if target.size != Hu.nnz + A.nnz or n + m != K.shape[0]:
+        layout = ValueLayout.trace(K, Hu.nnz + A.nnz, offset)
+        if layout is None or H.shape[0] + m != K.shape[0]:
             raise RuntimeError("the KKT matrix does not hold each of H's and A's entries once")
+        self._layout, self._pattern, self._solver = layout, (pattern_copy(H), pattern_copy(A)), None
 
     def _same_pattern(self, H: sp.csc_matrix, A: sp.csc_matrix) -> bool:
-        p = self._pattern
-        return (p is not None and p[0] == H.shape and p[1] == A.shape and np.array_equal(p[2], H.indptr)
-                and np.array_equal(p[3], H.indices) and np.array_equal(p[4], A.indptr)
-                and np.array_equal(p[5], A.indices))
+        return self._pattern is not None and same_pattern(H, self._pattern[0]) and same_pattern(A, self._pattern[1])
 
     def solve(self, H: sp.spmatrix, g: np.ndarray, A: sp.spmatrix, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(x, y) with H x + g + Aᵀ y = 0 and A x = b (the multipliers' sign as ``qp``'s: the dual
@@ -79,9 +73,7 @@ class EqualityKkt:
         if not self._same_pattern(H, A):
             self._trace(H, A)
         Hu = sp.triu(H, format="csc")
-        values = np.concatenate([Hu.data, A.data])
-        K = self._template.copy()
-        K.data[self._target] = values[self._source]
+        K = self._layout.fill(np.concatenate([Hu.data, A.data]))
         if self._solver is None:
             self._solver = qdldl.Solver(K, upper=True)
         else:

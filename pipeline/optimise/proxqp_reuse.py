@@ -29,26 +29,20 @@ import scipy.sparse as sp
 
 from pipeline.optimise import qp as qp_module
 from pipeline.optimise.equality_kkt import EqualityKkt
+from pipeline.optimise.value_layout import ValueLayout, coded, pattern_copy, same_pattern
 
 # a value above any the ProxQP form holds of its own (the split's L entries and 1), added to the
 # position codes that trace where A's values land in the form
 _CODE_OFFSET = 1e12
 
 
-def _same_pattern(a: sp.csc_matrix, b: sp.csc_matrix) -> bool:
-    return (a.shape == b.shape and a.nnz == b.nnz and np.array_equal(a.indptr, b.indptr)
-            and np.array_equal(a.indices, b.indices))
-
-
 class ProxqpReuse:
     """The ProxQP form's pattern and the ProxQP object, shared by the QPs of one SQP solve."""
 
     def __init__(self):
-        self._key = None          # (split,) the map was made for
-        self._A_pattern = None    # the original A's CSC pattern the map was made for
-        self._template = None     # the form's A with the split's values in place
-        self._target = None       # positions in the form's A.data of A's values …
-        self._source = None       # … taken from these positions of A.data
+        self._key = None          # (split,) the layout was traced for
+        self._A_pattern = None    # the original A's CSC pattern the layout was traced for
+        self._layout = None       # where A's values land in the form's A (``value_layout``)
         self._H = self._order = None
         self._qp = None
         self._qp_key = None
@@ -61,13 +55,10 @@ class ProxqpReuse:
         A = sp.csc_matrix(problem.A)
         if split is None:
             return qp_module.proxqp_form(problem, split, rows)
-        if self._key is None or self._key[0] is not split or not _same_pattern(A, self._A_pattern):
+        if self._key is None or self._key[0] is not split or not same_pattern(A, self._A_pattern):
             self._trace(problem, split, A)
         n, n_eq, k = problem.n, A.shape[0], split.coupled.size
-        data = self._template.data.copy()
-        data[self._target] = A.data[self._source]
-        form_A = sp.csc_matrix((data, self._template.indices, self._template.indptr),
-                               shape=self._template.shape)
+        form_A = self._layout.fill(A.data)
         l, u = problem.l[rows], problem.u[rows]
         if rows.size:
             C = sp.hstack([sp.csr_matrix(problem.C)[rows], sp.csr_matrix((rows.size, k))], format="csc")
@@ -81,20 +72,16 @@ class ProxqpReuse:
 
     def _trace(self, problem: qp_module.QpProblem, split: qp_module.HessianSplit, A: sp.csc_matrix) -> None:
         """Build the form once with A's values replaced by position codes and record where they land."""
-        codes = sp.csc_matrix((_CODE_OFFSET + np.arange(A.nnz, dtype=float), A.indices, A.indptr), shape=A.shape)
-        traced = qp_module.proxqp_form(qp_module.QpProblem(H=problem.H, g=problem.g, A=codes, b=problem.b,
-                                                           C=problem.C[:0], l=problem.l[:0], u=problem.u[:0]),
+        traced = qp_module.proxqp_form(qp_module.QpProblem(H=problem.H, g=problem.g, A=coded(A, _CODE_OFFSET),
+                                                           b=problem.b, C=problem.C[:0], l=problem.l[:0],
+                                                           u=problem.u[:0]),
                                        split, None)
-        F = traced.problem.A
-        target = np.flatnonzero(F.data >= _CODE_OFFSET)
-        source = (F.data[target] - _CODE_OFFSET).astype(np.int64)
-        if target.size != A.nnz or not np.array_equal(np.sort(source), np.arange(A.nnz)):
+        layout = ValueLayout.trace(traced.problem.A, A.nnz, _CODE_OFFSET)
+        if layout is None:
             raise RuntimeError("the ProxQP form does not hold each of A's entries once")
-        template = F.copy()
-        template.data[target] = 0.0
-        self._template, self._target, self._source = template, target, source
+        self._layout = layout
         self._H, self._order = traced.problem.H, traced.eq_order
-        self._A_pattern = sp.csc_matrix((np.zeros(A.nnz), A.indices.copy(), A.indptr.copy()), shape=A.shape)
+        self._A_pattern = pattern_copy(A)
         self._key = (split,)
 
     def solve(self, P: qp_module.QpProblem, settings: qp_module.QpSettings, guess=None):
@@ -105,8 +92,8 @@ class ProxqpReuse:
         fixed = settings.mu_eq is not None and settings.mu_in is not None
         key = (settings, P.n, P.A.shape[0], P.C.shape[0])
         same = (guess is not None and fixed and self._qp is not None and self._qp_key[0] == key
-                and _same_pattern(P.H, self._qp_key[1]) and _same_pattern(P.A, self._qp_key[2])
-                and _same_pattern(P.C, self._qp_key[3]))
+                and same_pattern(P.H, self._qp_key[1]) and same_pattern(P.A, self._qp_key[2])
+                and same_pattern(P.C, self._qp_key[3]))
         if not same:
             self._qp = qp_module._proxqp_solver(P, settings, guess)
         else:

@@ -76,6 +76,7 @@ from pipeline.optimise.nlp import NonlinearProgram
 from pipeline.optimise.proxqp_reuse import ProxqpReuse
 from pipeline.optimise.qp import (QpFailure, QpProblem, QpSettings, band_order,
                                   solve_qp, split_hessian)
+from pipeline.optimise.value_layout import ValueLayout, coded, pattern_copy, same_pattern
 
 
 @dataclass(frozen=True)
@@ -230,13 +231,13 @@ def _elastic_qp(problem: QpProblem, n_lin_eq: int, n_lin_in: int, eq_order: np.n
 
 class _OrderedRows:
     """``sp.vstack([fixed, varying], format="csr")[order].tocsc()`` for a ``varying`` matrix whose
-    sparsity pattern does not change: the stacking is traced once (where each of ``varying``'s
-    stored values lands) and afterwards only the values are copied in; the same matrix, entry for
-    entry, as the stacking gives (1.2 ms a QP for the tap dancer at N = 200)."""
+    sparsity pattern does not change: the stacking is traced once (``value_layout``) and afterwards
+    only the values are copied in; the same matrix, entry for entry, as the stacking gives (1.2 ms
+    a QP for the tap dancer at N = 200)."""
 
     def __init__(self, fixed: sp.spmatrix, order: np.ndarray):
         self.fixed, self.order = fixed, order
-        self.pattern = self.template = self.target = self.source = None
+        self.pattern = self.layout = None
 
     def _stack(self, varying: sp.spmatrix) -> sp.csc_matrix:
         return sp.vstack([self.fixed, varying], format="csr")[self.order].tocsc()
@@ -244,24 +245,13 @@ class _OrderedRows:
     def __call__(self, varying: sp.spmatrix) -> sp.csc_matrix:
         if not sp.isspmatrix_csc(varying):
             return self._stack(varying)
-        p = self.pattern
-        if p is None or not (p.shape == varying.shape and np.array_equal(p.indptr, varying.indptr)
-                             and np.array_equal(p.indices, varying.indices)):
+        if not same_pattern(self.pattern, varying):
             offset = 1.0 + float(np.max(np.abs(self.fixed.data), initial=0.0))
-            codes = sp.csc_matrix((offset + np.arange(varying.nnz, dtype=float), varying.indices,
-                                   varying.indptr), shape=varying.shape)
-            traced = self._stack(codes)
-            target = np.flatnonzero(traced.data >= offset)
-            source = (traced.data[target] - offset).astype(np.int64)
-            if target.size != varying.nnz or not np.array_equal(np.sort(source), np.arange(varying.nnz)):
+            layout = ValueLayout.trace(self._stack(coded(varying, offset)), varying.nnz, offset)
+            if layout is None:
                 return self._stack(varying)
-            traced.data[target] = 0.0
-            self.template, self.target, self.source = traced, target, source
-            self.pattern = sp.csc_matrix((np.zeros(varying.nnz), varying.indices.copy(),
-                                          varying.indptr.copy()), shape=varying.shape)
-        data = self.template.data.copy()
-        data[self.target] = varying.data[self.source]
-        return sp.csc_matrix((data, self.template.indices, self.template.indptr), shape=self.template.shape)
+            self.layout, self.pattern = layout, pattern_copy(varying)
+        return self.layout.fill(varying.data)
 
 
 def solve_sqp(nlp: NonlinearProgram, settings: SqpSettings = SqpSettings(),
