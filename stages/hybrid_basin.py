@@ -66,11 +66,11 @@ from pipeline.params import Check, Count, Refusal, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
 from pipeline.sim.core_hybrid import (CoreHybridOutcome, CoreHybridSettings, CoreHybridTask, FallLimits,
-                                      run_core_hybrid_starts, run_task)
+                                      hybrid_tasks, run_task)
 from pipeline.sim.box_corners import BoxCorners, corner_results, plan_corners
 from pipeline.sim.core_basin_slices import KINDS, CoreBasinSlice, plan_slices, slice_results
 from pipeline.sim.perturbed_starts import draw_perturbed_starts, start_knot
-from pipeline.sim.sweep import backend_from_environment
+from pipeline.sim.sweep import backend_from_environment, run_tasks
 from stages.fit_core_field import CoreFieldOutput
 from stages.validate_field import FieldValidation
 
@@ -84,7 +84,8 @@ SliceName = Annotated[str, Check('"q:<joint>" or "v:<joint>"',
 @stage_params("hybrid_basin")
 class HybridBasinParams:
     """starts: random starts (0: none run); cycles: cycles a run must complete [cycles], the
-    random starts' and the slices' grid points'; perturbation_fraction, perturbation_seed,
+    random starts' and the box corners'; slice_cycles: the slices' grid points' (0: ``cycles``);
+    perturbation_fraction, perturbation_seed,
     discard_resting, start_phase_fraction: the draws (as ``[validate_field]``'s); corners: joints
     whose box corners run (module docstring; empty: none); step_s: the integration step [s];
     method: "rk4" or "euler" (``core_hybrid``); slices: pairs of state coordinates, each
@@ -96,6 +97,7 @@ class HybridBasinParams:
 
     starts: Count = 0
     cycles: Annotated[int, Field(ge=1, le=1000)] = 10
+    slice_cycles: Annotated[int, Field(ge=0, le=1000)] = 0
     perturbation_fraction: Annotated[float, Field(gt=0, le=1)] = 0.1
     perturbation_seed: int = 0
     discard_resting: bool = False
@@ -119,6 +121,11 @@ class HybridBasinParams:
         """The slices' half-width as a fraction of the amplitudes (``slice_fraction``, or the
         ``perturbation_fraction`` when it is 0)."""
         return float(self.slice_fraction or self.perturbation_fraction)
+
+    @property
+    def grid_cycles(self) -> int:
+        """The cycles a slice's grid point must complete (``slice_cycles``, or ``cycles`` when 0)."""
+        return int(self.slice_cycles or self.cycles)
 
 
 @dataclass(frozen=True)
@@ -173,25 +180,34 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
     plans = plan_slices(mb, motion, params.slices, params.slice_points, params.grid_fraction, knot=knot)
     box = plan_corners(mb, motion, params.corners, params.perturbation_fraction, knot)
     names = tuple(motion.contact_names)
-    settings = CoreHybridSettings(duration_s=2.0 * params.cycles * float(motion.period_s), step_s=params.step_s,
+    def settings_for(cycles: int) -> CoreHybridSettings:
+        return CoreHybridSettings(duration_s=2.0 * cycles * float(motion.period_s), step_s=params.step_s,
                                   control_period_s=float(np.mean(np.diff(motion.t_s))), log_every=1000,
                                   limits=FallLimits(friction_mu=float(mb.description.friction_mu)),
-                                  max_cycles=params.cycles, method=params.method)
+                                  max_cycles=cycles, method=params.method)
+
+    settings = settings_for(params.cycles)
     drawn = draw_perturbed_starts(mb, motion, params.starts, params.perturbation_fraction, params.perturbation_seed,
                                   discard_resting=params.discard_resting, knot=knot)
     corners = list(box.runs) if box is not None else []
     grid = [s for plan in plans for s in plan.runs]
     backend = backend_from_environment()
+    workers = 1 if backend.kind == "serial" else backend.processes
+    # one sweep: the starts and corners, then the grid points (their own cycles)
+    tasks = (hybrid_tasks(motion.robot, names, optimise.schedule, field, list(drawn.starts) + corners, settings,
+                          workers)
+             + hybrid_tasks(motion.robot, names, optimise.schedule, field, grid, settings_for(params.grid_cycles),
+                            workers))
     with ctx.progress(f"hybrid model, {motion.robot}: the field from the first knot, {len(drawn.starts)} "
-                      f"random starts at knot {knot}, {len(corners)} box corners and {len(grid)} grid points of "
-                      f"{len(plans)} slices, up to {params.cycles} cycles each", total=None):
+                      f"random starts at knot {knot} and {len(corners)} box corners (up to {params.cycles} "
+                      f"cycles each), {len(grid)} grid points of {len(plans)} slices (up to "
+                      f"{params.grid_cycles})", total=None):
         reference = run_task(CoreHybridTask(motion.robot, names, optimise.schedule, field,
                                             (("first knot", np.asarray(motion.q[0], float),
                                               np.asarray(motion.v[0], float)),), settings))[0]
-        runs = tuple(run_core_hybrid_starts(motion.robot, names, optimise.schedule, field,
-                                            list(drawn.starts) + corners + grid, settings, backend))
+        runs = tuple(o for part in run_tasks(run_task, tasks, backend) for o in part)
     n, m = len(drawn.starts), len(drawn.starts) + len(corners)
-    outcomes, slices = runs[:n], slice_results(plans, runs[m:], params.cycles)
+    outcomes, slices = runs[:n], slice_results(plans, runs[m:], params.grid_cycles)
     out = HybridBasin(reference=reference, outcomes=outcomes, discarded=drawn.discarded,
                       unprojected=drawn.unprojected, slices=slices,
                       resting=tuple(s.label for s in drawn.starts if s.resting),
@@ -215,7 +231,7 @@ def run(params: HybridBasinParams, ctx: StageContext, *, optimise: OptimiseOutpu
     for sl in slices:
         ctx.log(f"hybrid_basin: slice {sl.title} (±{sl.fraction:g} of the amplitudes, "
                 f"{len(sl.values_a)} × {len(sl.values_b)}): {sl.survivors} of {sl.points} grid points completed "
-                f"{params.cycles} cycles; by kind {sl.kind_counts() or 'none'}")
+                f"{params.grid_cycles} cycles; by kind {sl.kind_counts() or 'none'}")
     return out
 
 
@@ -225,5 +241,5 @@ def data_files(params: HybridBasinParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="hybrid_basin", version=5, params=HybridBasinParams, output=HybridBasin,
+STAGE = Stage.from_function(run, name="hybrid_basin", version=6, params=HybridBasinParams, output=HybridBasin,
                             files=data_files)

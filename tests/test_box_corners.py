@@ -62,14 +62,14 @@ def _outcome(label, cycles, fell=False, kind=""):
 def test_the_stage_runs_the_corners_in_the_random_starts_sweep_at_the_start_knot(tap, tmp_path, monkeypatch):
     calls = []
 
-    def fake_starts(robot, names, schedule, field, starts, settings, backend):
-        calls.append([s.label for s in starts])
+    def fake_sweep(fn, tasks, backend):
+        calls.append([label for t in tasks for label, _, _ in t.starts])
         # corners with the head below the orbit's (sign −1 on q:head_joint) fall; the others survive
-        return [_outcome(s.label, 0, True, "joint") if s.label.startswith("corner") and (int(s.label[7:]) - 1) & 4 == 0
-                else _outcome(s.label, 3) for s in starts]
+        return [[_outcome(label, 0, True, "joint") if label.startswith("corner") and (int(label[7:]) - 1) & 4 == 0
+                 else _outcome(label, 3) for label, _, _ in t.starts] for t in tasks]
 
     monkeypatch.setattr(hybrid_basin, "run_task", lambda task: [_outcome("first knot", 3)])
-    monkeypatch.setattr(hybrid_basin, "run_core_hybrid_starts", fake_starts)
+    monkeypatch.setattr(hybrid_basin, "run_tasks", fake_sweep)
     params = hybrid_basin.HybridBasinParams(starts=2, cycles=3, perturbation_seed=3, start_phase_fraction=0.5,
                                             corners=("tilt", "head_joint"), slices=(("q:tilt", "v:tilt"),),
                                             slice_points=3)

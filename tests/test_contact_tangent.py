@@ -70,7 +70,7 @@ def test_the_hold_rows_are_the_derivatives_of_the_held_points_height_and_velocit
     def held(q_, v_):
         import pinocchio as pin
         pin.framesForwardKinematics(mb.model, dyn.data, q_)
-        J, _ = dyn._rows(q_, v_, 0, velocity_terms=False)
+        J, _ = dyn.rows(q_, v_, 0, velocity_terms=False)
         foot = dyn.data.oMf[dyn.frames[0]].translation[2]
         return np.concatenate([[foot], J @ v_])
     h = 1e-6

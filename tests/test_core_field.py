@@ -75,7 +75,7 @@ def test_an_impact_leaves_the_new_contacts_at_rest(walk):
     i = int(np.nonzero(lin.touchdown_after)[0][0])
     after = (int(lin.mode[i]) + 1) % len(schedule.modes)
     x = dyn.step(lin.x_ref[i], lin.u_ref[i], lin.dt_s[i], 16, int(lin.mode[i]), after, True)
-    J, _ = dyn._rows(x[:mb.nq], x[mb.nq:], after, velocity_terms=False)
+    J, _ = dyn.rows(x[:mb.nq], x[mb.nq:], after, velocity_terms=False)
     assert np.abs(J @ x[mb.nq:]).max() <= 1e-10
 
 

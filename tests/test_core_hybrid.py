@@ -151,6 +151,19 @@ def test_a_touchdown_is_located_inside_the_step_and_leaves_the_new_contact_at_re
     assert impulse[1] > 0.0                                   # the floor pushes up
 
 
+def test_pinocchios_inverse_mass_matrix_fills_both_triangles(tap):
+    # the post-stabilisation multiplies by computeMinverse's output as a whole matrix: pinned
+    # Pinocchio (4.1) fills both triangles, equal to the inverse of CRBA's M to round-off
+    mb, m = tap.mb, tap.motion
+    data = mb.new_data()
+    for k in (0, 57, 150):
+        Minv = pin.computeMinverse(mb.model, data, m.q[k]).copy()
+        M = pin.crba(mb.model, data, m.q[k])
+        M = np.triu(M) + np.triu(M, 1).T
+        assert np.array_equal(Minv, Minv.T)
+        assert np.abs(Minv @ M - np.eye(mb.nv)).max() <= 1e-12
+
+
 def test_the_held_contacts_drift_little_and_are_put_back(tap):
     # over one period, uncorrected: RK4 lets the stance foot drift 4e-13 m, semi-implicit Euler at
     # the same 1 ms step 1.2e-5 m; corrected after every step, the error found before each

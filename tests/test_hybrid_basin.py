@@ -99,17 +99,17 @@ def test_a_sticking_point_slips_against_the_floors_mu_not_the_motions(tap, tmp_p
         seen.append(task.settings)
         return [_outcome("first knot", 1)]
 
-    def fake_starts(robot, names, schedule, field, starts, settings, backend):
-        seen.append(settings)
-        return [_outcome(f"s{i}", 1) for i in range(len(starts))]
+    def fake_sweep(fn, tasks, backend):
+        seen.extend(t.settings for t in tasks)
+        return [[_outcome(label, 1) for label, _, _ in t.starts] for t in tasks]
 
     monkeypatch.setattr(hybrid_basin, "run_task", fake_task)
-    monkeypatch.setattr(hybrid_basin, "run_core_hybrid_starts", fake_starts)
+    monkeypatch.setattr(hybrid_basin, "run_tasks", fake_sweep)
     fitted = SimpleNamespace(candidates=(tap.field,), field=tap.field)
     hybrid_basin.run(hybrid_basin.HybridBasinParams(starts=2, cycles=1, perturbation_seed=3), Context(tmp_path),
                      optimise=SimpleNamespace(optimised=motion, schedule=tap.schedule), fit_core_field=fitted,
                      validate_field=SimpleNamespace(chosen=0))
-    assert len(seen) == 2
+    assert len(seen) >= 2                   # the first knot's run and the starts' chunks
     assert all(s.limits.friction_mu == floor_mu != motion.friction_mu for s in seen)
 
 
@@ -191,12 +191,13 @@ def test_a_3x3_slice_is_the_first_knot_with_two_coordinates_moved_by_the_fractio
 def test_the_grid_runs_in_the_random_starts_sweep_and_unplaced_points_are_kept_as_such(tap, tmp_path, monkeypatch):
     import pipeline.sim.core_basin_slices as cbs
     from pipeline.sim.perturbed_starts import Placement, place_on_contacts
-    calls = []
+    calls, cycles = [], {}
 
-    def fake_starts(robot, names, schedule, field, starts, settings, backend):
-        calls.append([s.label for s in starts])
-        return [_outcome(s.label, 2 if s.label.startswith("slice-1") else 0, fell=not s.label.startswith("slice-1"),
-                         kind="tilt") for s in starts]
+    def fake_sweep(fn, tasks, backend):
+        calls.append([label for t in tasks for label, _, _ in t.starts])
+        cycles.update({label: t.settings.max_cycles for t in tasks for label, _, _ in t.starts})
+        return [[_outcome(label, 3 if label.startswith("slice-1") else 0, fell=not label.startswith("slice-1"),
+                          kind="tilt") for label, _, _ in t.starts] for t in tasks]
 
     def place(mb, trajectory, q, v, on_floor=None, knot=0):
         if q[mb.joint_names.index("head_joint")] > trajectory.q[0][mb.joint_names.index("head_joint")] + 1e-12:
@@ -204,15 +205,19 @@ def test_the_grid_runs_in_the_random_starts_sweep_and_unplaced_points_are_kept_a
         return place_on_contacts(mb, trajectory, q, v, on_floor, knot)
 
     monkeypatch.setattr(hybrid_basin, "run_task", lambda task: [_outcome("first knot", 2)])
-    monkeypatch.setattr(hybrid_basin, "run_core_hybrid_starts", fake_starts)
+    monkeypatch.setattr(hybrid_basin, "run_tasks", fake_sweep)
     monkeypatch.setattr(cbs, "place_on_contacts", place)
-    params = hybrid_basin.HybridBasinParams(starts=2, cycles=2, perturbation_seed=3, perturbation_fraction=0.05,
+    params = hybrid_basin.HybridBasinParams(starts=2, cycles=2, slice_cycles=3, perturbation_seed=3,
+                                            perturbation_fraction=0.05,
                                             slices=(("q:tilt", "v:tilt"), ("q:head_joint", "v:head_joint")),
                                             slice_points=3)
     out = _run_stage(tap, tmp_path, params)
     # one sweep: the 2 random starts, then the 6 points of slice 1 left on their grid points (the
-    # negative tilts are moved back to the first knot's) and the 6 placed of slice 2
+    # negative tilts are moved back to the first knot's) and the 6 placed of slice 2; the starts
+    # run their 2 cycles, the grid points the slices' 3
     assert len(calls) == 1 and calls[0][:2] == ["perturbed-1", "perturbed-2"] and len(calls[0]) == 2 + 6 + 6
+    assert [cycles[label] for label in calls[0]] == [2, 2] + [3] * 12
+    assert out.slices[0].cycles_asked == 3 and out.cycles_asked == 2
     assert [o.label for o in out.outcomes] == ["perturbed-1", "perturbed-2"]
     first, second = out.slices
     assert first.survivors == 6 and first.fraction == second.fraction == 0.05        # the random starts' fraction

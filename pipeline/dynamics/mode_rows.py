@@ -42,34 +42,51 @@ class ModeRows:
                                  f"of the motion ({', '.join(self.names)})")
             self.axes.append([((X, Z) if kinds[n] == "point" else (Z,)) if n in kinds else ()
                               for n in self.names])
+        self._active = [np.array([bool(a) for a in axes]) for axes in self.axes]
+        # each mode's held rows as (frame, world axes) per active contact, in the rows' order
+        self._plan = [[(self.frames[c], list(axes[c])) for c in np.nonzero(act)[0]]
+                      for axes, act in zip(self.axes, self._active)]
+        self._zero = np.zeros(mb.nv)
 
     def active(self, mode: int) -> np.ndarray:
-        """(C,) bool: the contacts held in ``mode``."""
-        return np.array([bool(a) for a in self.axes[mode]])
+        """(C,) bool: the contacts held in ``mode`` (a copy)."""
+        return self._active[mode].copy()
 
-    def _rows(self, q: np.ndarray, v: np.ndarray, mode: int, velocity_terms: bool):
-        """(J (R, nv), J̇ v (R,)) of the mode's held rows at (q, v); the frames placed at q."""
+    def rows(self, q: np.ndarray, v: np.ndarray, mode: int, velocity_terms: bool):
+        """(J (R, nv), J̇ v (R,)) of the mode's held rows at (q, v), world-aligned; the frames
+        placed at q (``data.oMf``). Without ``velocity_terms`` J̇ v is zeros."""
         model, data = self.mb.model, self.data
         if velocity_terms:
-            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-        pin.computeJointJacobians(model, data, q)
+            pin.forwardKinematics(model, data, q, v, self._zero)
+            pin.computeJointJacobians(model, data)       # at the placements just computed
+        else:
+            pin.computeJointJacobians(model, data, q)
+        return self.placed_rows(data, mode, velocity_terms)
+
+    def placed_rows(self, data, mode: int, velocity_terms: bool):
+        """``rows`` from a ``data`` (of ``mb.model``) whose joint placements and Jacobians — and,
+        with ``velocity_terms``, velocities and accelerations at a = 0 — are already computed
+        (``computeJointJacobians`` after ``forwardKinematics``, or ``computeAllTerms``)."""
+        model = self.mb.model
+        plan = self._plan[mode]
         pin.updateFramePlacements(model, data)
-        J, dJv = [], []
-        for c in np.nonzero(self.active(mode))[0]:
-            f = self.frames[c]
-            Jc = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3]
-            acc = (pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear
-                   if velocity_terms else np.zeros(3))
-            for axis in self.axes[mode][c]:
-                J.append(Jc[axis])
-                dJv.append(acc[axis])
-        return np.array(J).reshape(-1, model.nv), np.array(dJv)
+        if len(plan) == 1:
+            f, axes = plan[0]
+            J = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[axes]
+            dJv = (pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear[axes]
+                   if velocity_terms else np.zeros(len(axes)))
+            return J, dJv
+        J = np.concatenate([pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[axes] for f, axes in plan]
+                           ).reshape(-1, model.nv)
+        dJv = (np.concatenate([pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear[axes]
+                               for f, axes in plan]) if velocity_terms else np.zeros(J.shape[0]))
+        return J, dJv
 
     def project(self, q: np.ndarray, v: np.ndarray, mode: int) -> np.ndarray:
         """v ← v − M⁻¹Jᵀ(J M⁻¹ Jᵀ)⁺ J v: the inelastic projection on the mode's held rows."""
-        if not self.active(mode).any():
+        if not self._active[mode].any():
             return v
-        J, _ = self._rows(q, v, mode, velocity_terms=False)
+        J, _ = self.rows(q, v, mode, velocity_terms=False)
         Minv = np.linalg.inv(pin.crba(self.mb.model, self.data, q))
         Minv = 0.5 * (Minv + Minv.T)
         lam = np.linalg.lstsq(J @ Minv @ J.T, J @ v, rcond=1e-10)[0]

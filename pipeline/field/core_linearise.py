@@ -109,7 +109,7 @@ class ContactDynamics(ModeRows):
         rhs = mb.S @ u - h
         if not self.active(mode).any():
             return np.linalg.solve(M, rhs)
-        J, dJv = self._rows(q, v, mode, velocity_terms=True)
+        J, dJv = self.rows(q, v, mode, velocity_terms=True)
         Minv = np.linalg.inv(M)
         free = Minv @ rhs
         lam = np.linalg.lstsq(J @ Minv @ J.T, -dJv - J @ free, rcond=1e-10)[0]

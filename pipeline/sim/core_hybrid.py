@@ -73,8 +73,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
+import math
+
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import lapack
 
 from pipeline.contact.schedule import ContactSchedule
 from pipeline.dynamics.mode_rows import X, Z, ModeRows
@@ -189,58 +192,79 @@ class CoreHybridModel:
         self._lower = np.tril_indices(mb.nv, -1)
         self._zero = np.zeros(mb.nv)
         self._redundant: dict[int, bool] = {}
+        self._bounds_tol, self._bounds = None, ([], [])
         self._active = [self.dyn.active(p) for p in range(self.P)]
         nxt = [(p + 1) % self.P for p in range(self.P)]
         self.added = [self._active[nxt[p]] & ~self._active[p] for p in range(self.P)]
         self.removed = [self._active[p] & ~self._active[nxt[p]] for p in range(self.P)]
-        # rows of each mode: (contact, axis) in ContactDynamics._rows' order
+        # rows of each mode: (contact, axis) in ModeRows.rows' order
         self.row_map = [[(c, a) for c in np.nonzero(self._active[p])[0] for a in self.dyn.axes[p][c]]
                         for p in range(self.P)]
+        # the same as index arrays: contact, world axis, and the (C, 2) force slot of each row
+        self._row_contact = [np.array([c for c, _ in rows], dtype=int) for rows in self.row_map]
+        self._row_axis = [np.array([a for _, a in rows], dtype=int) for rows in self.row_map]
+        self._row_slot = [np.array([0 if a == X else 1 for _, a in rows], dtype=int) for rows in self.row_map]
+        self._anchor_mask = [(axes == X).astype(float) for axes in self._row_axis]
+        self._row_frame_axis = [[(self.dyn.frames[c], a) for c, a in rows] for rows in self.row_map]
+        # per mode: the active contacts, those a scheduled lift-off may unload, the sticking points
+        self._active_idx = [np.nonzero(a)[0] for a in self._active]
+        self._held = [bool(a.any()) for a in self._active]
+        # a mode's possible lift-off: it adds nothing and drops these contacts
+        self._lift_off = [np.nonzero(self.removed[p])[0] if self.removed[p].any() and not self.added[p].any()
+                          else None for p in range(self.P)]
+        self._landing_idx = [np.nonzero(a)[0].tolist() for a in self.added]
+        self._inactive_idx = [np.nonzero(~a)[0].tolist() for a in self._active]
+        # the active contacts that must push (not those a scheduled lift-off lets go of)
+        lifting = [self.removed[p] if not self.added[p].any() else np.zeros_like(self.removed[p])
+                   for p in range(self.P)]
+        self._loaded_idx = [[int(c) for c in self._active_idx[p] if not lifting[p][c]] for p in range(self.P)]
+        self._sticking = [[int(c) for c in self._active_idx[p] if len(self.dyn.axes[p][c]) == 2]
+                          for p in range(self.P)]
 
     # --- dynamics ------------------------------------------------------------------------------
     def _mass(self, q: np.ndarray) -> np.ndarray:
         """M(q), both triangles (Pinocchio's CRBA fills the upper one)."""
-        M = np.array(pin.crba(self.mb.model, self.data, q))
+        M = pin.crba(self.mb.model, self.data, q).copy()
         M[self._lower] = M.T[self._lower]
         return M
 
     def kkt(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, mode: int) -> tuple[np.ndarray, np.ndarray]:
         """(a (nv,) [m/s², rad/s²], λ (R,) [N] per held row of ``mode``) at (q, v) under u: the KKT
-        system [[M, −Jᵀ], [J, 0]] (a, λ) = (S u − h − D v, −J̇ v), solved directly; a mode whose
-        rows are dependent (found at its first state) by ``ContactDynamics``' pseudo-inverse, the
-        minimum-norm λ."""
+        system [[M, −Jᵀ], [J, 0]] (a, λ) = (S u − h − D v, −J̇ v), by Pinocchio's contact forward
+        dynamics (``computeAllTerms`` then ``forwardDynamics``: Cholesky factors of M and of
+        J M⁻¹ Jᵀ) and, in a mode without contacts, ABA; a mode whose rows are dependent (found at
+        its first state) by ``ContactDynamics``' pseudo-inverse, the minimum-norm λ."""
         mb = self.mb
-        nv = mb.nv
-        M = self._mass(q)
-        rhs = mb.S @ u - (pin.rnea(mb.model, self.data, q, v, self._zero) + mb.damping * v)
-        if not self._active[mode].any():
-            return np.linalg.solve(M, rhs), np.zeros(0)
-        J, dJv = self.dyn._rows(q, v, mode, velocity_terms=True)
-        R = J.shape[0]
+        model, data = mb.model, self.data
+        tau = mb.S @ u - mb.damping * v
+        if not self._held[mode]:
+            return pin.aba(model, data, q, v, tau).copy(), np.zeros(0)
+        pin.computeAllTerms(model, data, q, v)        # M (upper), h, placements, Jacobians, a at a = 0
+        J, dJv = self.dyn.placed_rows(data, mode, velocity_terms=True)
         if mode not in self._redundant:        # rows dependent (two points of one rigid foot)?
             sv = np.linalg.svd(J, compute_uv=False)
-            self._redundant[mode] = bool(R > nv or sv[-1] <= 1e-9 * sv[0])
+            self._redundant[mode] = bool(J.shape[0] > mb.nv or sv[-1] <= 1e-9 * sv[0])
         if not self._redundant[mode]:
-            K = np.zeros((nv + R, nv + R))
-            K[:nv, :nv], K[:nv, nv:], K[nv:, :nv] = M, -J.T, J
-            sol = np.linalg.solve(K, np.concatenate([rhs, -dJv]))
-            return sol[:nv], sol[nv:]
+            a = pin.forwardDynamics(model, data, tau, J, dJv).copy()
+            return a, data.lambda_c.copy()
+        M = data.M.copy()
+        M[self._lower] = M.T[self._lower]
         Minv = np.linalg.inv(M)
-        free = Minv @ rhs
+        free = Minv @ (tau - data.nle)
         lam = np.linalg.lstsq(J @ Minv @ J.T, -dJv - J @ free, rcond=1e-10)[0]
         return free + Minv @ J.T @ lam, lam
 
     def forces(self, lam: np.ndarray, mode: int) -> np.ndarray:
         """(C, 2) world (x, z) floor force on each contact [N] from the rows' λ."""
         out = np.zeros((len(self.names), 2))
-        for (c, axis), value in zip(self.row_map[mode], lam):
-            out[c, 0 if axis == X else 1] = value
+        out[self._row_contact[mode], self._row_slot[mode]] = lam
         return out
 
     def heights(self, q: np.ndarray) -> np.ndarray:
         """(C,) floor-normal height of each contact point [m]."""
         pin.framesForwardKinematics(self.mb.model, self.data, q)
-        return np.array([self.data.oMf[f].translation[Z] for f in self.dyn.frames])
+        oMf = self.data.oMf
+        return np.array([oMf[f].translation[Z] for f in self.dyn.frames])
 
     def positions(self, q: np.ndarray) -> np.ndarray:
         """(C, 3) world position of each contact point [m]."""
@@ -268,33 +292,41 @@ class CoreHybridModel:
     def held_error(self, q: np.ndarray, mode: int, anchors: np.ndarray) -> np.ndarray:
         """(R,) each held row's position minus where it is held [m] (z: the floor)."""
         p = self.positions(q)
-        return np.array([p[c, axis] - (0.0 if axis == Z else anchors[c]) for c, axis in self.row_map[mode]])
+        c = self._row_contact[mode]
+        return p[c, self._row_axis[mode]] - self._anchor_mask[mode] * anchors[c]
 
     def correct(self, q: np.ndarray, v: np.ndarray, mode: int, anchors: np.ndarray, apply: bool = True
                 ) -> tuple[np.ndarray, np.ndarray, float]:
         """(q, v) put back on the held rows (module docstring; unchanged if not ``apply``) and the
         error before [m]."""
-        if not self._active[mode].any():
+        if not self._held[mode]:
             return q, v, 0.0
-        J, _ = self.dyn._rows(q, v, mode, velocity_terms=False)     # also places the frames at q
-        p = [self.dyn.data.oMf[self.dyn.frames[c]].translation[axis] for c, axis in self.row_map[mode]]
-        r = np.array([pc - (0.0 if axis == Z else anchors[c]) for pc, (c, axis) in zip(p, self.row_map[mode])])
+        model, data = self.mb.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        J, _ = self.dyn.placed_rows(data, mode, velocity_terms=False)
+        oMf = data.oMf
+        r = np.array([oMf[f].translation[a] for f, a in self._row_frame_axis[mode]]) \
+            - self._anchor_mask[mode] * anchors[self._row_contact[mode]]
+        err = float(np.abs(r).max())
         if not apply:
-            return q, v, float(np.max(np.abs(r)))
-        Minv = np.linalg.inv(self._mass(q))
-        MJ = Minv @ J.T
+            return q, v, err
+        MJ = pin.computeMinverse(model, data, q) @ J.T   # both triangles (tests/test_core_hybrid.py)
         G = J @ MJ
-        q = q - MJ @ np.linalg.lstsq(G, r, rcond=1e-10)[0]
-        # the inelastic projection of v on J v = 0 (ContactDynamics.project), with the rows and
-        # mass at the step's end before its correction (the correction moves q by the drift)
-        v = v - MJ @ np.linalg.lstsq(G, J @ v, rcond=1e-10)[0]
-        return q, v, float(np.max(np.abs(r)))
+        # the position correction and the inelastic projection of v on J v = 0 (ModeRows.project),
+        # with the rows and mass at the step's end before its correction (it moves q by the drift)
+        rhs = np.empty((len(r), 2))
+        rhs[:, 0], rhs[:, 1] = r, J @ v
+        if self._redundant.get(mode, False):
+            dq, dv = (MJ @ np.linalg.lstsq(G, rhs, rcond=1e-10)[0]).T
+        else:
+            dq, dv = (MJ @ lapack.dgesv(G, rhs)[2]).T
+        return q - dq, v - dv, err
 
     def residual(self, q: np.ndarray, v: np.ndarray, mode: int) -> float:
         """|J_c v|∞ of ``mode``'s held rows at (q, v) [m/s]."""
-        if not self._active[mode].any():
+        if not self._held[mode]:
             return 0.0
-        J, _ = self.dyn._rows(q, v, mode, velocity_terms=False)
+        J, _ = self.dyn.rows(q, v, mode, velocity_terms=False)
         return float(np.max(np.abs(J @ v)))
 
     def cycles(self, switches: list[Switch], shortest_s: float) -> int:
@@ -306,36 +338,44 @@ class CoreHybridModel:
     # --- checks --------------------------------------------------------------------------------
     def fall(self, q: np.ndarray, f: np.ndarray, mode: int, limits: FallLimits,
              heights: np.ndarray) -> tuple[str, str]:
-        """(kind, reason) of a fall at this state, or ("", "")."""
+        """(kind, reason) of a fall at this state, or ("", ""). (On Python floats: the arrays are a
+        few numbers long, and this runs at every step.)"""
         mb = self.mb
-        if not np.all(np.isfinite(q)) or not np.all(np.isfinite(f)):
+        qs, fs = q.tolist(), f.tolist()
+        if not math.isfinite(math.fsum(qs) + sum(fx + fz for fx, fz in fs)):     # a NaN or an inf
             return "not finite", "state or floor force not finite"
-        lifting = self.removed[mode] if not self.added[mode].any() else np.zeros_like(self.removed[mode])
-        for c in np.nonzero(self._active[mode])[0]:
-            if f[c, 1] < 0.0 and not lifting[c]:
-                return "unloaded", f"{self.names[c]} unloaded (normal force {f[c, 1]:.3g} N)"
-        sticking = [c for c in np.nonzero(self._active[mode])[0] if len(self.dyn.axes[mode][c]) == 2]
-        groups = [sticking] if self._redundant.get(mode, False) else [[c] for c in sticking]
+        for c in self._loaded_idx[mode]:
+            if fs[c][1] < 0.0:
+                return "unloaded", f"{self.names[c]} unloaded (normal force {fs[c][1]:.3g} N)"
+        sticking = self._sticking[mode]
+        groups = [sticking] if sticking and self._redundant.get(mode, False) else [[c] for c in sticking]
         for g in groups:
-            ft, fn = abs(float(f[g, 0].sum())), float(f[g, 1].sum())
+            ft, fn = abs(sum(fs[c][0] for c in g)), sum(fs[c][1] for c in g)
             if ft > limits.friction_mu * max(fn, 0.0):
                 return "slip", (f"{' + '.join(self.names[c] for c in g)} slips: |tangential| {ft:.3g} N > "
                                 f"μ {limits.friction_mu:g} × normal {fn:.3g} N")
         if mb.base_index:
-            pitch = float(q[mb.base_index[2]])
+            pitch = qs[mb.base_index[2]]
             if abs(pitch) > limits.tilt_limit_rad:
                 return "tilt", f"base pitch {pitch:.3f} rad past ±{limits.tilt_limit_rad:g} rad"
-        tol = limits.joint_tolerance_rad
-        out = np.nonzero((q < mb.lower - tol) | (q > mb.upper + tol))[0]
-        if out.size:
-            j = int(out[0])
-            return "joint", (f"{mb.joint_names[j]} at {q[j]:.3f} outside its limits "
-                             f"[{mb.lower[j]:g}, {mb.upper[j]:g}]")
-        for c in np.nonzero(~self._active[mode])[0]:
-            if heights[c] < -limits.floor_tolerance_m:
-                return "floor", (f"{self.names[c]} {-heights[c] * 1e3:.2f} mm below the floor while not in "
+        lower, upper = self._joint_bounds(limits.joint_tolerance_rad)
+        for j, (x, lo, hi) in enumerate(zip(qs, lower, upper)):
+            if x < lo or x > hi:
+                return "joint", (f"{mb.joint_names[j]} at {x:.3f} outside its limits "
+                                 f"[{mb.lower[j]:g}, {mb.upper[j]:g}]")
+        zs = heights.tolist()
+        for c in self._inactive_idx[mode]:
+            if zs[c] < -limits.floor_tolerance_m:
+                return "floor", (f"{self.names[c]} {-zs[c] * 1e3:.2f} mm below the floor while not in "
                                  f"contact (tolerance {limits.floor_tolerance_m * 1e3:g} mm)")
         return "", ""
+
+    def _joint_bounds(self, tolerance_rad: float) -> tuple[np.ndarray, np.ndarray]:
+        """The URDF's joint limits widened by ``tolerance_rad`` (cached per tolerance)."""
+        if self._bounds_tol != tolerance_rad:
+            self._bounds = ((self.mb.lower - tolerance_rad).tolist(), (self.mb.upper + tolerance_rad).tolist())
+            self._bounds_tol = tolerance_rad
+        return self._bounds
 
     # --- the loop ------------------------------------------------------------------------------
     def simulate(self, controller: Callable[[np.ndarray, np.ndarray], np.ndarray], q0: np.ndarray,
@@ -362,7 +402,7 @@ class CoreHybridModel:
             log["t"].append(t_), log["q"].append(q.copy()), log["v"].append(v.copy())
             log["u"].append(u.copy()), log["f"].append(f_), log["mode"].append(mode)
 
-        n, rapid, last_switch = 0, 0, -10
+        n, rapid, last_switch, counted = 0, 0, -10, -1
         f = np.zeros((len(self.names), 2))
         while n < n_steps:
             if n % ctrl_every == 0:
@@ -371,9 +411,7 @@ class CoreHybridModel:
             f = self.forces(lam, mode)
             # a lift-off: the contacts the next mode drops stop pushing (no touchdown pending)
             for _ in range(self.P):
-                if self.added[mode].any() or not self.removed[mode].any():
-                    break
-                if not np.any(f[self.removed[mode], 1] <= s.lift_off_force_n):
+                if self._lift_off[mode] is None or not np.any(f[self._lift_off[mode], 1] <= s.lift_off_force_n):
                     break
                 old, v_minus = mode, v
                 mode = (mode + 1) % self.P
@@ -388,13 +426,12 @@ class CoreHybridModel:
             if kind:
                 t_fall = t
                 break
-            if s.max_cycles and len(switches) % self.P == 0 and \
-                    self.cycles(switches, s.min_cycle_fraction * self.period_s) >= s.max_cycles:
-                break
+            if s.max_cycles and len(switches) != counted:       # cycles change only at a switch
+                counted = len(switches)
+                if counted % self.P == 0 and self.cycles(switches, s.min_cycle_fraction * self.period_s) >= s.max_cycles:
+                    break
             q1, v1 = self.step(q, v, u, mode, h, s.method, a)
-            landing = self.added[mode]
-            z1 = self.heights(q1)
-            if np.any(landing & (z1 <= 0.0) & (z1 < heights)):
+            if self._lands(self._landing_idx[mode], self.heights(q1), heights):
                 q, v, mode, anchors = self._touchdown(q, v, u, mode, h, s, anchors, t, switches, heights)
                 rapid = rapid + 1 if n - last_switch <= 2 else 0
                 last_switch = n
@@ -437,15 +474,23 @@ class CoreHybridModel:
         out[fresh] = self.positions(q)[fresh, X]
         return out
 
+    @staticmethod
+    def _lands(landing: list[int], z: np.ndarray, z_before: np.ndarray) -> bool:
+        """Whether one of the ``landing`` contacts is at or below the floor and lower than before
+        (the touchdown guard, module docstring)."""
+        if not landing:
+            return False
+        zs, zb = z.tolist(), z_before.tolist()
+        return any(zs[c] <= 0.0 and zs[c] < zb[c] for c in landing)
+
     def _touchdown(self, q, v, u, mode, h, s: CoreHybridSettings, anchors, t, switches, heights):
         """Locate the touchdown inside the step by bisection, apply the impact, finish the step."""
-        landing = self.added[mode]
+        landing = self._landing_idx[mode]
         lo, hi = 0.0, h
         while hi - lo > s.event_tolerance_s:
             mid = 0.5 * (lo + hi)
             qm, _ = self.step(q, v, u, mode, mid, s.method)
-            zm = self.heights(qm)
-            if np.any(landing & (zm <= 0.0) & (zm < heights)):
+            if self._lands(landing, self.heights(qm), heights):
                 hi = mid
             else:
                 lo = mid
@@ -518,6 +563,18 @@ def run_task(task: CoreHybridTask) -> list[CoreHybridOutcome]:
             for label, q0, v0 in task.starts]
 
 
+def hybrid_tasks(robot: str, contact_names: tuple[str, ...], schedule: ContactSchedule,
+                 controller: Callable[[np.ndarray, np.ndarray], np.ndarray], starts,
+                 settings: CoreHybridSettings, workers: int, start_mode: int = 0,
+                 chunks_per_worker: int = 2) -> list[CoreHybridTask]:
+    """The starts (objects with ``label``, ``q0``, ``v0``) as ``chunks_per_worker`` chunks per
+    worker, for ``sweep.run_tasks(run_task, …)``: their outcomes, concatenated, are in start order."""
+    from pipeline.sim.sweep import chunks
+    items = [(s.label, np.asarray(s.q0, float), np.asarray(s.v0, float)) for s in starts]
+    return [CoreHybridTask(robot, tuple(contact_names), schedule, controller, tuple(c), settings, start_mode)
+            for c in chunks(items, max(1, workers * chunks_per_worker))]
+
+
 def run_core_hybrid_starts(robot: str, contact_names: tuple[str, ...], schedule: ContactSchedule,
                            controller: Callable[[np.ndarray, np.ndarray], np.ndarray], starts,
                            settings: CoreHybridSettings, backend=None, start_mode: int = 0,
@@ -525,10 +582,9 @@ def run_core_hybrid_starts(robot: str, contact_names: tuple[str, ...], schedule:
     """One run per start (objects with ``label``, ``q0``, ``v0``, as ``draw_perturbed_starts``
     gives them), on ``backend`` (a ``sweep.SweepBackend``; None: the environment's), in
     ``chunks_per_worker`` chunks per worker process; outcomes in start order."""
-    from pipeline.sim.sweep import backend_from_environment, chunks, run_tasks
+    from pipeline.sim.sweep import backend_from_environment, run_tasks
     backend = backend_from_environment() if backend is None else backend
-    items = [(s.label, np.asarray(s.q0, float), np.asarray(s.v0, float)) for s in starts]
     workers = 1 if backend.kind == "serial" else backend.processes
-    tasks = [CoreHybridTask(robot, tuple(contact_names), schedule, controller, tuple(c), settings, start_mode)
-             for c in chunks(items, max(1, workers * chunks_per_worker))]
+    tasks = hybrid_tasks(robot, contact_names, schedule, controller, starts, settings, workers, start_mode,
+                         chunks_per_worker)
     return [o for part in run_tasks(run_task, tasks, backend) for o in part]
