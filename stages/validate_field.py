@@ -28,7 +28,9 @@ Robustness trials (off by default; ``pipeline.sim.core_pushes``, ``pipeline.sim.
 on the chosen field from the first knot: for each phase of ``push_phases`` and each direction (+x,
 −x), the largest impulse on the base link's (or ``push_link``'s) centre of mass recovered, bisected
 on [0, ``push_max_ns``] N·s in ``push_iterations`` halvings, the push at run time
-(``push_after_cycles`` + phase) periods, the run going on for ``recovery_cycles`` periods after
+(``push_after_cycles`` + phase) periods or, with ``push_timing = "body"``, at the first instant
+after ``push_after_cycles`` periods at which the body's own phase passes the phase (a field on its
+own pace drifts from the motion's clock), the run going on for ``recovery_cycles`` periods after
 the push's one (recovered: no fall, and the unpushed run's cycles less one walked over the run);
 and with ``model_errors`` the six model errors (all masses ×(1 ∓ ``mass_fraction``), the base link's
 alone, friction ×(1 ∓ ``friction_fraction``)), each run ``cycles`` periods. They go to the sweep
@@ -37,7 +39,7 @@ backend too; the report decides what passes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -47,6 +49,7 @@ from pipeline.optimise.trajectory import OptimiseOutput
 from pipeline.params import Count, PositiveFinite, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
+from pipeline.sim.body_phase import BodyClock
 from pipeline.sim.core_disturbances import core_model_errors
 from pipeline.sim.core_pushes import (CorePushTask, FieldTrial, ModelErrorTask, run_core_push_search,
                                       run_model_error, run_unpushed)
@@ -70,8 +73,9 @@ class ValidateFieldParams:
     log_every: physics steps per logged sample; selection_starts, selection_seed, selection_cycles: the choice among the
     candidates (module docstring; 0 starts: the first candidate). Robustness trials (module
     docstring): push_phases (empty: no pushes), push_max_ns [N·s], push_iterations,
-    push_after_cycles, recovery_cycles, push_link ("" the base link); model_errors, mass_fraction,
-    friction_fraction."""
+    push_after_cycles, recovery_cycles, push_link ("" the base link), push_timing ("clock": at run
+    time (k + φ) T; "body": at the first instant after k T at which the unpushed run's own phase
+    passes φ, ``pipeline.sim.body_phase``); model_errors, mass_fraction, friction_fraction."""
 
     cycles: Annotated[int, Field(ge=1, le=1000)] = 30
     perturbed_starts: Count = 5
@@ -89,6 +93,7 @@ class ValidateFieldParams:
     push_after_cycles: Annotated[int, Field(ge=1, le=1000)] = 3
     recovery_cycles: Annotated[int, Field(ge=1, le=1000)] = 10
     push_link: str = ""
+    push_timing: Literal["clock", "body"] = "clock"
     model_errors: bool = False
     mass_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.10
     friction_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.30
@@ -133,6 +138,7 @@ class FieldValidation:
     push_after_cycles: int = 0
     recovery_cycles: int = 0
     push_link: str = ""
+    push_timing: str = "clock"
     model_errors: tuple = ()
     mass_fraction: float = float("nan")
     friction_fraction: float = float("nan")
@@ -207,8 +213,14 @@ def _robustness(params: ValidateFieldParams, motion, field, dt_s, ctx: StageCont
     ``FieldValidation`` fields; {} when neither is asked."""
     if not params.push_phases and not params.model_errors:
         return {}
+    body_clock = None
+    if params.push_timing == "body":
+        base = load_multibody(motion.robot).base_index
+        body_clock = BodyClock(np.hstack([motion.q, motion.v]), np.asarray(motion.t_s, float),
+                               drop=(base[0],) if base else ())
     trial = FieldTrial(motion.robot, field, float(motion.period_s) / len(dt_s), motion.q[0], motion.v[0],
-                       float(motion.period_s), float(motion.travel_m), np.asarray(motion.q), params.log_every)
+                       float(motion.period_s), float(motion.travel_m), np.asarray(motion.q), params.log_every,
+                       body_clock)
     out: dict = {}
     if params.push_phases:
         with ctx.progress(f"PyBullet, {motion.robot}: the run the pushes are judged against", total=None):
@@ -221,11 +233,12 @@ def _robustness(params: ValidateFieldParams, motion, field, dt_s, ctx: StageCont
             pushes = run_tasks(run_core_push_search, tasks, backend_from_environment(),
                                on_result=lambda i, r: bar.advance(1))
         for r in pushes:
-            ctx.log(f"validate_field push {r.label}: {r.largest_recovered_ns:.4g} N·s recovered"
+            ctx.log(f"validate_field push {r.label} (at {r.time_s:.3f} s): {r.largest_recovered_ns:.4g} N·s recovered"
                     + (f", {r.smallest_failed_ns:.4g} N·s not ({r.fall_reason})" if r.fall_reason else ""))
         out.update(pushes=tuple(pushes), push_max_ns=float(params.push_max_ns),
                    push_iterations=params.push_iterations, push_after_cycles=params.push_after_cycles,
-                   recovery_cycles=params.recovery_cycles, push_link=params.push_link)
+                   recovery_cycles=params.recovery_cycles, push_link=params.push_link,
+                   push_timing=params.push_timing)
     if params.model_errors:
         errors = core_model_errors(params.mass_fraction, params.friction_fraction)
         tasks = [ModelErrorTask(trial, e, float(params.cycles)) for e in errors]
@@ -295,5 +308,5 @@ def data_files(params: ValidateFieldParams) -> dict:
     return family_files("legged")
 
 
-STAGE = Stage.from_function(run, name="validate_field", version=5, params=ValidateFieldParams,
+STAGE = Stage.from_function(run, name="validate_field", version=6, params=ValidateFieldParams,
                             output=FieldValidation, files=data_files)

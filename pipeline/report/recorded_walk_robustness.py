@@ -60,6 +60,16 @@ def _smallest(values: list[float]) -> float:
     return float(min(values))
 
 
+def push_timing_text(validation: Any) -> str:
+    """When the pushes landed: "at run time (k + φ) T, k = 3" (the motion's clock) or "at the
+    body's own phase φ (…), after k = 3 periods" (``validate_field``'s ``push_timing``)."""
+    k = validation.push_after_cycles
+    if getattr(validation, "push_timing", "clock") == "body":
+        return (f"at the body's own phase φ (the first instant after k T, k = {k}, at which the unpushed run's "
+                f"state passes the motion's cycle's phase φ: its nearest point on the cycle)")
+    return f"at run time (k + φ) T, k = {k}"
+
+
 def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
     """The push and model-error rows (module docstring); [] when the trials did not run.
     ``params``: ``min_push_ns`` [N·s], ``field_min_cycles``, ``robustness_gating`` (absent: true)."""
@@ -71,8 +81,7 @@ def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
     if pushes:
         step = float(validation.push_max_ns) / 2 ** int(validation.push_iterations)
         where = (f"the {'link ' + validation.push_link if validation.push_link else 'base link'}'s centre "
-                 f"of mass, over one physics step at run time (k + φ) T, k = {validation.push_after_cycles}, "
-                 f"from the first knot")
+                 f"of mass, over one physics step {push_timing_text(validation)}, from the first knot")
         for d, key, name in DIRECTIONS:
             rows = [s for s in pushes if int(s.direction) == d]
             per = ", ".join(f"φ {s.phase:g}: {s.largest_recovered_ns:.3g}" for s in rows)
@@ -216,8 +225,8 @@ def fig_pushes(validation: Any, robot_name: str, out_dir: Path, min_push_ns: flo
     ax.set_ylabel("impulse [N·s]", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, frameon=False)
-    caption = (f"PyBullet, {robot_name}: horizontal pushes on the clock-free field, at run time (k + φ) T "
-               f"(k = {validation.push_after_cycles}), bisected on [0, {validation.push_max_ns:g}] N·s in "
+    caption = (f"PyBullet, {robot_name}: horizontal pushes on the clock-free field, "
+               f"{push_timing_text(validation)}, bisected on [0, {validation.push_max_ns:g}] N·s in "
                f"{validation.push_iterations} halvings; recovered: no fall, and the unpushed run's cycles "
                f"less one walked in the {validation.push_after_cycles + 1 + validation.recovery_cycles} "
                f"periods run")

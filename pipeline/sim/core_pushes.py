@@ -2,10 +2,13 @@
 PyBullet, by bisection; and one model-error run.
 
 A trial runs the field (``field_runs.FieldLaw``) from the motion's first knot and pushes it
-(``core_disturbances.CorePush``, on the base link's centre of mass) at run time (k + φ) T: k =
-``after_cycles`` whole periods of the motion for the run to settle, then the phase φ of the next
-(``core_disturbances.push_time_s`` says what that phase means for a field on its own pace). The run
-goes on to (k + 1 + R) T, R = ``recovery_cycles``. The push is recovered when the run does not fall
+(``core_disturbances.CorePush``, on the base link's centre of mass) after k = ``after_cycles``
+whole periods T of the motion for the run to settle, at the phase φ of the next: by the motion's
+clock, at run time (k + φ) T (``core_disturbances.push_time_s`` says what that phase means for a
+field on its own pace); or, with the trial's ``body_clock`` (``pipeline.sim.body_phase``), at the
+first instant after k T at which the unpushed run's own phase — its state's nearest point on the
+motion's cycle — passes φ: the pushed run is the unpushed one up to the push, so the push meets the
+body at its phase φ whatever its pace. The run goes on to (k + 1 + R) T, R = ``recovery_cycles``. The push is recovered when the run does not fall
 and walks, counted by ``field_runs.walked_cycles`` (a walk by its travel, a motion in place by its
 oscillations), at least n₀ − 1 whole cycles, n₀ those of the same run unpushed (run first, once
 per field and shared by its bisections): one cycle of allowance, the push's own, in which the pace may lag — so a robot
@@ -30,11 +33,12 @@ the whole ``validate_field`` on two cores shared with another job, of which the 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
 
+from pipeline.sim.body_phase import BodyClock
 from pipeline.sim.core_disturbances import (CoreModelError, CorePush, PushHook, apply_model_error,
                                             push_time_s)
 from pipeline.sim.field_runs import FieldLaw, WalkRun, run_law
@@ -78,7 +82,9 @@ def bisect_impulse(recovered: Callable[[float], tuple[bool, str]], max_value: fl
 class FieldTrial:
     """What a trial runs: the field from (q0, v0) in the robot's world. ``control_period_s``: the
     field's sampling [s]; ``period_s``, ``travel_m``, ``reference_q``: the motion's period [s],
-    travel per period [m] and cycle of positions (``walked_cycles``)."""
+    travel per period [m] and cycle of positions (``walked_cycles``); ``body_clock``: the
+    motion's cycle to time pushes by the body's own phase (``body_phase``; None: by the motion's
+    clock, module docstring)."""
 
     robot: str
     field: Any
@@ -89,6 +95,7 @@ class FieldTrial:
     travel_m: float
     reference_q: Any
     log_every: int = 1000
+    body_clock: BodyClock | None = None
 
 
 @dataclass(frozen=True)
@@ -115,7 +122,8 @@ class CorePushSearch:
     failed impulse [N·s] (``Bisection``; both NaN when the unpushed run fell before the push time);
     ``trials`` (K, 2) impulses tried [N·s] and recovered (1/0); ``fall_reason``: why the run at
     the smallest failed impulse failed; ``unpushed_cycles``: n₀, the cycles of the run unpushed
-    (module docstring), −1 when it fell before the push time."""
+    (module docstring), −1 when it fell before the push time; ``time_s``: the push's run time [s]
+    (NaN: not pushed)."""
 
     direction: int
     phase: float
@@ -124,6 +132,7 @@ class CorePushSearch:
     trials: np.ndarray
     fall_reason: str
     unpushed_cycles: int = -1
+    time_s: float = math.nan
 
     @property
     def label(self) -> str:
@@ -147,22 +156,42 @@ class _NotReached(Exception):
     pass
 
 
+BODY_PHASE_LOG_EVERY = 2
+"""Physics steps per logged sample of the unpushed run when pushes are timed by the body's phase
+(1 ms at the 0.5 ms step: the timing's resolution)."""
+
+
 def run_unpushed(trial: FieldTrial, after_cycles: int, recovery_cycles: int) -> WalkRun:
     """The trial's run without a push over a bisection's run time, (k + 1 + R) periods (module
-    docstring): what every push of one field is judged against."""
+    docstring): what every push of one field is judged against, and, with a ``body_clock``, what
+    the pushes are timed on (logged every ``BODY_PHASE_LOG_EVERY`` steps; the logging does not
+    change the run)."""
+    if trial.body_clock is not None:
+        trial = replace(trial, log_every=BODY_PHASE_LOG_EVERY)
     return _run(trial, float(after_cycles + 1 + recovery_cycles))[0]
+
+
+def push_time(trial: FieldTrial, unpushed: WalkRun, after_cycles: int, phase: float) -> float:
+    """The run time of a push [s] (module docstring): (k + φ) T by the motion's clock, or with a
+    ``body_clock`` the first instant after k T at which the unpushed run's own phase passes φ (NaN
+    when it does not before the run ends or falls)."""
+    if trial.body_clock is None:
+        return push_time_s(after_cycles, phase, trial.period_s)
+    run = unpushed.run
+    return trial.body_clock.crossing_time(run.t_s, np.hstack([run.q, run.v]), after_cycles * trial.period_s, phase)
 
 
 def run_core_push_search(task: CorePushTask) -> CorePushSearch:
     """Bisect the impulse for one direction and phase (module docstring; a sweep task)."""
-    t_push = push_time_s(task.after_cycles, task.phase, task.trial.period_s)
     total = float(task.after_cycles + 1 + task.recovery_cycles)
     base = task.unpushed if task.unpushed is not None else run_unpushed(task.trial, task.after_cycles,
                                                                         task.recovery_cycles)
-    if base.run.fell and base.run.fall_time_s <= t_push:
-        return CorePushSearch(task.direction, task.phase, math.nan, math.nan, np.zeros((0, 2)),
-                              f"the unpushed run fell at {base.run.fall_time_s:.2f} s, before the push: "
-                              f"{base.run.fall_reason}")
+    t_push = push_time(task.trial, base, task.after_cycles, task.phase)
+    if math.isnan(t_push) or (base.run.fell and base.run.fall_time_s <= t_push):
+        why = (f"the unpushed run fell at {base.run.fall_time_s:.2f} s, before the push: {base.run.fall_reason}"
+               if base.run.fell else f"the unpushed run did not reach its phase {task.phase:g} after "
+                                     f"{task.after_cycles} periods")
+        return CorePushSearch(task.direction, task.phase, math.nan, math.nan, np.zeros((0, 2)), why)
     need = base.cycles - 1
 
     def recovered(impulse: float) -> tuple[bool, str]:
@@ -176,7 +205,7 @@ def run_core_push_search(task: CorePushTask) -> CorePushSearch:
 
     b = bisect_impulse(recovered, task.max_ns, task.iterations)
     return CorePushSearch(task.direction, task.phase, b.largest_recovered, b.smallest_failed,
-                          b.trials, b.reason, int(base.cycles))
+                          b.trials, b.reason, int(base.cycles), t_push)
 
 
 @dataclass(frozen=True)
