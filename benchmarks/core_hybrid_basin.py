@@ -11,10 +11,12 @@ defaults: the experiment's ``[validate_field]`` seed and fraction). Each run
 lasts up to 2 × ``--cycles`` periods and stops once it has completed ``--cycles`` cycles
 (clock-free: passes through the schedule's modes); the field is sampled at the motion's mean
 interval. Runs go to the sweep backend (``PIPELINE_SWEEP_BACKEND``, ``PIPELINE_SWEEP_WORKERS``).
-Prints the count completing the cycles, the falls by kind and the run time.
+Prints the count completing the cycles, the falls by kind and the run time; with ``--loop-cost S``
+also the hybrid loop's cost: S simulated seconds from the first knot in this process, in seconds
+of one core per simulated second (process time; ``pipeline.sim.core_hybrid`` "Cost").
 
     .venv/bin/python benchmarks/core_hybrid_basin.py [--experiment tapdance-small] [--starts 100]
-        [--seed S] [--fraction F] [--cycles 10]
+        [--seed S] [--fraction F] [--cycles 10] [--loop-cost 20]
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ import argparse
 import io
 import time
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 from rich.console import Console
@@ -54,6 +57,8 @@ def main() -> None:
     ap.add_argument("--fraction", type=float, default=None)
     ap.add_argument("--cycles", type=int, default=10)
     ap.add_argument("--j", type=int, default=100, help="horizon of the field built here (no fit_core_field)")
+    ap.add_argument("--loop-cost", type=float, default=0.0,
+                    help="simulated seconds from the first knot, timed in this process (0: not measured)")
     args = ap.parse_args()
     experiment = load_experiment(args.experiment)
     names = [s.name for s in experiment.stages]
@@ -98,6 +103,15 @@ def main() -> None:
     print(f"  falls by kind: {dict(Counter(o.fall_kind for o in outcomes if o.fell))}")
     print(f"  drift before correction ≤ {max(o.max_drift_m for o in outcomes):.2g} m")
     print(f"  pipeline + field {t1 - t0:.1f} s; runs {t2 - t1:.1f} s for {simulated:.1f} simulated s")
+    if args.loop_cost > 0:
+        timed = replace(settings, duration_s=args.loop_cost, max_cycles=0)
+        c0 = time.process_time()
+        run_ = simulate_core_hybrid(mb, tuple(motion.contact_names), schedule, field, motion.q[0], motion.v[0],
+                                    timed, label="loop cost")
+        cost = (time.process_time() - c0) / max(run_.duration_s, 1e-9)
+        print(f"  hybrid loop: {run_.duration_s:.1f} simulated s from the first knot ({len(run_.switches)} switches"
+              + (f", fell at {run_.fall_time_s:.2f} s" if run_.fell else "")
+              + f") at {cost:.3f} s of one core per simulated second")
 
 
 if __name__ == "__main__":

@@ -14,9 +14,10 @@ seed and fraction, its PyBullet starts are the first of these. A run counts the 
 ``cycles`` of them, or after twice as many periods of run time. The runs go to the sweep backend
 (``pipeline.sim.sweep``). The report decides what passes.
 
-Cost, measured: 0.6–0.9 s of one core per simulated second at a 1 ms RK4 step on the tap dancer,
-so 100 starts of 10 cycles take about 10 min on two cores; the two-link model's sweep
-(``pipeline.sim.batch_hybrid``) is vectorised over starts and much cheaper.
+Cost, measured: 0.23 s of one core per simulated second at a 1 ms RK4 step on the tap dancer
+(``pipeline.sim.core_hybrid``), so 100 starts of 30 cycles (3 900 simulated seconds if all
+survive) take about 7.5 min on two cores; the two-link model's sweep (``pipeline.sim.batch_hybrid``)
+is vectorised over starts and cheaper still.
 
 Basin-map slices (``slices``; ``pipeline.sim.core_basin_slices``): for each pair of state
 coordinates (``"q:<joint>"`` a joint's position, ``"v:<joint>"`` its velocity, joints of the robot's
@@ -24,17 +25,13 @@ description), a ``slice_points`` × ``slice_points`` grid over ± ``slice_fracti
 amplitudes around the start knot, every other coordinate at the start knot's value, each start put
 back on the stance contacts as the random starts are; a grid point whose contacts cannot be put
 back, that starts inside the floor, or that the placement moves off its grid point, is recorded
-as such and not run (``pipeline.sim.core_basin_slices``). The grid points run
-``cycles`` cycles with the random starts' settings, in the same sweep (one task list). A name that
-is not a coordinate of the robot is a ``ParamError`` before anything runs. Cost, estimated: a grid
-point costs what a random start does — a 3 × 3 tilt × tilt-velocity slice of 10 cycles on the tap
-dancer's quick motion (``tapdance-small-quick``, a test field of j = 20 that lets every point fall
-within 2 cycles) ran 13.0 simulated seconds in 13.7 s of one core, on a machine shared with other
-jobs (1.06 s per simulated second, against the 0.6–0.9 s above) — so ``tapdance-small``'s two
-5 × 5 slices and 16 box corners of 10 cycles (66 runs; one that survives stops at its 10th cycle,
-about 10 periods of 1.267 s: 840 simulated seconds if all survive) add up to 8–15 min of one core,
-4–7 min on two: two thirds as much again as its 100 random starts. Runs that fall early cost less;
-one that neither falls nor completes its cycles runs 20 periods, twice a survivor's.
+as such and not run (``pipeline.sim.core_basin_slices``). A name that
+is not a coordinate of the robot is a ``ParamError`` before anything runs. The grid points run
+``slice_cycles`` cycles (0: ``cycles``) with the random starts' other settings, in the same sweep.
+Cost: a grid point costs what a random start does, so ``tapdance-small``'s 16 box corners of 30
+cycles and two 5 × 5 slices of 10 (about 1 270 simulated seconds if all survive) add a third to
+its 100 random starts. Runs that fall early cost less; one that neither falls nor completes its
+cycles runs twice a survivor's periods.
 
 Where the starts are drawn (``start_phase_fraction``): around the first knot (0, the default) or a
 later knot of the first phase (0.5: its middle), the random starts, the box's corners and the

@@ -35,6 +35,13 @@ def _clock(knots=60, seed=0):
 
 def test_a_state_on_the_cycle_between_its_knots_has_the_phase_of_its_time():
     clock, s = _clock()
+    # an impact: two knots at one instant, the state jumping between them (the optimiser's
+    # transcription has them at each touchdown); the jump's segment has that instant's phase
+    x_ref, t_ref = np.asarray(clock.x_ref).copy(), np.asarray(clock.t_ref_s).copy()
+    x_ref = np.insert(x_ref, 30, x_ref[30] + [0.0, 0.0, 0.4, -0.3, 0.0], axis=0)
+    t_ref = np.insert(t_ref, 30, t_ref[30])
+    s = np.insert(s, 30, s[30])
+    clock = BodyClock(x_ref, t_ref, drop=(4,))
     rng = np.random.default_rng(1)
     k = rng.integers(0, s.size - 1, 500)
     w = rng.uniform(0.0, 1.0, 500)
@@ -106,8 +113,10 @@ def test_a_body_that_does_not_move_through_its_cycle_is_not_pushed():
 
 def test_a_bad_cycle_is_refused():
     clock, _ = _clock()
-    with pytest.raises(ValueError, match="increase"):
+    with pytest.raises(ValueError, match="decrease"):
         BodyClock(clock.x_ref, clock.t_ref_s[::-1])
+    with pytest.raises(ValueError, match="span a period"):
+        BodyClock(clock.x_ref, np.zeros(len(clock.t_ref_s)))
     with pytest.raises(ValueError, match="drop"):
         BodyClock(clock.x_ref, clock.t_ref_s, drop=(9,))
     with pytest.raises(ValueError, match="need"):

@@ -6,7 +6,8 @@ after 3 periods of run time the body is 0.09 of a cycle behind the motion's cloc
 disturbance meant for a phase of the gait (mid-stance, say) is therefore timed by the body's state.
 
 ``BodyClock`` holds the motion's cycle: its knots' states x_k (q, v) and times t_k, the last knot
-the first one again (a periodic motion, ``t_K − t_0`` = the period). A state's phase is that of its
+the first one again (a periodic motion, ``t_K − t_0`` = the period); two knots may share a time
+(an impact's states before and after it: the segment between them has one phase). A state's phase is that of its
 nearest point on the closed polygon through the knots, in amplitude-normalised coordinates (each
 coordinate divided by half its peak-to-peak over the cycle, floored at 1e-6), with the coordinates
 in ``drop`` left out — the base's forward position, which a walk carries away from the cycle:
@@ -42,8 +43,8 @@ class BodyClock:
         x, t = np.asarray(self.x_ref, float), np.asarray(self.t_ref_s, float)
         if x.ndim != 2 or x.shape[0] < 3 or t.shape != (x.shape[0],):
             raise ValueError(f"BodyClock: x_ref {x.shape} and t_ref_s {t.shape}: need (K, n) and (K,), K ≥ 3")
-        if not np.all(np.diff(t) > 0.0):
-            raise ValueError("BodyClock: t_ref_s must increase")
+        if not (np.all(np.diff(t) >= 0.0) and t[-1] > t[0]):
+            raise ValueError("BodyClock: t_ref_s must not decrease, and must span a period")
         if any(not 0 <= d < x.shape[1] for d in self.drop) or len(set(self.drop)) >= x.shape[1]:
             raise ValueError(f"BodyClock: drop {self.drop} for {x.shape[1]} coordinates")
 

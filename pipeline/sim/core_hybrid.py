@@ -12,7 +12,8 @@ sticking ``point``, z of a ``roller`` or ``slide``),
 
     M a + h + D v = S u + J_cᵀ λ,      J_c a + J̇_c v = 0,
 
-solved as its KKT system for (a, λ) (λ: the floor force of each held row [N]) and integrated by
+solved as its KKT system for (a, λ) (λ: the floor force of each held row [N]; Pinocchio's contact
+forward dynamics, ABA without contacts, a pseudo-inverse for dependent rows) and integrated by
 classical RK4 on (q, v) with u held over the step (``step_s``; "euler": semi-implicit Euler
 instead). After each step the active contacts are put back where they are held (post-stabilisation):
 one Gauss–Newton step in the mass metric, q ← q − M⁻¹J_cᵀ(J_c M⁻¹J_cᵀ)⁺ r with r the held rows'
@@ -66,7 +67,14 @@ state) agree to 3.3e-10 rad in the angles, 1.7e-8 rad/s in the rates, 4e-9 N·m 
 7e-9 s in the touchdown instants — the same physics in two sets of coordinates. Uncorrected, the
 stance foot drifts 4e-13 m over a period with RK4 and 1.2e-5 m with semi-implicit Euler at the
 same step; a touchdown is located to 1e-10 s inside its step (it moves by < 1e-8 s when the step
-is 4× shorter) and leaves |J v⁺| < 1e-12 m/s. A simulated second costs 0.6–0.9 s on one core.
+is 4× shorter) and leaves |J v⁺| < 1e-12 m/s.
+
+Cost: a simulated second of the tap dancer (1 ms RK4 steps, 4 dynamics evaluations and one
+correction each) costs 0.23 s of one core (0.21–0.27 s over 4 s runs on a quiet machine). On
+these 4 × 4 matrices the cost is the count of calls, not the arithmetic — about 2 µs per numpy call
+here — so the loop uses Pinocchio's contact forward dynamics (one call for M, h and the KKT
+solve; it was 0.6–0.9 s with the KKT matrix assembled and solved by numpy), ``computeMinverse``
+and one LAPACK solve for the correction, and the fall checks on Python floats.
 """
 from __future__ import annotations
 
