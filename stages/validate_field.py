@@ -50,6 +50,7 @@ from pipeline.params import Count, PositiveFinite, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
 from pipeline.sim.body_phase import BodyClock
+from pipeline.sim.push_energy import standing_contact
 from pipeline.sim.core_disturbances import core_model_errors
 from pipeline.sim.core_pushes import (CorePushTask, FieldTrial, ModelErrorTask, run_core_push_search,
                                       run_model_error, run_unpushed)
@@ -75,7 +76,9 @@ class ValidateFieldParams:
     docstring): push_phases (empty: no pushes), push_max_ns [N·s], push_iterations,
     push_after_cycles, recovery_cycles, push_link ("" the base link), push_timing ("clock": at run
     time (k + φ) T; "body": at the first instant after k T at which the unpushed run's own phase
-    passes φ, ``pipeline.sim.body_phase``); model_errors, mass_fraction, friction_fraction."""
+    passes φ, ``pipeline.sim.body_phase``), push_mid_stance (pushes at the middle of each phase
+    that stands on one sticking point as well, ``mid_stance_phases``); model_errors, mass_fraction,
+    friction_fraction."""
 
     cycles: Annotated[int, Field(ge=1, le=1000)] = 30
     perturbed_starts: Count = 5
@@ -94,6 +97,7 @@ class ValidateFieldParams:
     recovery_cycles: Annotated[int, Field(ge=1, le=1000)] = 10
     push_link: str = ""
     push_timing: Literal["clock", "body"] = "clock"
+    push_mid_stance: bool = False
     model_errors: bool = False
     mass_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.10
     friction_fraction: Annotated[float, Field(gt=0, lt=1)] = 0.30
@@ -208,10 +212,29 @@ def _choose(params: ValidateFieldParams, motion, candidates: tuple, dt_s, ctx: S
     return best, tuple(table)
 
 
+def mid_stance_phases(motion) -> tuple[float, ...]:
+    """The phases [cycle fraction from the first knot] of the middle (in time) of each phase of the
+    motion that stands on one sticking point — the contacts carrying a normal force at its
+    middle knot (``push_energy.standing_contact``)."""
+    mb = load_multibody(motion.robot)
+    t = np.asarray(motion.t_s, float)
+    forces = np.asarray(motion.contact_forces_n)
+    out = []
+    for a, b in zip(motion.phase_start, motion.phase_end):
+        a, b = int(a), int(b)
+        k = (a + b) // 2
+        loaded = [c for c, f in zip(motion.contact_names, forces[k, :, 1]) if f > 0.0] if forces.size else []
+        if standing_contact(mb, loaded) is not None:
+            out.append(float(((0.5 * (t[a] + t[b]) - t[0]) / float(motion.period_s)) % 1.0))
+    return tuple(out)
+
+
 def _robustness(params: ValidateFieldParams, motion, field, dt_s, ctx: StageContext) -> dict:
     """The push bisections and the model-error runs of the chosen field (module docstring), as
     ``FieldValidation`` fields; {} when neither is asked."""
-    if not params.push_phases and not params.model_errors:
+    mid = mid_stance_phases(motion) if params.push_mid_stance else ()
+    phases = [(float(ph), False) for ph in params.push_phases] + [(ph, True) for ph in mid]
+    if not phases and not params.model_errors:
         return {}
     body_clock = None
     if params.push_timing == "body":
@@ -222,13 +245,15 @@ def _robustness(params: ValidateFieldParams, motion, field, dt_s, ctx: StageCont
                        float(motion.period_s), float(motion.travel_m), np.asarray(motion.q), params.log_every,
                        body_clock)
     out: dict = {}
-    if params.push_phases:
+    if phases:
         with ctx.progress(f"PyBullet, {motion.robot}: the run the pushes are judged against", total=None):
             unpushed = run_unpushed(trial, params.push_after_cycles, params.recovery_cycles)
-        tasks = [CorePushTask(trial, d, float(ph), float(params.push_max_ns), params.push_iterations,
-                              params.push_after_cycles, params.recovery_cycles, params.push_link, unpushed)
-                 for ph in params.push_phases for d in (1, -1)]
-        with ctx.progress(f"PyBullet, {motion.robot}: pushes at {len(params.push_phases)} phases × ±x, "
+        tasks = [CorePushTask(trial, d, ph, float(params.push_max_ns), params.push_iterations,
+                              params.push_after_cycles, params.recovery_cycles, params.push_link, unpushed, middle)
+                 for ph, middle in phases for d in (1, -1)]
+        if mid:
+            ctx.log(f"validate_field: mid-stance at phases {', '.join(f'{ph:.4f}' for ph in mid)}")
+        with ctx.progress(f"PyBullet, {motion.robot}: pushes at {len(phases)} phases × ±x, "
                           f"bisected on [0, {params.push_max_ns:g}] N·s", total=len(tasks)) as bar:
             pushes = run_tasks(run_core_push_search, tasks, backend_from_environment(),
                                on_result=lambda i, r: bar.advance(1))

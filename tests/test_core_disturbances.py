@@ -145,3 +145,25 @@ def test_a_shared_unpushed_run_gives_the_bisection_the_task_would_find_alone():
 def test_a_model_error_run_is_the_field_in_the_scaled_world():
     r = run_model_error(ModelErrorTask(_standing_trial(), CoreModelError(base_mass_scale=1.1), 4.0))
     assert r.label == "base link ×1.1" and not r.run.fell and r.cycles == 4
+
+
+def test_the_mid_stance_phases_are_the_middles_of_the_phases_on_one_sticking_point():
+    # the tap dancer's cycle as its motion has it: right stance over knots 0–100 (0.0098 … 0.643 s),
+    # left stance 101–201, an impact between knots 100 and 101 at one instant; a third, double
+    # support phase (both feet loaded) has no single point to stand on
+    from types import SimpleNamespace
+
+    from stages.validate_field import mid_stance_phases
+    t = np.concatenate([np.linspace(0.0098, 0.643, 101), np.linspace(0.643, 1.2764, 101)])
+    forces = np.zeros((202, 2, 2))
+    forces[:101, 0, 1] = 30.0
+    forces[101:, 1, 1] = 30.0
+    motion = SimpleNamespace(robot="tapdance_small", t_s=t, period_s=1.2666, phase_start=np.array([0, 101]),
+                             phase_end=np.array([100, 201]), contact_names=("right_foot", "left_foot"),
+                             contact_forces_n=forces)
+    phases = mid_stance_phases(motion)
+    assert phases == pytest.approx([(0.5 * (0.643 + 0.0098) - 0.0098) / 1.2666,
+                                    (0.5 * (0.643 + 1.2764) - 0.0098) / 1.2666], abs=1e-12)
+    assert phases == pytest.approx([0.25, 0.75], abs=1e-3)
+    forces[151, 0, 1] = 5.0                               # knot 151: the middle of 101 … 201
+    assert len(mid_stance_phases(motion)) == 1            # the second phase's middle on both feet

@@ -53,6 +53,36 @@ def test_the_push_rows_take_the_smallest_phase_per_direction_against_the_target(
     assert "pybullet.field.model_errors" not in c
 
 
+def test_the_push_rows_say_how_the_pushes_were_timed_and_what_the_weakest_gave_the_body():
+    from pipeline.sim.push_energy import PushEnergy
+    v = _validation(BOTH)
+    c = criteria_by_id(robustness_criteria(PARAMS, v))
+    assert "at run time (k + φ) T, k = 3" in c["pybullet.field.push_recovery.plus_x"].description
+    energy = PushEnergy(-1, "right_foot", 0.5, 3.26, 1.0, np.array([0.21875, 0.2265625]), np.array([7.0, 7.5]),
+                        np.array([4.0, 4.2]))
+    pushes = tuple(replace(s, energy=energy) if (s.direction, s.phase) == (1, 0.75) else s for s in v.pushes)
+    c = criteria_by_id(robustness_criteria(PARAMS, replace(v, pushes=pushes, push_timing="body")))
+    text = c["pybullet.field.push_recovery.plus_x"].description
+    assert "at the body's own phase φ" in text and "k = 3" in text
+    assert ("at φ 0.75 the body stood on right_foot with 0.5 mJ of kinetic energy and a barrier of 3.26 mJ to "
+            "tipping over it, pushed outward, towards tipping: 0.219 N·s (recovered) added 7 mJ, 0.227 N·s "
+            "(failed) added 7.5 mJ") in text
+    # the weakest −x phase (0.1) has no energy: nothing said
+    assert "stood on" not in c["pybullet.field.push_recovery.minus_x"].description
+
+
+def test_with_mid_stance_pushes_those_gate_and_the_listed_phases_are_informational():
+    v = _validation({**BOTH, (1, 0.25): 0.21, (-1, 0.25): 0.41})
+    pushes = tuple(replace(s, mid_stance=s.phase == 0.25) for s in v.pushes)
+    c = criteria_by_id(robustness_criteria(PARAMS, replace(v, pushes=pushes)))
+    plus, minus = c["pybullet.field.push_recovery.plus_x"], c["pybullet.field.push_recovery.minus_x"]
+    assert (plus.value, minus.value) == (0.21, 0.41) and plus.gating and minus.gating and plus.passed
+    assert "the mid-stance phases" in plus.description and "φ 0.1" not in plus.description
+    other = c["pybullet.field.push_recovery.other_phases.plus_x"]
+    assert other.value == 0.21875 and not other.gating and "φ 0.1: 0.3, φ 0.75: 0.219" in other.description
+    assert c["pybullet.field.push_recovery.other_phases.minus_x"].value == 0.25
+
+
 def test_a_phase_whose_run_fell_before_the_push_fails_its_direction():
     c = criteria_by_id(robustness_criteria(PARAMS, _validation({**BOTH, (1, 0.1): math.nan})))
     assert math.isnan(c["pybullet.field.push_recovery.plus_x"].value)

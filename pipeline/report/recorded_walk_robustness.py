@@ -8,7 +8,11 @@ row, so a chain that does not ask for them is judged as before:
 - ``pybullet.field.push_recovery.plus_x`` / ``.minus_x``: per direction of world x, the smallest
   over the push phases of the largest impulse recovered [N·s] (a lower bound, bracketed to
   ``push_max_ns / 2^push_iterations``), against ``[report] min_push_ns``; a phase whose unpushed
-  run fell before the push time is NaN, which fails;
+  run fell before the push time is NaN, which fails. When ``validate_field`` pushed at mid-stance
+  too (``push_mid_stance``: the target's phases), these rows take the mid-stance phases, and
+  ``pybullet.field.push_recovery.other_phases.plus_x`` / ``.minus_x`` the listed ones, informational.
+  Each row says, at its weakest phase, what the pushes gave the body against its barrier to
+  tipping over its stance point (``push_energy_text``);
 - ``pybullet.field.model_errors``: model-error cases whose run walked ``field_min_cycles`` cycles,
   of the cases run; all are required.
 
@@ -60,6 +64,20 @@ def _smallest(values: list[float]) -> float:
     return float(min(values))
 
 
+def push_energy_text(search: Any) -> str:
+    """"; at φ 0.25 the body stood on right_foot …": the energy the weakest phase's pushes gave
+    the body against its tipping barrier (``core_pushes.push_state_energy``); "" when not known."""
+    e = getattr(search, "energy", None)
+    if e is None:
+        return ""
+    parts = [f"{size:.3g} N·s ({label}) added {e.added_mj(int(search.direction) * size):.3g} mJ"
+             for label, size in (("recovered", search.largest_recovered_ns), ("failed", search.smallest_failed_ns))
+             if math.isfinite(size) and size > 0.0]
+    way = "outward, towards tipping" if int(search.direction) * e.outward > 0 else "inward"
+    return (f"; at φ {search.phase:g} the body stood on {e.contact} with {e.kinetic_mj:.3g} mJ of kinetic energy "
+            f"and a barrier of {e.barrier_mj:.3g} mJ to tipping over it, pushed {way}: " + ", ".join(parts))
+
+
 def push_timing_text(validation: Any) -> str:
     """When the pushes landed: "at run time (k + φ) T, k = 3" (the motion's clock) or "at the
     body's own phase φ (…), after k = 3 periods" (``validate_field``'s ``push_timing``)."""
@@ -82,17 +100,28 @@ def robustness_criteria(params: Any, validation: Any = None) -> list[Criterion]:
         step = float(validation.push_max_ns) / 2 ** int(validation.push_iterations)
         where = (f"the {'link ' + validation.push_link if validation.push_link else 'base link'}'s centre "
                  f"of mass, over one physics step {push_timing_text(validation)}, from the first knot")
-        for d, key, name in DIRECTIONS:
-            rows = [s for s in pushes if int(s.direction) == d]
-            per = ", ".join(f"φ {s.phase:g}: {s.largest_recovered_ns:.3g}" for s in rows)
-            out.append(criterion(
-                f"pybullet.field.push_recovery.{key}",
-                f"PyBullet, the clock-free field pushed along {name} on {where}: the smallest over the "
-                f"phases of the largest impulse recovered (no fall, and the unpushed run's cycles less one "
-                f"walked in {validation.push_after_cycles + 1 + validation.recovery_cycles} periods), "
-                f"bisected on [0, {validation.push_max_ns:g}] N·s to {step:.3g} N·s ({per} N·s)",
-                _smallest([float(s.largest_recovered_ns) for s in rows]), float(params.min_push_ns), ">=",
-                "N·s", GROUP_PYBULLET, gating))
+        mids = tuple(s for s in pushes if getattr(s, "mid_stance", False))
+        others = tuple(s for s in pushes if not getattr(s, "mid_stance", False))
+        # with mid-stance pushes those gate (the target's phases) and the others are informational
+        sets = ([("", mids, "the mid-stance phases (the middle of each phase standing on one point)", gating),
+                 ("other_phases.", others, "the other phases (informational)", False)] if mids else
+                [("", pushes, "the phases", gating)])
+        for prefix, chosen, which, gates in sets:
+            for d, key, name in DIRECTIONS:
+                rows = [s for s in chosen if int(s.direction) == d]
+                if not rows:
+                    continue
+                per = ", ".join(f"φ {s.phase:.3g}: {s.largest_recovered_ns:.3g}" for s in rows)
+                weakest = min(rows, key=lambda s: (not math.isnan(s.largest_recovered_ns), s.largest_recovered_ns))
+                out.append(criterion(
+                    f"pybullet.field.push_recovery.{prefix}{key}",
+                    f"PyBullet, the clock-free field pushed along {name} on {where}: the smallest over "
+                    f"{which} of the largest impulse recovered (no fall, and the unpushed run's cycles less one "
+                    f"walked in {validation.push_after_cycles + 1 + validation.recovery_cycles} periods), "
+                    f"bisected on [0, {validation.push_max_ns:g}] N·s to {step:.3g} N·s ({per} N·s)"
+                    + push_energy_text(weakest),
+                    _smallest([float(s.largest_recovered_ns) for s in rows]), float(params.min_push_ns), ">=",
+                    "N·s", GROUP_PYBULLET, gates))
     errors = tuple(getattr(validation, "model_errors", ()) or ())
     if errors:
         n_min = int(params.field_min_cycles)
@@ -221,7 +250,8 @@ def fig_pushes(validation: Any, robot_name: str, out_dir: Path, min_push_ns: flo
         ax.plot(at, failed, "v", color=bars.patches[0].get_facecolor(), ms=6, label=f"{name}: smallest failed")
     ax.axhline(min_push_ns, color="k", ls="--", lw=0.8, label=f"target {min_push_ns:g} N·s")
     ax.axhline(validation.push_max_ns, color="0.6", ls=":", lw=0.8, label=f"largest tried {validation.push_max_ns:g} N·s")
-    ax.set_xticks(x, [f"φ = {ph:g}" for ph in phases], fontsize=8)
+    mid = {float(s.phase) for s in pushes if getattr(s, "mid_stance", False)}
+    ax.set_xticks(x, [f"φ = {ph:.3g}" + ("\n(mid-stance)" if ph in mid else "") for ph in phases], fontsize=8)
     ax.set_ylabel("impulse [N·s]", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, frameon=False)

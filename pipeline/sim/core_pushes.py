@@ -38,11 +38,13 @@ from typing import Any, Callable
 
 import numpy as np
 
+from pipeline.robots.multibody import load_multibody
 from pipeline.sim.body_phase import BodyClock
 from pipeline.sim.core_disturbances import (CoreModelError, CorePush, PushHook, apply_model_error,
                                             push_time_s)
 from pipeline.sim.field_runs import FieldLaw, WalkRun, run_law
 from pipeline.sim.multibody_bullet import BulletWorld
+from pipeline.sim.push_energy import PushEnergy, push_energy, standing_contact
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,8 @@ class CorePushTask:
     """One bisection: ``direction`` ±1 along world x at ``phase`` of cycle ``after_cycles``;
     ``unpushed``: the trial's run unpushed over the same time (``run_unpushed``), shared by every
     bisection of one field (None: the task runs it itself — the runs are deterministic, so the
-    result is the same)."""
+    result is the same); ``mid_stance``: the phase is the middle of a stance (carried to the
+    result)."""
 
     trial: FieldTrial
     direction: int
@@ -114,6 +117,7 @@ class CorePushTask:
     recovery_cycles: int
     link: str = ""
     unpushed: Any = None
+    mid_stance: bool = False
 
 
 @dataclass(frozen=True)
@@ -123,7 +127,10 @@ class CorePushSearch:
     ``trials`` (K, 2) impulses tried [N·s] and recovered (1/0); ``fall_reason``: why the run at
     the smallest failed impulse failed; ``unpushed_cycles``: n₀, the cycles of the run unpushed
     (module docstring), −1 when it fell before the push time; ``time_s``: the push's run time [s]
-    (NaN: not pushed)."""
+    (NaN: not pushed); ``energy``: at the unpushed run's state then, what the largest recovered
+    and smallest failed pushes give the body against its barrier to tipping over its stance point
+    (``push_state_energy``; None: not on one sticking point); ``mid_stance``: the phase is the
+    middle of a stance (``validate_field``'s ``push_mid_stance``)."""
 
     direction: int
     phase: float
@@ -133,10 +140,13 @@ class CorePushSearch:
     fall_reason: str
     unpushed_cycles: int = -1
     time_s: float = math.nan
+    energy: PushEnergy | None = None
+    mid_stance: bool = False
 
     @property
     def label(self) -> str:
-        return f"{'+' if self.direction > 0 else '−'}x at phase {self.phase:g}"
+        return (f"{'+' if self.direction > 0 else '−'}x at phase {self.phase:.4g}"
+                + (" (mid-stance)" if self.mid_stance else ""))
 
 
 def _run(trial: FieldTrial, cycles: float, error: CoreModelError | None = None,
@@ -191,7 +201,8 @@ def run_core_push_search(task: CorePushTask) -> CorePushSearch:
         why = (f"the unpushed run fell at {base.run.fall_time_s:.2f} s, before the push: {base.run.fall_reason}"
                if base.run.fell else f"the unpushed run did not reach its phase {task.phase:g} after "
                                      f"{task.after_cycles} periods")
-        return CorePushSearch(task.direction, task.phase, math.nan, math.nan, np.zeros((0, 2)), why)
+        return CorePushSearch(task.direction, task.phase, math.nan, math.nan, np.zeros((0, 2)), why,
+                              mid_stance=task.mid_stance)
     need = base.cycles - 1
 
     def recovered(impulse: float) -> tuple[bool, str]:
@@ -205,7 +216,29 @@ def run_core_push_search(task: CorePushTask) -> CorePushSearch:
 
     b = bisect_impulse(recovered, task.max_ns, task.iterations)
     return CorePushSearch(task.direction, task.phase, b.largest_recovered, b.smallest_failed,
-                          b.trials, b.reason, int(base.cycles), t_push)
+                          b.trials, b.reason, int(base.cycles), t_push,
+                          push_state_energy(task.trial.robot, base, t_push, (b.largest_recovered, b.smallest_failed)),
+                          task.mid_stance)
+
+
+def push_state_energy(robot: str, unpushed: WalkRun, t_push: float, impulses_ns) -> PushEnergy | None:
+    """What the pushes of ``impulses_ns`` [N·s] (their sizes; NaN and 0 left out) give the body
+    at the unpushed run's last logged state at or before ``t_push`` [s], against its tipping
+    barrier (``pipeline.sim.push_energy``); None when it stands then on anything but one sticking
+    point (the contacts with a normal force), or no impulse is left."""
+    run = unpushed.run
+    t = np.asarray(run.t_s, float)
+    ok = np.isfinite(np.asarray(run.q, float)).all(axis=1) & (t <= t_push + 1e-12)
+    sizes = sorted({abs(float(x)) for x in impulses_ns if math.isfinite(x) and x != 0.0})
+    if not ok.any() or not sizes:
+        return None
+    i = int(np.nonzero(ok)[0][-1])
+    mb = load_multibody(robot)
+    loaded = [c for c, f in zip(run.contact_names, np.asarray(run.normal_force_n)[i]) if f > 0.0]
+    contact = standing_contact(mb, loaded)
+    if contact is None:
+        return None
+    return push_energy(mb, contact, np.asarray(run.q[i], float), np.asarray(run.v[i], float), sizes)
 
 
 @dataclass(frozen=True)
