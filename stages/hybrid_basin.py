@@ -14,10 +14,11 @@ seed and fraction, its PyBullet starts are the first of these. A run counts the 
 ``cycles`` of them, or after twice as many periods of run time. The runs go to the sweep backend
 (``pipeline.sim.sweep``). The report decides what passes.
 
-Cost, measured: 0.23 s of one core per simulated second at a 1 ms RK4 step on the tap dancer
-(``pipeline.sim.core_hybrid``), so 100 starts of 30 cycles (3 900 simulated seconds if all
-survive) take about 7.5 min on two cores; the two-link model's sweep (``pipeline.sim.batch_hybrid``)
-is vectorised over starts and cheaper still.
+Cost, measured: 0.21–0.23 s of one core per simulated second at a 1 ms RK4 step on the tap dancer
+(``pipeline.sim.core_hybrid``); ``tapdance-small``'s stage — 100 starts and 16 corners of 30 cycles
+and 50 grid points of 10, about 5 200 simulated seconds, every run surviving but 4 grid points —
+took 8 min 20 s on two cores. The two-link model's sweep (``pipeline.sim.batch_hybrid``) is
+vectorised over starts and cheaper still.
 
 Basin-map slices (``slices``; ``pipeline.sim.core_basin_slices``): for each pair of state
 coordinates (``"q:<joint>"`` a joint's position, ``"v:<joint>"`` its velocity, joints of the robot's
@@ -28,10 +29,8 @@ back, that starts inside the floor, or that the placement moves off its grid poi
 as such and not run (``pipeline.sim.core_basin_slices``). A name that
 is not a coordinate of the robot is a ``ParamError`` before anything runs. The grid points run
 ``slice_cycles`` cycles (0: ``cycles``) with the random starts' other settings, in the same sweep.
-Cost: a grid point costs what a random start does, so ``tapdance-small``'s 16 box corners of 30
-cycles and two 5 × 5 slices of 10 (about 1 270 simulated seconds if all survive) add a third to
-its 100 random starts. Runs that fall early cost less; one that neither falls nor completes its
-cycles runs twice a survivor's periods.
+A grid point costs what a random start does of the same cycles. Runs that fall early cost less;
+one that neither falls nor completes its cycles runs twice a survivor's periods.
 
 Where the starts are drawn (``start_phase_fraction``): around the first knot (0, the default) or a
 later knot of the first phase (0.5: its middle), the random starts, the box's corners and the

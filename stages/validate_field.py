@@ -50,13 +50,13 @@ from pipeline.params import Count, PositiveFinite, stage_params
 from pipeline.robots.multibody import load_multibody
 from pipeline.robots.registry import family_files
 from pipeline.sim.body_phase import BodyClock
-from pipeline.sim.push_energy import standing_contact
 from pipeline.sim.core_disturbances import core_model_errors
 from pipeline.sim.core_pushes import (CorePushTask, FieldTrial, ModelErrorTask, run_core_push_search,
                                       run_model_error, run_unpushed)
 from pipeline.sim.field_runs import ClockedLaw, FieldLaw, WalkRun, run_law
 from pipeline.sim.multibody_bullet import BulletWorld
 from pipeline.sim.perturbed_starts import draw_perturbed_starts, start_knot
+from pipeline.sim.push_energy import standing_contact
 from pipeline.sim.sweep import backend_from_environment, run_tasks
 from stages.fit_core_field import CoreFieldOutput
 

@@ -6,7 +6,7 @@ Modules, and the names a user imports from them:
   ``rk4_step``, ``impact_reset``
 - ``hybrid``            the closed loop on the Pinocchio hybrid model: ``simulate_hybrid``, ``HybridSimSettings``
 - ``core_hybrid``       the clock-free closed loop of any robot description on the hybrid model:
-  ``simulate_core_hybrid``, ``CoreHybridSettings``, ``run_core_hybrid_starts``
+  ``simulate_core_hybrid``, ``CoreHybridSettings``, ``run_core_hybrid_starts``, ``hybrid_tasks``
 - ``batch_flow``        the stance flow of many states at once: ``BatchFlow``
 - ``batch_hybrid``      many hybrid-model trials in lockstep: ``simulate_batch``
 - ``bullet``            the closed loop of the two-link bodies in PyBullet: ``simulate_pybullet``, ``BulletSettings``
@@ -38,11 +38,14 @@ Modules, and the names a user imports from them:
 - ``core_disturbances`` a push and model errors in any robot description's world: ``CorePush``,
   ``CoreModelError``, ``core_model_errors``, ``apply_model_error``
 - ``core_pushes``       the largest push a field of any robot recovers, by bisection: ``run_core_push_search``,
-  ``bisect_impulse``, ``run_model_error``
+  ``bisect_impulse``, ``run_model_error``, ``push_time``
+- ``body_phase``        a run's phase in its own cycle, read off its state (when a push lands): ``BodyClock``
+- ``push_energy``       what a push gives a body standing on one point, against its barrier to tipping over
+  it: ``push_energy``, ``PushEnergy``, ``tipping_barrier_j``, ``standing_contact``
 - ``core_basin_slices`` basin-map slices at the start knot on the hybrid model, for any robot description:
   ``plan_slices``, ``slice_results``, ``CoreBasinSlice``
 """
-__all__ = ["batch_flow", "batch_hybrid", "box_corners", "bullet", "core_basin_slices", "core_disturbances", "core_hybrid", "core_pushes", "disturbances",
+__all__ = ["batch_flow", "batch_hybrid", "body_phase", "box_corners", "bullet", "core_basin_slices", "core_disturbances", "core_hybrid", "core_pushes", "disturbances",
            "field_runs", "flow", "hybrid", "metrics",
-           "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "rollout",
+           "multibody_bullet", "oscillation", "outcome", "perturbed_starts", "push_energy", "rollout",
            "smooth_bullet", "smooth_model", "start_energy", "starts", "sweep", "timing", "tracking", "trials"]

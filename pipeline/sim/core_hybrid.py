@@ -70,7 +70,7 @@ same step; a touchdown is located to 1e-10 s inside its step (it moves by < 1e-8
 is 4× shorter) and leaves |J v⁺| < 1e-12 m/s.
 
 Cost: a simulated second of the tap dancer (1 ms RK4 steps, 4 dynamics evaluations and one
-correction each) costs 0.23 s of one core (0.21–0.27 s over 4 s runs on a quiet machine). On
+correction each) costs 0.21–0.23 s of one core (over 4 s runs on a quiet machine). On
 these 4 × 4 matrices the cost is the count of calls, not the arithmetic — about 2 µs per numpy call
 here — so the loop uses Pinocchio's contact forward dynamics (one call for M, h and the KKT
 solve; it was 0.6–0.9 s with the KKT matrix assembled and solved by numpy), ``computeMinverse``
@@ -78,10 +78,9 @@ and one LAPACK solve for the correction, and the fall checks on Python floats.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
-
-import math
 
 import numpy as np
 import pinocchio as pin
@@ -198,7 +197,6 @@ class CoreHybridModel:
         self.period_s = float(schedule.period_s)
         self.data = mb.new_data()
         self._lower = np.tril_indices(mb.nv, -1)
-        self._zero = np.zeros(mb.nv)
         self._redundant: dict[int, bool] = {}
         self._bounds_tol, self._bounds = None, ([], [])
         self._active = [self.dyn.active(p) for p in range(self.P)]
@@ -230,12 +228,6 @@ class CoreHybridModel:
                           for p in range(self.P)]
 
     # --- dynamics ------------------------------------------------------------------------------
-    def _mass(self, q: np.ndarray) -> np.ndarray:
-        """M(q), both triangles (Pinocchio's CRBA fills the upper one)."""
-        M = pin.crba(self.mb.model, self.data, q).copy()
-        M[self._lower] = M.T[self._lower]
-        return M
-
     def kkt(self, q: np.ndarray, v: np.ndarray, u: np.ndarray, mode: int) -> tuple[np.ndarray, np.ndarray]:
         """(a (nv,) [m/s², rad/s²], λ (R,) [N] per held row of ``mode``) at (q, v) under u: the KKT
         system [[M, −Jᵀ], [J, 0]] (a, λ) = (S u − h − D v, −J̇ v), by Pinocchio's contact forward
@@ -296,12 +288,6 @@ class CoreHybridModel:
         a4 = self.kkt(q4, v4, u, mode)[0]
         return (q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
                 v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
-
-    def held_error(self, q: np.ndarray, mode: int, anchors: np.ndarray) -> np.ndarray:
-        """(R,) each held row's position minus where it is held [m] (z: the floor)."""
-        p = self.positions(q)
-        c = self._row_contact[mode]
-        return p[c, self._row_axis[mode]] - self._anchor_mask[mode] * anchors[c]
 
     def correct(self, q: np.ndarray, v: np.ndarray, mode: int, anchors: np.ndarray, apply: bool = True
                 ) -> tuple[np.ndarray, np.ndarray, float]:

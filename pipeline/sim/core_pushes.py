@@ -8,11 +8,11 @@ clock, at run time (k + φ) T (``core_disturbances.push_time_s`` says what that 
 field on its own pace); or, with the trial's ``body_clock`` (``pipeline.sim.body_phase``), at the
 first instant after k T at which the unpushed run's own phase — its state's nearest point on the
 motion's cycle — passes φ: the pushed run is the unpushed one up to the push, so the push meets the
-body at its phase φ whatever its pace. The run goes on to (k + 1 + R) T, R = ``recovery_cycles``. The push is recovered when the run does not fall
-and walks, counted by ``field_runs.walked_cycles`` (a walk by its travel, a motion in place by its
-oscillations), at least n₀ − 1 whole cycles, n₀ those of the same run unpushed (run first, once
-per field and shared by its bisections): one cycle of allowance, the push's own, in which the pace may lag — so a robot
-knocked into standing still, or into shuffling at a fraction of the pace, has not recovered even
+body at its phase φ whatever its pace. The run goes on to (k + 1 + R) T, R = ``recovery_cycles``.
+The push is recovered when the run does not fall and walks, counted by ``field_runs.walked_cycles``
+(a walk by its travel, a motion in place by its oscillations), at least n₀ − 1 whole cycles, n₀
+those of the same run unpushed (run first, once per field and shared by its bisections): one cycle
+of allowance, the push's own, in which the pace may lag — so a robot knocked into standing still, or into shuffling at a fraction of the pace, has not recovered even
 when it stays up, while a field whose own pace differs from the motion's (which the unpushed run
 shows) is not failed for it. An unpushed run that falls before the push time leaves the bisection
 undefined (NaN); one that falls after it fails every impulse (0 recovered).
@@ -129,7 +129,8 @@ class CorePushSearch:
     (module docstring), −1 when it fell before the push time; ``time_s``: the push's run time [s]
     (NaN: not pushed); ``energy``: at the unpushed run's state then, what the largest recovered
     and smallest failed pushes give the body against its barrier to tipping over its stance point
-    (``push_state_energy``; None: not on one sticking point); ``mid_stance``: the phase is the
+    (``push_state_energy``; None: not on one sticking point, or a push on a link other than the
+    base's, which the energy figures do not model); ``mid_stance``: the phase is the
     middle of a stance (``validate_field``'s ``push_mid_stance``)."""
 
     direction: int
@@ -217,7 +218,8 @@ def run_core_push_search(task: CorePushTask) -> CorePushSearch:
     b = bisect_impulse(recovered, task.max_ns, task.iterations)
     return CorePushSearch(task.direction, task.phase, b.largest_recovered, b.smallest_failed,
                           b.trials, b.reason, int(base.cycles), t_push,
-                          push_state_energy(task.trial.robot, base, t_push, (b.largest_recovered, b.smallest_failed)),
+                          None if task.link else push_state_energy(task.trial.robot, base, t_push,
+                                                                   (b.largest_recovered, b.smallest_failed)),
                           task.mid_stance)
 
 
