@@ -240,7 +240,7 @@ def fig_pushes(validation: Any, robot_name: str, out_dir: Path, min_push_ns: flo
         return []
     phases = sorted({float(s.phase) for s in pushes})
     x = np.arange(len(phases))
-    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    fig, ax = plt.subplots(figsize=(7.0, 3.9))
     for k, (d, _, name) in enumerate(DIRECTIONS):
         by_phase = {float(s.phase): s for s in pushes if int(s.direction) == d}
         ok = [by_phase[ph].largest_recovered_ns if ph in by_phase else np.nan for ph in phases]
@@ -254,7 +254,7 @@ def fig_pushes(validation: Any, robot_name: str, out_dir: Path, min_push_ns: flo
     ax.set_xticks(x, [f"φ = {ph:.3g}" + ("\n(mid-stance)" if ph in mid else "") for ph in phases], fontsize=8)
     ax.set_ylabel("impulse [N·s]", fontsize=8)
     ax.tick_params(labelsize=7)
-    ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3, frameon=False)
+    ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.2 if mid else -0.1), ncol=3, frameon=False)
     caption = (f"PyBullet, {robot_name}: horizontal pushes on the clock-free field, "
                f"{push_timing_text(validation)}, bisected on [0, {validation.push_max_ns:g}] N·s in "
                f"{validation.push_iterations} halvings; recovered: no fall, and the unpushed run's cycles "
