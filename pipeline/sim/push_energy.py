@@ -18,8 +18,9 @@ and does not change the angular momentum about the stance point.
 
 Measured on ``tapdance-small``'s orbit at mid-stance (knot 50, the right foot; 3.3 kg): kinetic
 energy 0.50 mJ, barrier 3.26 mJ; an outward push adds 2.29 mJ at 0.1 N·s, 3.69 mJ at 0.133 N·s
-and 7.52 mJ at 0.2 N·s; an inward one 0.65, 1.51 and 4.24 mJ (``benchmarks/push_energy.py``;
-``tests/test_push_energy.py``).
+and 7.52 mJ at 0.2 N·s; an inward one 0.65, 1.51 and 4.24 mJ (``benchmarks/push_energy.py``). The
+field recovers more than that barrier's worth: in PyBullet, pushed outward at its own mid-stance,
+0.211 N·s (8.0 mJ against a barrier of 2.66 mJ there) — its head does negative work on the rocking.
 """
 from __future__ import annotations
 
