@@ -2,6 +2,7 @@
 (``pipeline.sim.push_energy``)."""
 from __future__ import annotations
 
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -11,7 +12,7 @@ from scipy.optimize import brentq
 
 from pipeline.dynamics.mode_rows import ModeRows
 from pipeline.robots.multibody import load_multibody
-from pipeline.sim.push_energy import (GRAVITY_M_S2, base_body_joint, kinetic_energy_added_j, push_energy,
+from pipeline.sim.push_energy import (GRAVITY_M_S2, PushEnergy, base_body_joint, kinetic_energy_added_j, push_energy,
                                       push_point_jacobian, standing_contact, tipping_barrier_j)
 
 Q = np.array([0.004, 0.19, 0.06, 0.25])            # x, z, tilt, head: leaning over the right foot
@@ -70,8 +71,12 @@ def test_on_the_stance_foot_the_push_leaves_it_at_rest_and_grows_with_the_impuls
     v_plus = rows.project(Q, v0 + np.linalg.solve(pin.crba(mb.model, data, Q), Jp.T @ [0.2, 0.0, 0.0]), 0)
     J, _ = rows.rows(Q, v_plus, 0, velocity_terms=False)
     assert np.abs(J @ v_plus).max() <= 1e-12
-    assert e.outward_reach_ns() == pytest.approx(e.impulses_ns[np.argmax(e.kinetic_mj + e.added_outward_mj
-                                                                           > e.barrier_mj)])
+    # the reach: the smallest impulse that leaves more kinetic energy than the barrier (the orbit's
+    # mid-stance figures, benchmarks/push_energy.py)
+    table = PushEnergy(50, "right_foot", 0.501, 3.26, 1.0, np.array([0.1, 0.133, 0.2]),
+                       np.array([2.29, 3.69, 7.52]), np.array([0.65, 1.51, 4.24]))
+    assert table.outward_reach_ns() == 0.133
+    assert np.isnan(replace(table, barrier_mj=10.0).outward_reach_ns())
 
 
 def test_the_barrier_is_zero_with_the_centre_of_mass_over_the_point_and_the_rigid_lift_otherwise(mb):

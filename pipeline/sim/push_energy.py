@@ -53,18 +53,28 @@ def push_point_jacobian(mb: Multibody, data: pin.Data, q: np.ndarray) -> np.ndar
     return J[:3] - pin.skew(r) @ J[3:]
 
 
+def _mass_and_push_jacobian(mb: Multibody, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(M (nv, nv) both triangles, J_p (3, nv) the push point's) at q."""
+    data = mb.new_data()
+    Jp = push_point_jacobian(mb, data, q)
+    M = pin.crba(mb.model, data, q)
+    return np.triu(M) + np.triu(M, 1).T, Jp
+
+
+def _added_j(M: np.ndarray, Jp: np.ndarray, rows: ModeRows, mode: int, q: np.ndarray, v: np.ndarray,
+             impulse_ns: float) -> float:
+    free = v + np.linalg.solve(M, Jp.T @ np.array([impulse_ns, 0.0, 0.0]))
+    v_plus = rows.project(q, free, mode)
+    return float(0.5 * v_plus @ M @ v_plus - 0.5 * v @ M @ v)
+
+
 def kinetic_energy_added_j(mb: Multibody, rows: ModeRows, mode: int, q: np.ndarray, v: np.ndarray,
                            impulse_ns: float) -> float:
     """ΔT [J] of an impulse along world x on the base body's centre of mass at (q, v), ``mode``'s
     held rows kept (module docstring)."""
-    data = mb.new_data()
     q, v = np.asarray(q, float), np.asarray(v, float)
-    Jp = push_point_jacobian(mb, data, q)
-    M = pin.crba(mb.model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
-    free = v + np.linalg.solve(M, Jp.T @ np.array([impulse_ns, 0.0, 0.0]))
-    v_plus = rows.project(q, free, mode)
-    return float(0.5 * v_plus @ M @ v_plus - 0.5 * v @ M @ v)
+    M, Jp = _mass_and_push_jacobian(mb, q)
+    return _added_j(M, Jp, rows, mode, q, v, impulse_ns)
 
 
 def tipping_barrier_j(mb: Multibody, q: np.ndarray, frame: int) -> tuple[float, float]:
@@ -120,13 +130,11 @@ def push_energy(mb: Multibody, contact: str, q: np.ndarray, v: np.ndarray, impul
     rows = ModeRows(mb, (contact,), (mode,))
     q, v = np.asarray(q, float), np.asarray(v, float)
     barrier, outward = tipping_barrier_j(mb, q, rows.frames[0])
-    data = mb.new_data()
-    M = pin.crba(mb.model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
+    M, Jp = _mass_and_push_jacobian(mb, q)          # once for every impulse
     kinetic = 0.5 * float(v @ M @ v)
     imp = np.asarray(impulses_ns, float)
-    out = np.array([kinetic_energy_added_j(mb, rows, 0, q, v, outward * p) for p in imp])
-    inn = np.array([kinetic_energy_added_j(mb, rows, 0, q, v, -outward * p) for p in imp])
+    out = np.array([_added_j(M, Jp, rows, 0, q, v, outward * p) for p in imp])
+    inn = np.array([_added_j(M, Jp, rows, 0, q, v, -outward * p) for p in imp])
     return PushEnergy(int(knot), contact, 1e3 * kinetic, 1e3 * barrier, outward, imp, 1e3 * out, 1e3 * inn)
 
 
